@@ -1,0 +1,54 @@
+"""The one `splash` command-line program.
+
+Subcommand groups are found through the ``splash.commands`` entry-point group so that this package
+never imports the packages above it (`moos_missions`, `field_tools`) while their commands still live
+under the same program (``splash sim``, ``splash moos``, ...).
+"""
+import sys
+from typing import Dict, List, Optional
+
+import click
+
+if sys.version_info >= (3, 10):
+    from importlib.metadata import entry_points as _entry_points
+
+    def _command_points() -> list:
+        return list(_entry_points(group="splash.commands"))
+else:  # Python 3.9: entry_points() returns a dict of lists
+    from importlib.metadata import entry_points as _entry_points
+
+    def _command_points() -> list:
+        return list(_entry_points().get("splash.commands", []))
+
+
+class _PluginGroup(click.Group):
+    """A click group whose subcommands are loaded lazily from entry points."""
+
+    def _points(self) -> Dict[str, object]:
+        return {ep.name: ep for ep in _command_points()}
+
+    def list_commands(self, ctx: click.Context) -> List[str]:
+        return sorted(set(super().list_commands(ctx)) | set(self._points()))
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> Optional[click.Command]:
+        cmd = super().get_command(ctx, cmd_name)
+        if cmd is not None:
+            return cmd
+        ep = self._points().get(cmd_name)
+        if ep is None:
+            return None
+        return ep.load()
+
+
+@click.group(cls=_PluginGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="splash-moos")
+def main() -> None:
+    """SPLASH field-operations toolkit.
+
+    Learn reward functions from options-level capture-the-flag demonstrations, run the learned
+    policies on MOOS-IvP Heron vehicles, and analyse the field logs they leave behind.
+    """
+
+
+if __name__ == "__main__":
+    main()
