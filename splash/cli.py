@@ -37,7 +37,23 @@ class _PluginGroup(click.Group):
         ep = self._points().get(cmd_name)
         if ep is None:
             return None
-        return ep.load()
+        try:
+            return ep.load()
+        except ImportError as exc:  # a broken install must not take the whole program down
+            return _unavailable(cmd_name, ep.value, exc)
+
+
+def _unavailable(name: str, target: str, exc: Exception) -> click.Command:
+    """A placeholder command that explains why the real one could not be loaded."""
+    reason = f"{target} could not be imported: {exc}"
+
+    @click.command(name=name, help=f"(unavailable: {reason})",
+                   context_settings={"ignore_unknown_options": True, "allow_extra_args": True})
+    def _cmd() -> None:
+        raise click.ClickException(f"'splash {name}' is unavailable: {reason}. "
+                                   "Reinstall the project with `make venv`.")
+
+    return _cmd
 
 
 @click.group(cls=_PluginGroup, context_settings={"help_option_names": ["-h", "--help"]})
