@@ -1,0 +1,115 @@
+"""Game configuration shared by the engine, the observation, the heuristics and the tools.
+
+One frozen object so that every part of a run (engine, observation bounds, policies, the MOOS bridge)
+reads the same numbers. Values the profile changes (the Heron's top speed) default to ``None`` and are
+resolved in ``__post_init__``, so ``CTFConfig(profile="heron")`` is complete and an explicit value
+still wins.
+"""
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Optional, Tuple
+
+import numpy as np
+
+PROFILES = ("splash2024", "heron")
+
+# profile -> default top speed (m/s): 2024 sim global max_speed; Heron dynamics max (ctf.md §2.2)
+_PROFILE_MAX_SPEED = {"splash2024": 1.5, "heron": 2.0}
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class CTFConfig:
+    """Rules, geometry and timing of one capture-the-flag setting (defaults: SPLASH rollouts, 2v2)."""
+
+    profile: str = "splash2024"
+    team_size: int = 2
+    max_time: float = 750.0
+    max_score: int = 10
+    world_size: Tuple[float, float] = (160.0, 80.0)
+    tau: float = 0.1
+    sim_speedup: int = 1
+    agent_radius: float = 2.0
+    catch_radius: float = 10.0
+    flag_keepout: float = 5.0
+    max_speed: Optional[float] = None
+    tag_cooldown: float = 30.0
+    teleport_on_tag: bool = False
+    tag_on_wall_collision: bool = False
+    fixed: bool = False
+
+    def __post_init__(self) -> None:
+        if self.profile not in PROFILES:
+            raise ValueError(f"CTFConfig.profile: {self.profile!r} is not one of {PROFILES}")
+        if self.max_speed is None:
+            object.__setattr__(self, "max_speed", _PROFILE_MAX_SPEED[self.profile])
+        object.__setattr__(self, "world_size", tuple(float(v) for v in self.world_size))
+        checks = [
+            ("team_size", isinstance(self.team_size, (int, np.integer)) and self.team_size >= 1,
+             "an integer >= 1"),
+            ("sim_speedup", isinstance(self.sim_speedup, (int, np.integer)) and self.sim_speedup >= 1,
+             "an integer >= 1"),
+            ("world_size", len(self.world_size) == 2 and min(self.world_size) > 0,
+             "two positive lengths (W, H)"),
+        ]
+        for name in ("max_time", "tau", "agent_radius", "catch_radius", "flag_keepout",
+                     "max_speed", "tag_cooldown"):
+            checks.append((name, float(getattr(self, name)) > 0, "a positive number"))
+        checks.append(("max_score", int(self.max_score) >= 1, "an integer >= 1"))
+        for name, ok, what in checks:
+            if not ok:
+                raise ValueError(f"CTFConfig.{name}: {getattr(self, name)!r} must be {what}")
+
+    # ---- derived values -------------------------------------------------------------------------
+    @property
+    def n_agents(self) -> int:
+        """Agents per game, blue first then red."""
+        return 2 * self.team_size
+
+    @property
+    def width(self) -> float:
+        return self.world_size[0]
+
+    @property
+    def height(self) -> float:
+        return self.world_size[1]
+
+    @cached_property
+    def team_of(self) -> np.ndarray:
+        """(n_agents,) int team per agent: 0 = blue, 1 = red."""
+        return _readonly(np.repeat(np.arange(2), self.team_size))
+
+    @cached_property
+    def flag_home(self) -> np.ndarray:
+        """(2, 2) flag home per team; 2024 sides: blue defends the right half (7/8 W, H/2)."""
+        w, h = self.world_size
+        return _readonly(np.array([[7.0 / 8.0 * w, h / 2.0], [w / 8.0, h / 2.0]]))
+
+    @property
+    def scrimmage_x(self) -> float:
+        """The scrimmage line is the vertical x = W/2."""
+        return self.width / 2.0
+
+    @property
+    def step_dt(self) -> float:
+        """Game time one ``step()`` advances: sim_speedup motion updates of tau each."""
+        return self.tau * self.sim_speedup
+
+    @property
+    def action_speeds(self) -> Tuple[float, float]:
+        """(full, half) speed of the discrete actions: 1.5 / 0.75 in 2024, 1.0 / 0.5 x max for Heron."""
+        return float(self.max_speed), 0.5 * float(self.max_speed)
+
+    @property
+    def distance_bound(self) -> float:
+        """Upper bound of observed distances (2024-IRL): field diagonal + 10 m."""
+        return float(np.hypot(*self.world_size)) + 10.0
+
+    @property
+    def obs_dim(self) -> int:
+        """2024-IRL observation length: 20 own entries + 7 per other agent."""
+        return 20 + 7 * (self.n_agents - 1)
