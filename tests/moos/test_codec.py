@@ -1,0 +1,210 @@
+"""The codec against the spec's captured traffic byte for byte, round trips, and strict decoding."""
+import struct
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from moos_missions.moos.codec import (
+    BANNER, MOOSMsg, PacketReader, ProtocolError, decode_packet, encode_message, encode_packet,
+)
+
+
+def hexdump(text: str) -> bytes:
+    """Bytes from the spec's hex notation: hex pairs, "quoted ascii", `|` separators."""
+    out = bytearray()
+    for i, part in enumerate(text.split('"')):
+        if i % 2:
+            out += part.encode("ascii")
+        else:
+            out += bytes.fromhex(part.replace("|", " "))
+    return bytes(out)
+
+
+def f64(hex8: str) -> float:
+    return struct.unpack("<d", bytes.fromhex(hex8))[0]
+
+
+# moos_protocol.md §1.3, the handshake of client "probe_a" (82 bytes)
+HANDSHAKE = hexdump("""
+52 00 00 00  01 00 00 00  00
+49 00 00 00  ff ff ff ff  69  53
+00 00 00 00  00 00 00 00  00 00 00 00
+0c 00 00 00  61 73 79 6e 63 68 72 6f 6e 6f 75 73
+bf 9d c2 f7 a2 c7 da 41
+00 00 00 00 00 00 f0 bf  00 00 00 00 00 00 f0 bf
+07 00 00 00  70 72 6f 62 65 5f 61
+""")
+
+# §1.4, the Welcome for community "probecomm" on host "vm" (95 bytes)
+WELCOME = hexdump("""
+5f 00 00 00 01 00 00 00 00 | 56 00 00 00 ff ff ff ff 57 44 | 00 00 00 00 |
+0b 00 00 00 "hostname=vm" | 09 00 00 00 "probecomm" | 00 00 00 00 |
+00 3a 89 f8 a2 c7 da 41 | 00 00 00 80 86 d3 08 40 | 00 00 00 00 00 00 f0 bf | 0c 00 00 00 "asynchronous"
+""")
+
+# §2.3, a NULL reply (63 bytes); the capture leaves the DB's local time open, so we pick one
+NULL_DB_TIME = "00 00 00 a0 aa c7 da 41"
+NULL_REPLY = hexdump(f"""
+3f 00 00 00 01 00 00 00 00 | 36 00 00 00 ff ff ff ff 2e 44 | 00 00 00 00 00 00 00 00 00 00 00 00 00 00 00 00 |
+00 00 00 00 00 00 f0 bf | {NULL_DB_TIME} | 00 00 00 00 00 00 f0 bf | 00 00 00 00
+""")
+
+# §2.3, mail pushed to an async subscriber (82 bytes); sender time left open in the capture
+PUSH_TIME = "00 00 40 f9 a2 c7 da 41"
+PUSHED = hexdump(f"""
+52 00 00 00 01 00 00 00 00 | 49 00 00 00 00 00 00 00 4e 44 | 07 00 00 00 "probe_b" | 00 00 00 00 |
+09 00 00 00 "probecomm" | 03 00 00 00 "FOO" | {PUSH_TIME} | 00 00 00 00 00 00 0a 40 | 00 00 00 00 00 00 f0 bf | 00 00 00 00
+""")
+
+
+def test_banner_is_the_padded_protocol_string():
+    assert len(BANNER) == 32
+    assert BANNER.hex(" ") == ("45 4c 4b 53 20 43 41 4e 27 54 20 44 41 4e 43 45 20 32 2f 38 2f 31 30"
+                               + " 00" * 9)
+
+
+def test_handshake_capture_byte_for_byte():
+    assert len(HANDSHAKE) == 82
+    msg = MOOSMsg("i", "S", key="asynchronous", string="probe_a", time=f64("bf9dc2f7a2c7da41"))
+    assert encode_packet([msg]) == HANDSHAKE
+    (back,) = decode_packet(HANDSHAKE)
+    assert back == msg and back.text == "probe_a" and back.id == -1
+
+
+def test_welcome_capture_byte_for_byte():
+    assert len(WELCOME) == 95
+    msg = MOOSMsg("W", "D", double=f64("0000008086d30840"), string="asynchronous",
+                  time=f64("003a89f8a2c7da41"), src_aux="hostname=vm", community="probecomm")
+    assert encode_packet([msg]) == WELCOME
+    (back,) = decode_packet(WELCOME)
+    assert back.community == "probecomm" and back.src_aux == "hostname=vm"
+    assert back.double == pytest.approx(3.1033, abs=1e-4)
+
+
+def test_null_capture_byte_for_byte():
+    assert len(NULL_REPLY) == 63
+    msg = MOOSMsg(double=f64(NULL_DB_TIME.replace(" ", "")))
+    assert len(encode_message(msg)) == 54
+    assert encode_packet([msg]) == NULL_REPLY
+    (back,) = decode_packet(NULL_REPLY)
+    assert (back.msg_type, back.data_type, back.time, back.double2) == (".", "D", -1.0, -1.0)
+
+
+def test_pushed_mail_capture_byte_for_byte():
+    assert len(PUSHED) == 82
+    msg = MOOSMsg("N", "D", key="FOO", double=3.25, time=f64(PUSH_TIME.replace(" ", "")), id=0,
+                  src="probe_b", community="probecomm")
+    assert encode_packet([msg]) == PUSHED
+    assert decode_packet(PUSHED) == [msg]
+
+
+names = st.text(max_size=40)
+messages = st.builds(
+    MOOSMsg,
+    msg_type=st.sampled_from("NRU*/QT.WKiC"),
+    data_type=st.sampled_from("DSB"),
+    key=names, double=st.floats(allow_nan=False), string=st.binary(max_size=300),
+    time=st.floats(allow_nan=False), double2=st.floats(allow_nan=False),
+    id=st.integers(-2 ** 31, 2 ** 31 - 1), src=names, src_aux=names, community=names,
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(messages, min_size=1, max_size=6))
+def test_packet_round_trip(msgs):
+    pkt = encode_packet(msgs)
+    assert decode_packet(pkt) == msgs
+    assert encode_packet(decode_packet(pkt)) == pkt
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.lists(messages, min_size=1, max_size=3), min_size=1, max_size=5),
+       st.lists(st.integers(1, 200), min_size=1, max_size=20))
+def test_reader_reassembles_any_split(packets, cuts):
+    stream = b"".join(encode_packet(p) for p in packets)
+    reader, got, pos = PacketReader(), [], 0
+    for cut in cuts * (len(stream) // max(1, sum(cuts)) + 1):
+        got += reader.feed(stream[pos:pos + cut])
+        pos += cut
+        if pos >= len(stream):
+            break
+    got += reader.feed(stream[pos:])
+    assert got == packets and reader.pending == 0
+
+
+def test_binary_payload_survives_and_text_is_strict():
+    (msg,) = decode_packet(encode_packet([MOOSMsg("N", "B", key="X", string=b"\xff\x00\x01")]))
+    assert msg.string == b"\xff\x00\x01" and msg.is_binary() and msg.is_string()
+    with pytest.raises(UnicodeDecodeError):
+        msg.text
+
+
+def test_truncated_packets_are_rejected_at_every_cut():
+    for cut in range(len(PUSHED)):
+        with pytest.raises(ProtocolError):
+            decode_packet(PUSHED[:cut])
+
+
+@pytest.mark.parametrize("offset,value,needle", [
+    (0, 0, "below"), (0, -100, "below"), (0, 2 ** 30, "exceeds"),  # packet length
+    (4, 2, "message 2 of 2"), (4, -1, "declares -1 messages"),  # message count
+    (9, 20, "declares length 20"), (9, 1000, "declares length 1000"),  # message length
+    (19, -1, "src length -1"), (19, 0x7FFFFFF0, "src length"),  # string lengths
+    (78, 5, "string value length 5"),
+])
+def test_bogus_fields_raise(offset, value, needle):
+    bad = bytearray(PUSHED)
+    struct.pack_into("<i", bad, offset, value)
+    with pytest.raises(ProtocolError, match=needle):
+        decode_packet(bytes(bad))
+
+
+def test_error_keeps_messages_decoded_before_the_fault():
+    good = MOOSMsg("N", "S", key="A", string="kept")
+    pkt = bytearray(encode_packet([good, good]))
+    struct.pack_into("<i", pkt, 4, 3)  # claims 3, holds 2
+    with pytest.raises(ProtocolError, match="message 3 of 3") as info:
+        decode_packet(bytes(pkt))
+    assert info.value.messages == [good, good]
+
+
+def test_stray_bytes_and_lengths_that_disagree():
+    pkt = bytearray(encode_packet([MOOSMsg()]) + b"\0\0")
+    struct.pack_into("<i", pkt, 0, len(pkt))
+    with pytest.raises(ProtocolError, match="2 stray bytes"):
+        decode_packet(bytes(pkt))
+    with pytest.raises(ProtocolError, match="declares 63 bytes but 64"):
+        decode_packet(encode_packet([MOOSMsg()]) + b"\0")
+
+
+def test_reader_skips_a_bad_packet_and_keeps_the_good_ones():
+    good = encode_packet([MOOSMsg("N", "D", key="A", double=1.0)])
+    bad = bytearray(good)
+    struct.pack_into("<i", bad, 9 + 10, 99)  # src length beyond the message
+    reader = PacketReader()
+    with pytest.raises(ProtocolError) as info:
+        reader.feed(good + bytes(bad) + good)
+    assert len(info.value.packets) == 1
+    assert reader.feed(b"") == [decode_packet(good)]
+
+
+def test_reader_breaks_on_a_bogus_length_and_says_why():
+    reader = PacketReader(max_packet=1000)
+    with pytest.raises(ProtocolError, match="exceeds the 1000-byte limit"):
+        reader.feed(struct.pack("<i", 5000) + b"x" * 20)
+    with pytest.raises(ProtocolError, match="earlier error"):
+        reader.feed(b"")
+    with pytest.raises(ProtocolError, match="below"):
+        PacketReader().feed(struct.pack("<i", 4))
+
+
+def test_empty_packet_and_bad_type_chars_are_refused():
+    with pytest.raises(ProtocolError, match="empty"):
+        encode_packet([])
+    with pytest.raises(ProtocolError, match="msg_type"):
+        encode_message(MOOSMsg("NN"))
+    with pytest.raises(ProtocolError, match="data_type"):
+        encode_message(MOOSMsg("N", "€"))
+    # a zero-message packet is well formed on read (the DB decides what to do with it)
+    assert decode_packet(struct.pack("<iiB", 9, 0, 0)) == []
