@@ -1,0 +1,69 @@
+"""The policy interface the simulator tools drive, and ``make_policy`` to build one from a short spec.
+
+A policy drives one agent slot in every one of ``n_games`` games: it maps that agent's unnormalized
+observations (n_games, obs_dim) to ACTION_MAP indices (n_games,). Per-game memory is forgotten with
+``reset(games)`` when the engine resets those games.
+"""
+from typing import Optional, Protocol, runtime_checkable
+
+import numpy as np
+
+from splash.ctf.actions import N_ACTIONS, NOOP
+from splash.ctf.config import CTFConfig
+from splash.ctf.heuristics import MODES, BaseAttacker, BaseDefender, HeuristicCTFAgent
+
+HEURISTICS = {"heuristic": HeuristicCTFAgent, "attacker": BaseAttacker, "defender": BaseDefender}
+SPECS = tuple(f"{kind}:{mode}" for kind in HEURISTICS for mode in MODES) + ("noop", "random")
+
+
+@runtime_checkable
+class Policy(Protocol):
+    def reset(self, games: Optional[np.ndarray] = None) -> None:
+        """Forget per-game memory of all games, or of the masked / indexed ones."""
+
+    def act(self, raw_obs: np.ndarray) -> np.ndarray:
+        """(n_games, obs_dim) unnormalized observations -> (n_games,) int ACTION_MAP indices."""
+
+
+class NoopPolicy:
+    """Always action 16 (speed 0): the idle opponent of the reference scenarios."""
+
+    def __init__(self, n_games: int):
+        self.n_games = n_games
+
+    def reset(self, games: Optional[np.ndarray] = None) -> None:
+        """No memory to forget."""
+
+    def act(self, raw_obs: np.ndarray) -> np.ndarray:
+        return np.full(len(raw_obs), NOOP, dtype=np.intp)
+
+
+class RandomPolicy:
+    """Uniform over the 17 discrete actions, from its own seeded generator."""
+
+    def __init__(self, n_games: int, seed: int = 0):
+        self.n_games = n_games
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, games: Optional[np.ndarray] = None) -> None:
+        """No memory to forget."""
+
+    def act(self, raw_obs: np.ndarray) -> np.ndarray:
+        return self.rng.integers(0, N_ACTIONS, size=len(raw_obs)).astype(np.intp)
+
+
+def make_policy(spec: str, cfg: CTFConfig, agent: int, n_games: int, seed: int) -> Policy:
+    """Build a policy from ``spec`` (one of ``SPECS``, e.g. "heuristic:hard", "defender:easy", "noop").
+
+    Each agent slot gets its own random stream derived from (seed, agent), so two agents given the
+    same seed still act independently, and a run is reproducible from its seed.
+    """
+    agent_seed = int(np.random.SeedSequence([int(seed), int(agent)]).generate_state(1)[0])
+    kind, _, mode = spec.strip().partition(":")
+    if kind == "noop" and not mode:
+        return NoopPolicy(n_games)
+    if kind == "random" and not mode:
+        return RandomPolicy(n_games, agent_seed)
+    if kind in HEURISTICS and mode in MODES:
+        return HEURISTICS[kind](cfg, agent, n_games, mode=mode, seed=agent_seed)
+    raise ValueError(f"unknown policy spec {spec!r}; expected one of: {', '.join(SPECS)}")
