@@ -237,6 +237,11 @@ class PacketReader:
         self._broken: Optional[str] = None
 
     @property
+    def broken(self) -> Optional[str]:
+        """Why the stream can no longer be framed, or None while it is healthy."""
+        return self._broken
+
+    @property
     def pending(self) -> int:
         """Bytes received but not yet part of a complete packet."""
         return len(self._buf)
