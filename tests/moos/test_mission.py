@@ -181,3 +181,30 @@ def test_bad_number_names_line():
                                             ("yes", False)])
 def test_moos_bool(value, expected):
     assert moos_bool(value) is expected
+
+
+def test_cli_show_real_mission_block():
+    from click.testing import CliRunner
+
+    from moos_missions.moos.cli import moos
+
+    path = next(p for p in REAL_MISSIONS if "M1_HELM" in p.name)
+    result = CliRunner().invoke(moos, ["mission", "show", str(path), "--app", "uTimerScript",
+                                       "--compact", "--strict"])
+    assert result.exit_code == 0, result.output
+    assert "  event = var=DEPLOY,val=true,time=2" in result.output
+    missing = CliRunner().invoke(moos, ["mission", "show", str(path), "--app", "pNope"])
+    assert missing.exit_code != 0 and "no ProcessConfig = pNope" in missing.output
+
+
+def test_cli_show_strict_reports_problems(tmp_path):
+    from click.testing import CliRunner
+
+    from moos_missions.moos.cli import moos
+
+    path = tmp_path / "broken.moos"
+    path.write_text("A = 1\nProcessConfig = x\n{\n k = v\n")
+    result = CliRunner().invoke(moos, ["mission", "show", str(path), "--strict"])
+    assert result.exit_code == 1
+    assert "broken.moos:2: ProcessConfig = x is never closed" in result.output
+    assert "  k = v" in result.output  # the good part is still shown
