@@ -112,7 +112,7 @@ class AsyncClient:
         self._sock: Optional[socket.socket] = None
         self._connected = threading.Event()
         self._link_down = threading.Event()
-        self._settled = threading.Event()  # connected once, or given up (poison, close)
+        self._given_up = threading.Event()  # poisoned or closed: no connection will come
         self._stop = threading.Event()
         self._writer: Optional[threading.Thread] = None
         self._reader: Optional[threading.Thread] = None
@@ -140,7 +140,7 @@ class AsyncClient:
         self.host, self.port, self.name = host, int(port), name
         self.poison_reason = None
         self._stop.clear()
-        self._settled.clear()
+        self._given_up.clear()
         if self.on_connect is None:
             log.warning("client %r has no on-connect callback: nothing will be registered", name)
         self._writer = threading.Thread(target=self._writer_main, name=f"moos-writer-{name}",
@@ -153,9 +153,9 @@ class AsyncClient:
         deadline = _time.monotonic() + timeout
         while not self._connected.is_set():
             left = deadline - _time.monotonic()
-            if left <= 0 or self._settled.is_set():
+            if left <= 0 or self._given_up.is_set():
                 break
-            self._settled.wait(min(left, 0.1))
+            self._given_up.wait(min(left, 0.1))
         return self._connected.is_set()
 
     def close(self, nice: bool = True, timeout: float = 2.0) -> bool:
@@ -166,7 +166,7 @@ class AsyncClient:
         self._nice_close = nice
         with self._work:
             self._stop.set()
-            self._settled.set()
+            self._given_up.set()
             self._work.notify_all()
         if writer is not threading.current_thread():
             writer.join(timeout)
@@ -296,7 +296,7 @@ class AsyncClient:
             reader = self._connect()
             if reader is None:
                 if self.poison_reason is not None:
-                    self._settled.set()
+                    self._given_up.set()
                     return  # MOOS never retries after Poison
                 self._stop.wait(RECONNECT_PAUSE)
                 continue
@@ -374,7 +374,6 @@ class AsyncClient:
         assert sock is not None
         self._link_down.clear()
         self._connected.set()
-        self._settled.set()
         self._reader = threading.Thread(target=self._reader_main, args=(sock, reader),
                                         name=f"moos-reader-{self.name}", daemon=True)
         self._reader.start()
@@ -421,11 +420,9 @@ class AsyncClient:
     def _hang_up(self, sock: socket.socket) -> None:
         """Tear the session down: the reader ends, registrations are forgotten (as MOOS does)."""
         with self._work:
-            self._connected.clear()
-            self._link_down.set()
+            self._mark_down()
             lost = len(self._outbox)
             self._outbox.clear()
-            self._work.notify_all()
         if lost:
             self.dropped_outbox += lost
             log.warning("%s: %d queued messages were not sent before the link went down",
@@ -438,7 +435,6 @@ class AsyncClient:
         if self._reader is not None and self._reader is not threading.current_thread():
             self._reader.join(2.0)
         self._sock = None
-        self.registered.clear()
         if self.on_disconnect is not None:
             _safe_call("on-disconnect", self.on_disconnect)
 
@@ -467,9 +463,14 @@ class AsyncClient:
             if not self._link_down.is_set() and not self._stop.is_set():
                 log.warning("%s: lost the DB while reading: %s", self.name, exc)
         with self._work:
-            self._link_down.set()
-            self._connected.clear()
-            self._work.notify_all()
+            self._mark_down()
+
+    def _mark_down(self) -> None:
+        """Under the lock: the link is gone, and with it our registrations (as in MOOS)."""
+        self._link_down.set()
+        self._connected.clear()
+        self.registered.clear()
+        self._work.notify_all()
 
     def _handle_packet(self, msgs: List[MOOSMsg]) -> None:
         rx = moostime.local_time()
