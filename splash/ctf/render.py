@@ -147,6 +147,16 @@ def figure_to_rgb(fig: Figure) -> np.ndarray:
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
+def check_animation_path(path: str) -> str:
+    """The animation format of ``path`` (".gif" or ".mp4"); ValueError when it can't be written here."""
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in (".gif", ".mp4"):
+        raise ValueError(f"{path}: animation must be .gif or .mp4, not {ext or 'no extension'!r}")
+    if ext == ".mp4" and not animation.writers.is_available("ffmpeg"):
+        raise ValueError(f"{path}: MP4 needs ffmpeg on the PATH; write a .gif instead")
+    return ext
+
+
 def animate_game(trace: Trace, path: str, game: int = 0, fps: int = 10,
                  seconds_per_frame: float = 2.0, trail_s: float = 30.0, dpi: int = 80,
                  progress: bool = False) -> int:
@@ -156,15 +166,10 @@ def animate_game(trace: Trace, path: str, game: int = 0, fps: int = 10,
     One frame every ``seconds_per_frame`` of game time; each agent shows the last ``trail_s`` of track.
     Drawing costs ~0.1 s a frame, hence the optional progress bar (stderr).
     """
-    ext = os.path.splitext(path)[1].lower()
-    if ext == ".gif":
+    if check_animation_path(path) == ".gif":
         writer: animation.AbstractMovieWriter = animation.PillowWriter(fps=fps)
-    elif ext == ".mp4":
-        if not animation.writers.is_available("ffmpeg"):
-            raise ValueError(f"{path}: MP4 needs ffmpeg on the PATH; write a .gif instead")
-        writer = animation.FFMpegWriter(fps=fps)
     else:
-        raise ValueError(f"{path}: animation must be .gif or .mp4, not {ext or 'no extension'!r}")
+        writer = animation.FFMpegWriter(fps=fps)
     cfg = trace.config
     n = trace.length(game)
     dt = float(trace.time[1, game] - trace.time[0, game]) if n > 1 else cfg.step_dt

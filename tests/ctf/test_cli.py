@@ -1,0 +1,90 @@
+"""`splash sim play` and `splash sim plot` through the real root program."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+from click.testing import CliRunner
+
+from splash.cli import main
+from splash.ctf import CTFConfig
+from splash.ctf.match import run_match
+from splash.ctf.trace import Trace
+
+SHORT = ["--max-time", "30", "--no-progress"]
+
+
+def _play(*args):
+    return CliRunner().invoke(main, ["sim", "play", *args])
+
+
+def test_json_is_the_match_summary():
+    res = _play("--blue", "heuristic:hard", "--red", "attacker:easy,defender:easy", "--games", "3",
+                "--seed", "2", "--json", *SHORT)
+    assert res.exit_code == 0, res.output
+    got = json.loads(res.stdout)
+    direct = run_match(CTFConfig(max_time=30.0), ["heuristic:hard"] * 2,
+                       ["attacker:easy", "defender:easy"], n_games=3, seed=2).summary()
+    assert got == direct
+    assert got["games"] == 3 and got["wins"] + got["losses"] + got["draws"] == 3
+    assert set(got["red"]) >= {"captures", "grabs", "tags"}
+
+
+def test_table_lists_both_teams_and_draws():
+    res = _play("--games", "2", *SHORT)
+    assert res.exit_code == 0, res.output
+    lines = res.stdout.splitlines()
+    assert lines[1].split()[:5] == ["team", "wins", "captures", "grabs", "tags"]
+    assert lines[2].startswith("blue") and lines[3].startswith("red") and lines[4].startswith("draws")
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--red", "attacker:easy,defender:brutal"], ["--red", "'defender:brutal'"]),
+    (["--blue", "heuristic:hard,noop,noop"], ["--blue", "3 policies"]),
+    (["--blue", "wizard"], ["--blue", "'wizard'"]),
+    (["--animate", "game.avi"], ["--animate", ".gif or .mp4"]),
+    (["--profile", "pyq2025"], ["--profile"]),
+])
+def test_bad_options_are_click_errors_naming_the_entry(args, words):
+    res = _play(*args, *SHORT)
+    assert res.exit_code == 2
+    for word in words:
+        assert word in res.output
+
+
+def test_plot_trace_and_replot(tmp_path):
+    png, npz, again = tmp_path / "g.png", tmp_path / "g.npz", tmp_path / "again.png"
+    res = _play("--plot", str(png), "--save-trace", str(npz), "--json", *SHORT)
+    assert res.exit_code == 0, res.output
+    json.loads(res.stdout)                       # "wrote ..." lines went to stderr
+    assert png.stat().st_size > 10_000
+    assert Trace.load(str(npz)).n_steps == 301
+    res = CliRunner().invoke(main, ["sim", "plot", str(npz), str(again)])
+    assert res.exit_code == 0, res.output
+    assert again.stat().st_size > 10_000
+
+
+def test_plot_of_a_bad_trace_file_names_it(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    res = CliRunner().invoke(main, ["sim", "plot", str(bad), str(tmp_path / "x.png")])
+    assert res.exit_code != 0 and "bad.npz" in res.output
+
+
+def test_help_explains_the_options():
+    res = CliRunner().invoke(main, ["sim", "play", "--help"])
+    assert res.exit_code == 0
+    for opt in ("--blue", "--red", "--games", "--max-time", "--max-score", "--profile", "--plot",
+                "--animate", "--json"):
+        assert opt in res.output
+
+
+@pytest.mark.slow
+def test_installed_program_prints_one_json_object_and_progress_on_stderr(tmp_path):
+    exe = os.path.join(os.path.dirname(sys.executable), "splash")
+    proc = subprocess.run([exe, "sim", "play", "--games", "2", "--max-time", "20", "--json"],
+                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["games"] == 2
+    assert len(proc.stdout.strip().splitlines()) == 1

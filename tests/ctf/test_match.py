@@ -1,0 +1,149 @@
+"""Matches: policy specs per side, vectorized games that don't leak into each other, totals, traces."""
+import json
+
+import numpy as np
+import pytest
+
+from splash.ctf import CTFConfig
+from splash.ctf.match import format_result, run_match, side_specs, team_policies
+from splash.ctf.trace import FIELDS, Trace, trace_events
+
+
+def test_one_spec_serves_the_whole_team():
+    assert side_specs("heuristic:hard", 3) == ["heuristic:hard"] * 3
+
+
+def test_specs_per_agent_are_kept_in_order():
+    assert side_specs("attacker:easy, defender:easy", 2, "red") == ["attacker:easy", "defender:easy"]
+
+
+@pytest.mark.parametrize("text, words", [
+    ("attacker:easy,defender:easy,noop", ["red", "3 policies", "team of 2"]),
+    ("attacker:easy,,noop", ["red", "empty policy entry"]),
+])
+def test_wrong_spec_lists_are_refused_with_the_side_named(text, words):
+    with pytest.raises(ValueError) as err:
+        side_specs(text, 2, "red")
+    for word in words:
+        assert word in str(err.value)
+
+
+def test_unknown_policy_names_side_entry_and_agent():
+    cfg = CTFConfig()
+    with pytest.raises(ValueError) as err:
+        team_policies(cfg, 1, ["attacker:easy", "defender:brutal"], 1, 0)
+    msg = str(err.value)
+    assert "red" in msg and "'defender:brutal'" in msg and "agent 3" in msg
+
+
+def _short(max_time=40.0, **kw):
+    return CTFConfig(max_time=max_time, **kw)
+
+
+def test_result_counts_add_up_and_summary_is_json():
+    res = run_match(_short(), ["heuristic:hard"] * 2, ["heuristic:medium"] * 2, n_games=6, seed=3)
+    assert res.games == 6
+    assert res.wins + res.losses + res.draws == 6
+    summary = json.loads(json.dumps(res.summary()))
+    for team, name in enumerate(("blue", "red")):
+        for key in ("captures", "grabs", "tags"):
+            assert summary[name][key] == int(getattr(res, key)[:, team].sum())
+    assert summary["wins"] == int((res.winner == 0).sum())
+    assert np.allclose(res.end_time, 40.0)
+    assert "draws" in format_result(res)
+
+
+def test_same_seed_same_match_other_seed_other_randomness():
+    args = (_short(25.0), ["random"] * 2, ["heuristic:medium"] * 2)
+    a = run_match(*args, n_games=4, seed=11)
+    b = run_match(*args, n_games=4, seed=11)
+    for key in ("captures", "grabs", "tags", "winner"):
+        assert np.array_equal(getattr(a, key), getattr(b, key))
+    a_tr = run_match(*args, n_games=2, seed=11, trace_game=0).trace
+    c_tr = run_match(*args, n_games=2, seed=12, trace_game=0).trace
+    assert not np.array_equal(a_tr.pos, c_tr.pos)
+
+
+def test_games_of_a_batch_do_not_influence_each_other():
+    # deterministic policies: every game of the batch must equal the same game played alone
+    cfg = _short(60.0)
+    blue, red = ["attacker:easy"] * 2, ["defender:easy"] * 2
+    batch = run_match(cfg, blue, red, n_games=3, seed=0, trace_game=2)
+    alone = run_match(cfg, blue, red, n_games=1, seed=0, trace_game=0)
+    assert np.array_equal(batch.trace.pos, alone.trace.pos)
+    assert np.array_equal(batch.captures[2], alone.captures[0])
+
+
+def test_max_score_ends_a_game_early_and_the_trace_shows_it():
+    # hard attackers steer round an idle red team: the first capture wins at max_score 1
+    cfg = CTFConfig(max_time=200.0, max_score=1)
+    res = run_match(cfg, ["attacker:hard"] * 2, ["noop"] * 2, n_games=2, seed=0, trace_game=1)
+    assert res.wins == 2 and res.losses == 0
+    assert np.array_equal(res.captures[:, 0], [1, 1])
+    assert (res.end_time < 200.0).all()
+    tr = res.trace
+    end = tr.length(0)
+    assert tr.done[end - 1, 0] and not tr.done[end - 2, 0]
+    assert tr.time[end - 1, 0] == pytest.approx(res.end_time[1])
+    kinds = [e["kind"] for e in trace_events(tr)]
+    assert kinds.count("grab") == res.grabs[1, 0] and kinds.count("capture") == 1
+    cap = [e for e in trace_events(tr) if e["kind"] == "capture"][0]
+    grab = [e for e in trace_events(tr) if e["kind"] == "grab"][-1]
+    assert cap["agent"] == grab["agent"] and cap["team"] == 0
+    # the capture happens on crossing the scrimmage line (pre-move side, ctf.md §1.8)
+    assert abs(cap["x"] - cfg.scrimmage_x) < 1.0
+
+
+def test_bad_match_arguments_are_named():
+    with pytest.raises(ValueError, match="n_games"):
+        run_match(_short(), ["noop"] * 2, ["noop"] * 2, n_games=0)
+    with pytest.raises(ValueError, match="trace_game"):
+        run_match(_short(), ["noop"] * 2, ["noop"] * 2, n_games=2, trace_game=2)
+
+
+# ---- trace files ---------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def trace():
+    res = run_match(CTFConfig(max_time=30.0), ["heuristic:hard"] * 2, ["attacker:medium"] * 2,
+                    n_games=2, seed=5, trace_game=0)
+    return res.trace
+
+
+def test_trace_has_one_snapshot_at_reset_and_one_per_step(trace):
+    assert trace.n_steps == 301 and trace.n_games == 1
+    assert trace.time[0, 0] == 0.0 and trace.time[-1, 0] == pytest.approx(30.0)
+    assert trace.pos.shape == (301, 1, 4, 2)
+
+
+def test_trace_file_round_trip_is_exact(tmp_path, trace):
+    path = tmp_path / "game.npz"
+    trace.save(str(path))
+    back = Trace.load(str(path))
+    assert back.config == trace.config
+    for name in FIELDS:
+        assert np.array_equal(back.arrays[name], trace.arrays[name]), name
+    with np.load(path, allow_pickle=False) as data:   # plain arrays only
+        assert all(data[k].dtype != object for k in data.files)
+
+
+def test_trace_file_errors_name_file_and_field(tmp_path, trace):
+    path = tmp_path / "bad.npz"
+    arrays = dict(trace.arrays)
+    arrays["pos"] = arrays["pos"][:, :, :3]
+    meta = json.dumps({"trace_version": 1, "config": {"team_size": 2}})
+    np.savez(path, meta=np.array(meta), games=trace.games, **arrays)
+    with pytest.raises(ValueError) as err:
+        Trace.load(str(path))
+    assert str(path) in str(err.value) and "'pos'" in str(err.value)
+
+    np.savez(path, meta=np.array(json.dumps({"trace_version": 99})), games=trace.games, **trace.arrays)
+    with pytest.raises(ValueError, match="trace_version 99"):
+        Trace.load(str(path))
+    del arrays["done"]
+    np.savez(path, meta=np.array(meta), games=trace.games, **arrays)
+    with pytest.raises(ValueError, match="missing field"):
+        Trace.load(str(path))
+    np.savez(path, x=np.zeros(2))
+    with pytest.raises(ValueError, match="not a trace file"):
+        Trace.load(str(path))
