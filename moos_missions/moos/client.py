@@ -168,8 +168,13 @@ class AsyncClient:
             self._stop.set()
             self._given_up.set()
             self._work.notify_all()
+        if not nice:
+            self._abort_socket()
         if writer is not threading.current_thread():
             writer.join(timeout)
+            if writer.is_alive():  # stuck sending to a DB that stopped reading
+                self._abort_socket()
+                writer.join(timeout)
         with self._lock:
             queues = list(self._queues.values())
             self._queues.clear()
@@ -180,6 +185,14 @@ class AsyncClient:
             q.stop()
         self._writer = None
         return True
+
+    def _abort_socket(self) -> None:
+        sock = self._sock
+        if sock is not None:
+            try:
+                sock.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
 
     # ---- posting ---------------------------------------------------------------------------
 
@@ -427,10 +440,7 @@ class AsyncClient:
             self.dropped_outbox += lost
             log.warning("%s: %d queued messages were not sent before the link went down",
                         self.name, lost)
-        try:
-            sock.shutdown(socket.SHUT_RDWR)
-        except OSError:
-            pass
+        self._abort_socket()
         sock.close()
         if self._reader is not None and self._reader is not threading.current_thread():
             self._reader.join(2.0)

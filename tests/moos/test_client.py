@@ -9,6 +9,7 @@ import pytest
 from moos_missions.moos import codec, moostime
 from moos_missions.moos.client import AsyncClient
 from moos_missions.moos.codec import MOOSMsg, PacketReader
+from moos_missions.moos.db import MOOSDB
 from tests.moos.test_codec import PUSHED, WELCOME
 
 
@@ -20,6 +21,14 @@ def clean_clock():
     yield
     moostime.set_time_warp(1.0)
     moostime.set_skew(0.0)
+
+
+@pytest.fixture
+def db():
+    """A real MOOSDB (ours) on a free loopback port; yields the port."""
+    server = MOOSDB(port=0, community="probe")
+    with server.running_in_thread() as port:
+        yield port
 
 
 class ScriptedPeer:
@@ -196,3 +205,106 @@ def test_a_raising_callback_is_logged_and_the_client_carries_on(peer_client, cap
         time.sleep(0.01)
     assert len(calls) == 2 and "on-mail callback raised" in caplog.text
     assert client.connected and len(client.fetch()) == 2
+
+
+def _payload(i: int) -> bytes:
+    return bytes([i % 256]) * 2 ** 20
+
+
+def test_full_outbox_refuses_or_blocks_and_never_drops(peer_client):
+    peer, client = peer_client()  # the peer stops reading after the handshake
+    assert client.wait_until_connected(2.0)
+    client.outbox_limit = 4
+    accepted, deadline = 0, time.monotonic() + 5
+    while time.monotonic() < deadline:  # 1 MB each: the socket buffers fill, then the outbox
+        if client.post(MOOSMsg("N", "B", key="BIG", string=_payload(accepted))):
+            accepted += 1
+        else:
+            time.sleep(0.2)
+            if client.unsent == 4:  # still full: the writer is stuck in send
+                break
+    else:
+        pytest.fail("the outbox never filled")
+    t0 = time.monotonic()
+    assert client.post(MOOSMsg("N", "D", key="LATE", double=1.0)) is False  # "reject": at once
+    assert time.monotonic() - t0 < 0.1
+    client.outbox_policy, client.outbox_block_timeout = "block", 0.3
+    t0 = time.monotonic()
+    assert client.post(MOOSMsg("N", "D", key="LATE", double=1.0)) is False
+    assert time.monotonic() - t0 >= 0.3
+    # the peer reads again: every accepted message arrives, in order, intact
+    client.outbox_block_timeout = 5.0
+    drain = threading.Thread(target=peer.read_until, args=(
+        lambda p: any(m.key == "AFTER" for m in p), 10.0))
+    drain.start()
+    assert client.post(MOOSMsg("N", "D", key="AFTER", double=2.0)) is True  # blocks, then fits
+    drain.join()
+    big = [m for p in peer.packets for m in p if m.key == "BIG"]
+    assert [m.id for m in big] == list(range(accepted))
+    assert all(m.string == _payload(m.id) for m in big)
+    assert client.dropped_outbox == 0 and "LATE" not in [m.key for p in peer.packets for m in p]
+
+
+def _engine(port: int, name: str, register=()) -> AsyncClient:
+    client = AsyncClient()
+    client.on_connect = lambda: all(client.post(MOOSMsg("R", "D", key=k, double=0.0))
+                                    for k in register)
+    client.run("127.0.0.1", port, name)
+    assert client.wait_until_connected(2.0)
+    return client
+
+
+def test_nice_close_flushes_the_outbox(db):
+    sub = _engine(db, "sub", register=["FLUSH"])
+    pub = _engine(db, "pub")
+    try:
+        time.sleep(0.15)
+        for i in range(300):
+            assert pub.post(MOOSMsg("N", "D", key="FLUSH", double=float(i)))
+        pub.close(nice=True)
+        deadline, got = time.monotonic() + 3, []
+        while len(got) < 300 and time.monotonic() < deadline:
+            got += sub.fetch()
+            time.sleep(0.01)
+        assert [m.double for m in got] == [float(i) for i in range(300)]
+    finally:
+        sub.close()
+        pub.close()
+
+
+def test_overfull_inbox_keeps_the_newest_and_says_so(db, caplog):
+    sub = _engine(db, "sub", register=["FLOOD"])
+    sub.inbox_limit = 10
+    pub = _engine(db, "pub")
+    try:
+        time.sleep(0.15)
+        for i in range(30):
+            pub.post(MOOSMsg("N", "D", key="FLOOD", double=float(i)))
+        deadline = time.monotonic() + 3
+        while sub.dropped_inbox < 20 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert sub.unread == 10 and sub.dropped_inbox == 20
+        assert [m.double for m in sub.fetch()] == [float(i) for i in range(20, 30)]
+        assert "discarded the" in caplog.text
+    finally:
+        sub.close()
+        pub.close()
+
+
+def test_mail_survives_a_lost_link_and_the_client_reconnects(db):
+    sub = _engine(db, "sub", register=["KEEP"])
+    pub = _engine(db, "pub")
+    try:
+        time.sleep(0.15)
+        pub.post(MOOSMsg("N", "D", key="KEEP", double=1.0))
+        deadline = time.monotonic() + 3
+        while not sub.unread and time.monotonic() < deadline:
+            time.sleep(0.01)
+        sub._sock.shutdown(socket.SHUT_RDWR)  # the link dies under the client
+        while sub.connected and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert [m.double for m in sub.fetch()] == [1.0]
+        assert sub.wait_until_connected(3.0)  # and it comes back by itself
+    finally:
+        sub.close()
+        pub.close()

@@ -9,7 +9,7 @@ import pytest
 
 from moos_missions.moos import pymoos as ours
 from moos_missions.moos.db import MOOSDB
-from tests.moos.test_client import clean_clock  # noqa: F401 - autouse fixture
+from tests.moos.test_client import clean_clock, db  # noqa: F401 - fixtures
 
 TIMEOUT = 3.0
 
@@ -25,13 +25,6 @@ def pm(request):
 def ours_only(pm) -> None:
     if pm is not ours:
         pytest.skip("an extension of our drop-in; pymoos 2021.1 lacks it")
-
-
-@pytest.fixture
-def db():
-    server = MOOSDB(port=0, community="probe")
-    with server.running_in_thread() as port:
-        yield port
 
 
 class Mailbox:
