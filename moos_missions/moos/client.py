@@ -170,7 +170,7 @@ class AsyncClient:
             self._work.notify_all()
         if not nice:
             self._abort_socket()
-        if writer is not threading.current_thread():
+        if threading.current_thread() not in (writer, self._reader):  # not from a callback
             writer.join(timeout)
             if writer.is_alive():  # stuck sending to a DB that stopped reading
                 self._abort_socket()

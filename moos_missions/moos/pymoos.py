@@ -165,6 +165,12 @@ class comms:  # noqa: N801 - pymoos' name
     def __init__(self) -> None:
         self._client = AsyncClient()
 
+    def __del__(self) -> None:
+        # as pymoos' destructor: a forgotten comms must not keep its name taken at the DB
+        client = getattr(self, "_client", None)
+        if client is not None and client.running:
+            client.close(nice=False, timeout=0.5)
+
     # ---- connection ------------------------------------------------------------------------
 
     def run(self, server: str, port: int, name: str) -> bool:

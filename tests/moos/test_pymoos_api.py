@@ -334,3 +334,24 @@ def test_raising_callbacks_are_logged_not_fatal(pm, connect, caplog):
         sub.close()
     for what in ("on-connect", "on-mail", "active queue 'q'"):
         assert f"{what} callback raised" in caplog.text
+
+
+def test_close_from_a_callback_and_a_forgotten_comms_frees_its_name(pm, db, connect):
+    ours_only(pm)
+    sub, _ = connect("selfcloser", register=["STOP"])
+    closed = []
+    sub.set_on_mail_callback(lambda: closed.append(sub.close()))
+    pub, _ = connect("pub")
+    settle()
+    t0 = time.monotonic()
+    pub.notify("STOP", 1.0)
+    while not closed and time.monotonic() - t0 < TIMEOUT:
+        time.sleep(0.01)
+    assert closed == [True] and time.monotonic() - t0 < 1.0
+    forgotten = pm.comms()
+    forgotten.set_on_connect_callback(lambda: True)
+    forgotten.run("127.0.0.1", db, "ghost")
+    assert forgotten.wait_until_connected(2000)
+    del forgotten  # pymoos' destructor closes; so does ours
+    again, _ = connect("ghost", wait=False)
+    assert again.wait_until_connected(2000)
