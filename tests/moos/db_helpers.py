@@ -11,13 +11,19 @@ class RawClient:
     """One TCP connection to a MOOSDB on 127.0.0.1, optionally handshaken."""
 
     def __init__(self, port: int, name: Optional[str] = "raw", is_async: bool = True,
-                 client_time: Optional[float] = None, banner: bytes = BANNER) -> None:
+                 client_time: Optional[float] = None, banner: bytes = BANNER,
+                 banner_split: int = 0, banner_pause: float = 0.0) -> None:
         self.name = name
         self.sock = socket.create_connection(("127.0.0.1", port), timeout=5)
         self.reader = PacketReader()
         self.welcome: Optional[MOOSMsg] = None
         self.closed = False
+        self._backlog: List[List[MOOSMsg]] = []  # packets read past a sync() point
         if name is not None:
+            if banner_split:  # the banner in two TCP segments, ``banner_pause`` s apart
+                self.sock.sendall(banner[:banner_split])
+                time.sleep(banner_pause)
+                banner = banner[banner_split:]
             self.sock.sendall(banner)
             key = "asynchronous" if is_async else ""
             self.send(MOOSMsg("i", "S", key, string=name,
@@ -74,16 +80,19 @@ class RawClient:
         self.request("VAR_SUMMARY")
         got: List[MOOSMsg] = []
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            for msg in self.mail(timeout=0.1):
-                if msg.key == "VAR_SUMMARY" and msg.id == -2:
-                    return got
-                got.append(msg)
+        while time.monotonic() < deadline and not self.closed:
+            packets = self.packets(count=1, timeout=0.1)
+            for i, packet in enumerate(packets):
+                for msg in packet:
+                    if msg.key == "VAR_SUMMARY" and msg.id == -2:
+                        self._backlog = packets[i + 1:] + self._backlog
+                        return got
+                    got.append(msg)
         raise AssertionError(f"{self.name}: no VAR_SUMMARY answer within {timeout} s")
 
     def packets(self, count: Optional[int] = None, timeout: float = 0.3) -> List[List[MOOSMsg]]:
         """Packets received until ``count`` arrived, the socket closed, or ``timeout`` s of quiet."""
-        out: List[List[MOOSMsg]] = []
+        out, self._backlog = self._backlog, []
         self.sock.settimeout(timeout)
         while count is None or len(out) < count:
             try:
@@ -116,6 +125,7 @@ def round_trip(port: int, tag: str) -> float:
         sub.register(f"RT_{tag}")
         sub.sync()
         pub.notify(f"RT_{tag}", 42.0)
-        got = [m for m in sub.mail(timeout=0.5) if m.key == f"RT_{tag}"]
+        pub.sync()
+        got = [m for m in sub.sync() if m.key == f"RT_{tag}"]
         assert got, "the DB did not deliver a fresh round trip"
         return got[-1].double
