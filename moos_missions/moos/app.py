@@ -351,8 +351,9 @@ class MOOSApp:
             self.notify(self.moos_name.upper() + "_ITER_GAP",
                         (self.curr_time - self._last_iterate) * self.app_tick)
         self._last_iterate = self.curr_time
+        started = self.moos_time()
         ok = self.iterate()
-        self._post_report(self.curr_time)
+        self._post_report(started)
         return bool(ok) or not self.quit_on_iterate_fail
 
     def run(self) -> int:

@@ -55,9 +55,13 @@ def _receiver(group: str, port: int, interface: str) -> socket.socket:
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     if hasattr(socket, "SO_REUSEPORT"):  # several apps on one host listen on the same port
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
-    sock.bind((group, port))
-    membership = struct.pack("4s4s", socket.inet_aton(group), socket.inet_aton(interface))
-    sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, membership)
+    try:
+        sock.bind((group, port))
+        membership = struct.pack("4s4s", socket.inet_aton(group), socket.inet_aton(interface))
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, membership)
+    except OSError:
+        sock.close()
+        raise
     return sock
 
 
@@ -85,7 +89,11 @@ class KtmListener:
 
     def start(self) -> "KtmListener":
         """Join the group (raises OSError if that is impossible) and start listening."""
-        self._sock = _receiver(self.group, self.port, self.interface)
+        try:
+            self._sock = _receiver(self.group, self.port, self.interface)
+        except OSError as exc:
+            raise OSError(exc.errno, "cannot hear ktm on %s:%d via %s: %s"
+                          % (self.group, self.port, self.interface, exc.strerror)) from exc
         self._sock.settimeout(0.2)
         self._thread = threading.Thread(target=self._run, name="ktm-" + self.name, daemon=True)
         self._thread.start()

@@ -24,7 +24,7 @@ def _listener(name, port, **kw):
 
 
 def _send(port, **kw):
-    return ktm.send(group=GROUP, port=port, interface="127.0.0.1", wait=0.6, **kw)
+    return ktm.send(group=GROUP, port=port, interface="127.0.0.1", wait=0.4, **kw)
 
 
 def test_parse_command():
@@ -73,3 +73,9 @@ def test_custom_phrase(port):
         assert killed.wait(2.0)
     finally:
         listener.stop()
+
+
+def test_join_failure_names_group_and_interface(port):
+    listener = KtmListener("pX", lambda: None, group=GROUP, port=port, interface="192.0.2.1")
+    with pytest.raises(OSError, match="cannot hear ktm on 239.255.42.99:%d via 192.0.2.1" % port):
+        listener.start()
