@@ -1,0 +1,208 @@
+"""pLogger ``.alog`` files: a streaming record reader and a fast columnar reader.
+
+An alog line is ``TIME VAR SOURCE VALUE`` (moos_protocol.md §6.3): TIME is seconds since the
+header's LOGSTART, SOURCE is ``app`` or ``app:aux``, and VALUE is everything after the source's
+padding. pLogger prints doubles fixed-point padded to 12 columns and strings raw with one
+trailing space, so a value is a double exactly when it looks numeric the way MOOS-IvP's
+lib_logutils decides it (§6.4). Files are not time-ordered and repeat lines (pLogger
+re-registration), so the reader keeps file order and offers sorting and de-duplication
+separately. Damaged lines (truncated, a multi-line value's continuation, garbage) are reported
+with their line numbers and never stop the good lines from being read.
+
+This module is the format and the streaming reader; ``alog_columns`` is the fast columnar
+reader, which agrees with this one record for record.
+"""
+import gzip
+import itertools
+import os
+import re
+import warnings
+from typing import IO, Dict, Iterator, List, NamedTuple, Optional, Tuple, Union
+
+import numpy as np
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+BINARY_OPEN = "<MOOS_BINARY>"
+_BINARY_RE = re.compile(r"<MOOS_BINARY>File=(.*),Offset=(\d+),Bytes=(\d+)</MOOS_BINARY>$")
+_ENCODING = "utf-8"
+_ERRORS = "surrogateescape"  # MOOS strings are bytes; keep undecodable ones round-trippable
+
+# Fields are separated by runs of blanks; like MI's parser we split on space and tab, and we also
+# treat the other control bytes as blanks so that the numpy reader can test ``byte <= 0x20``.
+_SEP = rb"[\x00-\x09\x0b-\x20]+"
+_TOKEN = rb"([^\x00-\x20]+)"
+# MI's numeric rule: digits, at most one '.', an optional leading sign; no exponent.
+_NUM = rb"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)"
+_HEAD = rb"(-?[0-9]+(?:\.[0-9]*)?)" + _SEP + _TOKEN + _SEP + _TOKEN + _SEP
+# groups: time, var, source, double as written (with its padding), string value
+_LINE_PLAIN = _HEAD + rb"(?:(" + _NUM + rb" *)|([^\n]*))$"
+# with MarkDataType=true pLogger prefixes values with D: or S:
+_LINE_MARKED = _HEAD + rb"(?:D:(" + _NUM + rb" *)|(?:S:)?([^\n]*))$"
+
+
+class BinaryRef(NamedTuple):
+    """Where a binary message's payload sits in the session's ``.blog`` file."""
+
+    file: str
+    offset: int
+    nbytes: int
+
+
+class ALogRecord(NamedTuple):
+    """One logged message. ``value`` is a float (double), str (string) or BinaryRef (binary)."""
+
+    time: float
+    var: str
+    src: str
+    src_aux: str
+    value: Union[float, str, BinaryRef]
+    line: int
+
+    @property
+    def kind(self) -> str:
+        """MOOS data type letter: 'D', 'S' or 'B'."""
+        if isinstance(self.value, float):
+            return "D"
+        return "B" if isinstance(self.value, BinaryRef) else "S"
+
+
+class ALogProblem(NamedTuple):
+    """A line the reader could not use, with the reason and the start of its text."""
+
+    line: int
+    reason: str
+    text: str
+
+    def __str__(self) -> str:
+        return f"line {self.line}: {self.reason}: {self.text!r}"
+
+
+class ALogHeader(NamedTuple):
+    """The ``%%`` block pLogger writes first (§6.2). ``logstart`` is 0.0 when absent."""
+
+    log_file: str = ""
+    opened_on: str = ""
+    logstart: float = 0.0
+    datatype_marking: bool = False
+    lines: int = 0
+
+
+def open_alog(path: PathLike) -> IO[bytes]:
+    """Open an alog for binary reading, un-gzipping ``.alog.gz`` (or any gzip stream) on the fly."""
+    raw = open(path, "rb")
+    if raw.peek(2)[:2] == b"\x1f\x8b":
+        return gzip.GzipFile(fileobj=raw, mode="rb")  # type: ignore[return-value]
+    return raw
+
+
+def parse_header(lines: List[bytes]) -> ALogHeader:
+    """Read the header fields from the leading ``%`` lines (LOGSTART is never taken from the date)."""
+    log_file, opened_on, logstart, marking = "", "", 0.0, False
+    for raw in lines:
+        text = raw.decode(_ENCODING, _ERRORS).rstrip("\r\n")
+        body = text.lstrip("%").strip()
+        if body.startswith("LOG FILE:"):
+            log_file = body[len("LOG FILE:"):].strip()
+        elif body.startswith("FILE OPENED ON"):
+            opened_on = body[len("FILE OPENED ON"):].strip()
+        elif body.startswith("LOGSTART"):
+            fields = body.split()
+            try:
+                logstart = float(fields[1])
+            except (IndexError, ValueError):
+                raise ValueError(f"header line {text!r}: LOGSTART is not a number") from None
+        elif body.startswith("DATATYPE MARKING ON"):
+            marking = True
+    return ALogHeader(log_file, opened_on, logstart, marking, len(lines))
+
+
+def read_header_lines(stream: IO[bytes]) -> Tuple[ALogHeader, bytes]:
+    """Consume the leading ``%`` lines; return the header and the bytes read past it."""
+    lines: List[bytes] = []
+    while True:
+        line = stream.readline()
+        if not line.startswith(b"%"):
+            return parse_header(lines), line
+        lines.append(line)
+
+
+def line_regex(header: ALogHeader) -> "re.Pattern[bytes]":
+    """The regex matching one data line (without its newline) of a log with this header.
+
+    Groups: time, var, source, double as written (padding included) or None, string value.
+    """
+    return re.compile(_LINE_MARKED if header.datatype_marking else _LINE_PLAIN)
+
+
+def diagnose(line: bytes) -> str:
+    """Why a non-blank, non-comment line is not a data line."""
+    if not line[:1].isdigit() and not (line[:1] == b"-" and line[1:2].isdigit()):
+        return "does not start with a time (continuation of a multi-line value, or damaged)"
+    if len(line.split()) < 3:
+        return "incomplete line: needs TIME VAR SOURCE VALUE"
+    return "time is not a number"
+
+
+def split_source(token: str) -> Tuple[str, str]:
+    """``app:aux`` -> (app, aux), split at the first ':' as MI's getSourceNameNoAux does."""
+    src, _, aux = token.partition(":")
+    return src, aux
+
+
+def string_value(text: str) -> Union[str, BinaryRef]:
+    """A string value, or the BinaryRef its ``<MOOS_BINARY>`` placeholder stands for."""
+    if text.startswith(BINARY_OPEN):
+        match = _BINARY_RE.match(text)
+        if match:
+            return BinaryRef(match.group(1), int(match.group(2)), int(match.group(3)))
+    return text
+
+
+def decode(token: bytes) -> str:
+    """Bytes from a log as str; undecodable bytes survive as surrogates."""
+    return token.decode(_ENCODING, _ERRORS)
+
+
+def report_problems(problems: Optional[List[ALogProblem]], found: List[ALogProblem], where: str) -> None:
+    if problems is not None:
+        problems.extend(found)
+    elif found:
+        shown = ", ".join(str(p.line) for p in found[:10])
+        more = "" if len(found) <= 10 else f" (+{len(found) - 10} more)"
+        warnings.warn(f"{where}: skipped {len(found)} damaged line(s): {shown}{more}", stacklevel=3)
+
+
+def iter_records(path: PathLike, problems: Optional[List[ALogProblem]] = None) -> Iterator[ALogRecord]:
+    """Yield the alog's records in file order, one line at a time (constant memory).
+
+    Damaged lines are appended to ``problems`` if given, otherwise summarised in one warning at
+    the end; reading always continues past them.
+    """
+    found: List[ALogProblem] = []
+    with open_alog(path) as stream:
+        header, first = read_header_lines(stream)
+        match = line_regex(header).match
+        lineno = header.lines
+        for raw in itertools.chain((first,), stream) if first else ():
+            lineno += 1
+            line = raw.rstrip(b"\n")
+            m = match(line)
+            if m is None:
+                if line.strip():
+                    found.append(ALogProblem(lineno, diagnose(line), decode(line[:80])))
+                continue
+            time, var, src_token, double_raw, text = m.groups()
+            src, aux = split_source(decode(src_token))
+            if double_raw is not None:
+                value: Union[float, str, BinaryRef] = float(double_raw)
+            else:
+                value = string_value(decode(text[:-1] if text.endswith(b" ") else text))
+            yield ALogRecord(float(time), decode(var), src, aux, value, lineno)
+    report_problems(problems, found, str(path))
+
+
+def read_header(path: PathLike) -> ALogHeader:
+    """Only the header: cheap, for LOGSTART when lining up several logs."""
+    with open_alog(path) as stream:
+        return read_header_lines(stream)[0]

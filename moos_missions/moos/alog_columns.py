@@ -1,0 +1,399 @@
+"""A whole alog as typed numpy columns, read at C speed for analysis.
+
+Per-line Python (even ``re.findall``) costs about a microsecond a line, too slow for 60 MB
+vehicle logs on a Raspberry Pi. So each multi-megabyte chunk is tokenised with numpy: newline
+positions, blank/non-blank flips, ``searchsorted`` for each line's first six flips, then
+fixed-width byte windows (strided views) for the time, variable, source and value. Numbers are
+converted with one ``astype``; variables and sources become int32 codes by hashing their
+windows. Lines this path cannot vouch for (damaged, comments, very long tokens, a log written
+with MarkDataType) go through ``alog.line_regex`` one by one, so the result equals
+``alog.iter_records`` record for record.
+"""
+import itertools
+from typing import Dict, Iterator, List, Optional, Tuple
+
+import numpy as np
+from numpy.lib.stride_tricks import as_strided
+
+from .alog import (ALogHeader, ALogProblem, ALogRecord, BINARY_OPEN, PathLike, decode, diagnose, line_regex,
+                   open_alog, read_header_lines, report_problems, split_source, string_value)
+
+CHUNK_BYTES = 8 << 20
+# widest time, variable, source and double the vectorised path takes (others go line by line)
+_TIME_W, _VAR_W, _SRC_W, _VALUE_W = 24, 48, 64, 32
+_PAD = 64  # spare bytes after a chunk so that every window stays inside the buffer
+_SPACE, _DOT, _MINUS, _PLUS = 32, 46, 45, 43
+_BINARY_TAG = np.frombuffer(BINARY_OPEN.encode(), dtype=np.uint8)
+
+
+class ALogColumns:
+    """An alog's rows as columns, in file order.
+
+    ``var``/``src``/``aux`` are int32 codes into ``var_names``/``src_names``/``aux_names``
+    (first-seen order; ``src`` is the app, ``aux`` what followed its first ':'). ``double`` holds
+    double rows' values and NaN elsewhere; ``is_double`` and ``is_binary`` say which rows are
+    which. ``strings`` has one str per non-double row, in row order. ``value_chars`` counts each
+    value's characters as written (padding and pLogger's trailing space included): the basis of
+    MOOS-IvP alogscan's character totals.
+    """
+
+    def __init__(self, header: ALogHeader, time: np.ndarray, var: np.ndarray, var_names: List[str],
+                 src: np.ndarray, src_names: List[str], aux: np.ndarray, aux_names: List[str],
+                 double: np.ndarray, is_double: np.ndarray, is_binary: np.ndarray, strings: List[str],
+                 value_chars: np.ndarray, problems: List[ALogProblem]) -> None:
+        self.header = header
+        self.time = time
+        self.var, self.var_names = var, var_names
+        self.src, self.src_names = src, src_names
+        self.aux, self.aux_names = aux, aux_names
+        self.double, self.is_double, self.is_binary = double, is_double, is_binary
+        self.strings = strings
+        self.value_chars = value_chars
+        self.problems = problems
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    @property
+    def string_rows(self) -> np.ndarray:
+        """Row index of each entry of ``strings``."""
+        return np.flatnonzero(~self.is_double)
+
+    def var_code(self, name: str) -> int:
+        """Code of a variable, or -1 when the log never mentions it."""
+        try:
+            return self.var_names.index(name)
+        except ValueError:
+            return -1
+
+    def series(self, name: str) -> Tuple[np.ndarray, np.ndarray]:
+        """(time, value) of one variable's double rows, in file order."""
+        rows = (self.var == self.var_code(name)) & self.is_double
+        return self.time[rows], self.double[rows]
+
+    def take(self, rows: np.ndarray) -> "ALogColumns":
+        """A new ALogColumns holding ``rows`` (an index array), in that order."""
+        rows = np.asarray(rows, dtype=np.int64)
+        text_index = np.cumsum(~self.is_double) - 1
+        strings = [self.strings[i] for i in text_index[rows[~self.is_double[rows]]].tolist()]
+        return ALogColumns(self.header, self.time[rows], self.var[rows], self.var_names,
+                           self.src[rows], self.src_names, self.aux[rows], self.aux_names,
+                           self.double[rows], self.is_double[rows], self.is_binary[rows], strings,
+                           self.value_chars[rows], self.problems)
+
+    def sorted_by_time(self) -> "ALogColumns":
+        """Rows in time order; ties keep file order (as alogsort does)."""
+        return self.take(np.argsort(self.time, kind="stable"))
+
+    def without_duplicates(self) -> "ALogColumns":
+        """Drop rows repeating an earlier (time, var, src, aux, value), keeping the first.
+
+        pLogger's wildcard re-registration writes such repeats (moos_protocol.md §6.3).
+        """
+        text_codes = np.zeros(len(self), dtype=np.int64)
+        lookup = {s: i for i, s in enumerate(dict.fromkeys(self.strings))}
+        text_codes[self.string_rows] = np.fromiter(map(lookup.__getitem__, self.strings),
+                                                   dtype=np.int64, count=len(self.strings))
+        keys = np.stack([self.time.view(np.int64), self.var, self.src, self.aux,
+                         np.where(self.is_double, self.double, 0.0).view(np.int64),
+                         text_codes, self.is_double], axis=1)
+        _, first = np.unique(keys, axis=0, return_index=True)
+        return self.take(np.sort(first))
+
+    def records(self) -> Iterator[ALogRecord]:
+        """The rows as ALogRecords (``line`` holds the row index), for code that wants objects."""
+        text = iter(self.strings)
+        rows = zip(self.time.tolist(), self.var.tolist(), self.src.tolist(), self.aux.tolist(),
+                   self.double.tolist(), self.is_double.tolist())
+        for i, (t, v, s, a, d, is_double) in enumerate(rows):
+            value = d if is_double else string_value(next(text))
+            yield ALogRecord(t, self.var_names[v], self.src_names[s], self.aux_names[a], value, i)
+
+
+class _Codes:
+    """Dense int32 codes for byte tokens, in first-seen order, shared by all chunks."""
+
+    def __init__(self) -> None:
+        self.index: Dict[bytes, int] = {}
+
+    def of(self, token: bytes) -> int:
+        return self.index.setdefault(token, len(self.index))
+
+    def encode_windows(self, windows: np.ndarray) -> np.ndarray:
+        """Codes of tokens held NUL-padded in the rows of a uint8 matrix (width a multiple of 8)."""
+        words = windows.view(np.uint64)
+        digest = words[:, 0] * np.uint64(0x9E3779B97F4A7C15)
+        for j in range(1, words.shape[1]):
+            digest = (digest ^ words[:, j]) * np.uint64(0xBF58476D1CE4E5B9)
+        _, first, inverse = np.unique(digest, return_index=True, return_inverse=True)
+        if not (windows == windows[first[inverse]]).all():  # a hash collision: do it exactly
+            _, first, inverse = np.unique(windows.view(f"S{windows.shape[1]}").ravel(),
+                                          return_index=True, return_inverse=True)
+        order = np.argsort(first, kind="stable")  # first-seen order
+        tokens = windows[first[order]].view(f"S{windows.shape[1]}").ravel().tolist()
+        index = self.index
+        fresh = [t for t in tokens if t not in index]
+        index.update(zip(fresh, range(len(index), len(index) + len(fresh))))
+        local = np.empty(len(first), dtype=np.int32)
+        local[order] = np.fromiter(map(index.__getitem__, tokens), dtype=np.int32, count=len(tokens))
+        return local[inverse.ravel()]
+
+    def names(self) -> List[str]:
+        return [decode(token) for token in self.index]
+
+
+def _windows(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, width: int, fill: int) -> np.ndarray:
+    """A row of ``width`` bytes from each start; bytes at or past each length become ``fill``."""
+    view = as_strided(buf, shape=(len(buf) - width + 1, width), strides=(1, 1))
+    inside = np.arange(width) < lengths[:, None]
+    if fill == 0:
+        return view[starts] * inside
+    return np.where(inside, view[starts], np.uint8(fill))
+
+
+def _round8(n: int) -> int:
+    return max(8, (n + 7) // 8 * 8)
+
+
+def _fixed_point(rows: np.ndarray, plus: bool, leading_digit: bool) -> np.ndarray:
+    """Rows (space padded) that read as MI numbers: optional sign, digits, at most one '.'."""
+    digit = (rows >= 48) & (rows <= 57)
+    dot = rows == _DOT
+    space = rows == _SPACE
+    sign = rows[:, 0] == _MINUS
+    if plus:
+        sign |= rows[:, 0] == _PLUS
+    allowed = digit | dot | space
+    allowed[:, 0] |= sign
+    ok = allowed.all(axis=1) & (dot.sum(axis=1) <= 1) & digit.any(axis=1)
+    ok &= (space[:, 1:] >= space[:, :-1]).all(axis=1)  # no character after the padding starts
+    if leading_digit:  # the time stamp: a digit first, after the sign
+        ok &= digit[:, 0] | (sign & digit[:, 1])
+    return ok
+
+
+_POW10 = 10.0 ** np.arange(23)
+_EXACT = 2 ** 53
+
+
+def _parse_fixed(rows: np.ndarray) -> np.ndarray:
+    """Values of validated fixed-point rows (space padded), exactly as ``float()`` gives them.
+
+    Digits are gathered into an int64 mantissa and divided by a power of ten: with a mantissa
+    below 2**53 and at most 22 decimals both are exact, so the one IEEE division is correctly
+    rounded (Clinger's fast path). Wider numbers go to numpy's parser.
+    """
+    digit = (rows >= 48) & (rows <= 57)
+    mantissa = np.zeros(len(rows), dtype=np.int64)
+    for j in range(rows.shape[1]):
+        col = digit[:, j]
+        mantissa = np.where(col, mantissa * 10 + (rows[:, j].astype(np.int64) - 48), mantissa)
+    dot = rows == _DOT
+    after_dot = np.cumsum(dot, axis=1, dtype=np.int8) > 0
+    decimals = (digit & after_dot).sum(axis=1)
+    values = mantissa / _POW10[np.minimum(decimals, 22)]
+    values = np.where(rows[:, 0] == _MINUS, -values, values)
+    wide = (digit.sum(axis=1) > 18) | (mantissa >= _EXACT) | (decimals > 22)
+    if wide.any():
+        values[wide] = rows[wide].view(f"S{rows.shape[1]}").ravel().astype(np.float64)
+    return values
+
+
+class _Chunk:
+    """The rows of one chunk, vectorised where possible, merged back in line order."""
+
+    def __init__(self, n: int) -> None:
+        self.time = np.zeros(n)
+        self.var = np.zeros(n, dtype=np.int32)
+        self.src = np.zeros(n, dtype=np.int32)
+        self.double = np.full(n, np.nan)
+        self.is_double = np.zeros(n, dtype=bool)
+        self.is_binary = np.zeros(n, dtype=bool)  # candidates; confirmed once decoded
+        self.chars = np.zeros(n, dtype=np.int64)
+        self.valid = np.zeros(n, dtype=bool)
+        self.strings: List[str] = []
+
+
+def _parse_chunk(chunk: bytes, first_line: int, match, var_codes: _Codes, src_codes: _Codes,  # noqa: ANN001
+                 vectorise: bool, found: List[ALogProblem]) -> _Chunk:
+    """Parse whole lines (``chunk`` ends with a newline); append damaged lines to ``found``."""
+    buf = np.frombuffer(chunk + b" " * _PAD, dtype=np.uint8)
+    ends = np.flatnonzero(buf[:len(chunk)] == 10)
+    starts = np.concatenate(([0], ends[:-1] + 1))
+    out = _Chunk(len(ends))
+    fast = np.zeros(len(ends), dtype=bool)
+    string_parts: List[Tuple[np.ndarray, List[bytes]]] = []
+    if vectorise and len(ends):
+        blank = buf <= _SPACE
+        flips = np.flatnonzero(blank[1:] != blank[:-1]) + 1
+        if not blank[0]:
+            flips = np.concatenate(([0], flips))
+        flips = np.concatenate((flips, np.full(7, len(buf))))
+        at = np.searchsorted(flips, starts)
+        tok = flips[at[:, None] + np.arange(7)]
+        t_len, v_len, s_len = tok[:, 1] - tok[:, 0], tok[:, 3] - tok[:, 2], tok[:, 5] - tok[:, 4]
+        cand = np.flatnonzero((tok[:, 0] == starts) & (tok[:, 5] < ends)
+                              & (t_len <= _TIME_W) & (v_len <= _VAR_W) & (s_len <= _SRC_W))
+        times = _windows(buf, starts[cand], t_len[cand], _TIME_W, _SPACE)
+        ok = _fixed_point(times, plus=False, leading_digit=True)
+        cand = cand[ok]
+        _fill_fast(out, buf, chunk, cand, times[ok], tok[cand], ends[cand], var_codes, src_codes, string_parts)
+        fast[cand] = True
+    slow = np.flatnonzero(~fast).tolist()
+    if slow:
+        slow_strings = _fill_slow(out, chunk, slow, starts, ends, first_line, match, var_codes, src_codes, found)
+        string_parts.append(slow_strings)
+    out.strings = _merge_strings(string_parts)
+    return out
+
+
+def _fill_fast(out: _Chunk, buf: np.ndarray, chunk: bytes, rows: np.ndarray, times: np.ndarray,
+               tok: np.ndarray, line_end: np.ndarray, var_codes: _Codes, src_codes: _Codes,
+               string_parts: List[Tuple[np.ndarray, List[bytes]]]) -> None:
+    """Rows whose time, var and source fit their windows: everything with numpy."""
+    if not len(rows):
+        return
+    value_start = np.minimum(tok[:, 6], line_end)
+    value_len = line_end - value_start
+    values = _windows(buf, value_start, value_len, _VALUE_W, _SPACE)
+    numeric = _fixed_point(values, plus=True, leading_digit=False)
+    is_double = numeric & (value_len <= _VALUE_W)
+    if (numeric & ~is_double).any():  # a number wider than the window: the regex decides
+        raise _Overflow
+    out.time[rows] = _parse_fixed(times)
+    var_w = _round8(int((tok[:, 3] - tok[:, 2]).max()))
+    out.var[rows] = var_codes.encode_windows(_windows(buf, tok[:, 2], tok[:, 3] - tok[:, 2], var_w, 0))
+    src_w = _round8(int((tok[:, 5] - tok[:, 4]).max()))
+    out.src[rows] = src_codes.encode_windows(_windows(buf, tok[:, 4], tok[:, 5] - tok[:, 4], src_w, 0))
+    out.double[rows[is_double]] = _parse_fixed(values[is_double])
+    out.is_double[rows] = is_double
+    out.is_binary[rows] = (values[:, :len(_BINARY_TAG)] == _BINARY_TAG).all(axis=1)
+    out.chars[rows] = value_len
+    out.valid[rows] = True
+    text = ~is_double
+    s_from, s_to = value_start[text], line_end[text]
+    s_to = s_to - ((buf[np.maximum(s_to - 1, 0)] == _SPACE) & (s_to > s_from))  # pLogger's trailing space
+    pieces = list(map(chunk.__getitem__, map(slice, s_from.tolist(), s_to.tolist())))
+    string_parts.append((rows[text], pieces))
+
+
+class _Overflow(Exception):
+    """A chunk the vectorised path cannot take whole (a numeric value wider than its window)."""
+
+
+def _fill_slow(out: _Chunk, chunk: bytes, rows: List[int], starts: np.ndarray, ends: np.ndarray,
+               first_line: int, match, var_codes: _Codes, src_codes: _Codes,  # noqa: ANN001
+               found: List[ALogProblem]) -> Tuple[np.ndarray, List[bytes]]:
+    text_rows: List[int] = []
+    pieces: List[bytes] = []
+    begin, stop = starts.tolist(), ends.tolist()
+    for i in rows:
+        line = chunk[begin[i]:stop[i]]
+        m = match(line)
+        if m is None:
+            if line.strip() and not line.startswith(b"%"):
+                found.append(ALogProblem(first_line + i, diagnose(line), decode(line[:80])))
+            continue
+        time, var, src, double_raw, text = m.groups()
+        out.time[i] = float(time)
+        out.var[i] = var_codes.of(var)
+        out.src[i] = src_codes.of(src)
+        out.valid[i] = True
+        if double_raw is not None:
+            out.double[i] = float(double_raw)
+            out.is_double[i] = True
+            out.chars[i] = len(double_raw)
+        else:
+            out.chars[i] = len(text)
+            out.is_binary[i] = text.startswith(_BINARY_TAG.tobytes())
+            text_rows.append(i)
+            pieces.append(text[:-1] if text.endswith(b" ") else text)
+    return np.array(text_rows, dtype=np.int64), pieces
+
+
+def _merge_strings(parts: List[Tuple[np.ndarray, List[bytes]]]) -> List[str]:
+    """Decode the string pieces of a chunk (one join, one decode, one split) in row order."""
+    if not parts:
+        return []
+    if len(parts) == 1:
+        pieces = parts[0][1]
+    else:
+        rows = np.concatenate([p[0] for p in parts])
+        flat = list(itertools.chain.from_iterable(p[1] for p in parts))
+        pieces = [flat[i] for i in np.argsort(rows, kind="stable").tolist()]
+    if not pieces:
+        return []
+    return decode(b"\n".join(pieces)).split("\n")
+
+
+def _chunks(stream, size: int, tail: bytes) -> Iterator[bytes]:  # noqa: ANN001
+    """Whole-line chunks of about ``size`` bytes starting with ``tail``; each ends with a newline.
+
+    A last line cut short (no newline: pLogger was killed mid-write) gets one, so it is still
+    parsed or reported.
+    """
+    while True:
+        block = stream.read(size)
+        if not block:
+            if tail:
+                yield tail if tail.endswith(b"\n") else tail + b"\n"
+            return
+        block = tail + block
+        cut = block.rfind(b"\n") + 1
+        tail = block[cut:]
+        if cut:
+            yield block[:cut]
+
+
+def read_columns(path: PathLike, problems: Optional[List[ALogProblem]] = None,
+                 chunk_bytes: int = CHUNK_BYTES) -> ALogColumns:
+    """Read a whole ``.alog`` or ``.alog.gz`` into typed columns, in file order.
+
+    Damaged lines are skipped and listed in ``ALogColumns.problems`` (and appended to
+    ``problems`` if given; without a list they are summarised in one warning).
+    """
+    found: List[ALogProblem] = []
+    var_codes, src_codes = _Codes(), _Codes()
+    parts: List[_Chunk] = []
+    with open_alog(path) as stream:
+        header, first = read_header_lines(stream)
+        match = line_regex(header).match
+        line = header.lines + 1
+        for chunk in _chunks(stream, chunk_bytes, first):
+            vectorise = not header.datatype_marking
+            try:
+                part = _parse_chunk(chunk, line, match, var_codes, src_codes, vectorise, found)
+            except _Overflow:
+                part = _parse_chunk(chunk, line, match, var_codes, src_codes, False, found)
+            parts.append(part)
+            line += len(part.valid)
+    report_problems(problems, found, str(path))
+    return _assemble(header, parts, var_codes, src_codes, found)
+
+
+def _assemble(header: ALogHeader, parts: List[_Chunk], var_codes: _Codes, src_codes: _Codes,
+              found: List[ALogProblem]) -> ALogColumns:
+    def column(name: str, dtype: type) -> np.ndarray:
+        arrays = [getattr(p, name)[p.valid] for p in parts]
+        return np.concatenate(arrays) if arrays else np.zeros(0, dtype=dtype)
+
+    strings = list(itertools.chain.from_iterable(p.strings for p in parts))
+    # helm sources carry the iteration (pHelmIvP:261:waypt_grab), so tokens are many:
+    # split each distinct one once, then map token codes to app and aux codes
+    tokens = [split_source(name) for name in src_codes.names()]
+    apps = {name: i for i, name in enumerate(dict.fromkeys(app for app, _ in tokens))}
+    auxes = {name: i for i, name in enumerate(dict.fromkeys(aux for _, aux in tokens))}
+    app_of = np.fromiter((apps[app] for app, _ in tokens), dtype=np.int32, count=len(tokens))
+    aux_of = np.fromiter((auxes[aux] for _, aux in tokens), dtype=np.int32, count=len(tokens))
+    src = column("src", np.int32)
+    is_double = column("is_double", bool)
+    is_binary = column("is_binary", bool)
+    if is_binary.any():  # a window starting <MOOS_BINARY>: keep those whose placeholder parses
+        text_index = np.cumsum(~is_double) - 1
+        rows = np.flatnonzero(is_binary)
+        is_binary[rows] = [not isinstance(string_value(strings[i]), str) for i in text_index[rows].tolist()]
+    return ALogColumns(header, column("time", np.float64), column("var", np.int32), var_codes.names(),
+                       app_of[src], list(apps), aux_of[src], list(auxes),
+                       column("double", np.float64), is_double, is_binary, strings,
+                       column("chars", np.int64), found)
+
