@@ -128,7 +128,12 @@ class _Connection(asyncio.Protocol):
             if not msgs:
                 log.info("client %s sent a packet with no messages", self.label)
                 continue
-            reply, had_notify = db.engine.handle_packet(self.name, msgs)
+            try:
+                reply, had_notify = db.engine.handle_packet(self.name, msgs)
+            except Exception:  # noqa: BLE001 - one client's packet must never take the DB down
+                log.exception("packet from %s could not be processed", self.label)
+                self.drop("a packet the DB could not process (see the traceback above)")
+                return
             if reply is not None:
                 out.append(reply)
             notified = notified or had_notify

@@ -127,7 +127,7 @@ class DBEngine:
 
     def poison(self, reason: str) -> bytes:
         """A Poison packet (§1.5) carrying ``reason``."""
-        return frame([encode_message(MOOSMsg(POISON, STRING, "", string=reason,
+        return frame([encode_message(MOOSMsg(POISON, STRING, "", string=_raw(reason),
                                              time=self.local_time()))])
 
     def connect(self, name: str, is_async: bool, client_time: float) -> Tuple[bool, bytes]:
@@ -282,13 +282,13 @@ class DBEngine:
             return [encode_message(self._all_entry(var, msg.id, now)) for var in self._vars.values()]
         if "VAR_SUMMARY" in key:
             names = ",".join(sorted(self._vars))
-            return [encode_message(MOOSMsg(NOTIFY, STRING, "VAR_SUMMARY", string=names, time=now,
+            return [encode_message(MOOSMsg(NOTIFY, STRING, "VAR_SUMMARY", string=_raw(names), time=now,
                                            id=msg.id, src=self.name))]
         if "PROC_SUMMARY" in key:
             lists = self._rw_lists()
             return [encode_message(MOOSMsg(
                 NOTIFY, STRING, "PROC_SUMMARY",
-                string=db_vars.proc_summary_text(name, *lists.get(name, ((), ()))),
+                string=_raw(db_vars.proc_summary_text(name, *lists.get(name, ((), ())))),
                 time=now - self.start_time, id=msg.id, src=self.name)) for name in self._clients]
         if "DB_CLEAR" in key:
             for var in self._vars.values():
@@ -308,7 +308,7 @@ class DBEngine:
     # ---- the DB's own variables ----------------------------------------------------------------
     def _post_self(self, key: str, value: Union[str, float], now: float) -> None:
         if isinstance(value, str):
-            msg = MOOSMsg(NOTIFY, STRING, key, self.start_time, value, now, src=self.name,
+            msg = MOOSMsg(NOTIFY, STRING, key, self.start_time, _raw(value), now, src=self.name,
                           community=self.community)
         else:
             msg = MOOSMsg(NOTIFY, DOUBLE, key, float(value), b"", now, src=self.name,
@@ -359,6 +359,12 @@ class DBEngine:
             lines.append(db_vars.var_summary_line(key, var.wall_time, writer, var.rate,
                                                   var.data_type, value))
         return "\n".join(lines)
+
+
+def _raw(text: str) -> bytes:
+    """Text built from client-supplied names, back to bytes: names that were not valid UTF-8 on
+    the wire (decoded with surrogateescape) go out exactly as they came in."""
+    return text.encode("utf-8", "surrogateescape")
 
 
 def _log_value(msg: MOOSMsg) -> str:
