@@ -126,9 +126,13 @@ class MOOSApp:
         for problem in mission.problems if mission is not None else ():
             self.report_config_warning(str(problem))
         self.host = host or self._global("ServerHost") or "localhost"
-        self.port = int(port if port is not None else self._global("ServerPort") or 9000)
+        self.port = int(port if port is not None else self._number("ServerPort", 9000))
         self.time_warp = float(time_warp if time_warp is not None
-                               else self._global("MOOSTimeWarp") or 1.0)
+                               else self._number("MOOSTimeWarp", 1.0))
+        self.sort_mail = self.config.get_bool("SortMailByTime", True)
+        if self.config.get("IterateMode", "0").strip() not in ("", "0"):
+            self.report_config_warning("IterateMode %s not supported; iterating at AppTick (0)"
+                                       % self.config.get("IterateMode"))
         self.app_tick = self._tick(app_tick, "AppTick", self.default_app_tick, MAX_APP_TICK)
         self.comms_tick = int(self._tick(comms_tick, "CommsTick", self.default_comms_tick,
                                          MAX_COMMS_TICK))
@@ -161,6 +165,16 @@ class MOOSApp:
 
     def _global(self, name: str) -> Optional[str]:
         return self.mission.value(name) if self.mission is not None else None
+
+    def _number(self, name: str, default: float) -> float:
+        if self.mission is None or not self.mission.value(name):
+            return default
+        text = self.mission.value(name)
+        try:
+            return float(text)
+        except ValueError:
+            raise ValueError("%s: %s = %r is not a number"
+                             % (self.mission.source, name, text)) from None
 
     def _tick(self, given: Optional[float], key: str, default: float, cap: float) -> float:
         try:
@@ -285,7 +299,8 @@ class MOOSApp:
         mail = []
         while self._inbox:
             mail.append(self._inbox.popleft())
-        mail.sort(key=lambda m: m.time())
+        if self.sort_mail:
+            mail.sort(key=lambda m: m.time())
         user_mail = []
         for msg in mail:
             key = msg.key()

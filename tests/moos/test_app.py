@@ -224,6 +224,10 @@ def test_configuration_precedence_and_warnings():
     assert app.port == 9200 and app.host == "localhost"
     assert app.app_tick == 100 and app.comms_tick == 2
     assert any("AppTick 500 above" in w for w in app.appcast.config_warnings)
+    with pytest.raises(ValueError, match="ServerPort = 'ninety' is not a number"):
+        EchoApp(MissionFile.read("ServerPort = ninety\n\n"))
+    mode = EchoApp(MissionFile.read("ProcessConfig = pEcho\n{\n IterateMode = 1\n}\n"))
+    assert mode.appcast.config_warnings == ["IterateMode 1 not supported; iterating at AppTick (0)"]
     missing = EchoApp(mission)
     assert missing.app_tick == 20
     assert missing.appcast.config_warnings == ["No mission config block found for pEcho"]
