@@ -157,11 +157,13 @@ class _Renderer:
         out: List[str] = []
         modes: List[Tuple[str, int]] = []
         current_tag = ""
+        tag_seen = False
         for number, raw in enumerate(lines, 1):
             raw = raw.rstrip("\r")
             stripped = raw.replace("\t", " ").strip()
             if stripped.startswith("<tag>"):
                 current_tag = stripped[5:].strip().strip("<>")
+                tag_seen = tag_seen or current_tag == tag
                 continue
             directive, _, rest = stripped.partition(" ")
             if tag and (current_tag != tag or stripped.startswith("#")):
@@ -204,6 +206,9 @@ class _Renderer:
             else:
                 expanded = self.expand(raw, path, number)
                 out.append(raw if expanded is None else expanded)
+        if tag and not tag_seen:
+            self.warnings.append(Problem(path, len(lines), "no <tag><%s> section: nothing "
+                                                           "included" % tag))
         if modes:
             raise NsplugError(path, modes[-1][1], "#%s is never closed with #endif"
                               % ("ifndef" if modes[-1][0].startswith("ifndef") else "ifdef"))

@@ -154,6 +154,13 @@ def test_structural_errors_name_line(meta, line, message):
     assert str(caught.value).startswith("m.moos:%d:" % line)
 
 
+def test_missing_tag_is_reported(mission_dir):
+    (mission_dir / "m.moos").write_text("#include plugs.moos <pNope>\nA = 1\n")
+    rendered = render(mission_dir / "m.moos")
+    assert rendered.text == "A = 1\n"
+    assert [w.message for w in rendered.warnings] == ["no <tag><pNope> section: nothing included"]
+
+
 def test_include_loop_and_search_path(tmp_path):
     (tmp_path / "a.moos").write_text("#include b.moos\n")
     (tmp_path / "b.moos").write_text("#include a.moos\n")
