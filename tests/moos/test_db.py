@@ -1,11 +1,12 @@
 """Our MOOSDB against the behaviour of the real core-moos DB (moos_protocol.md §1, §3, Appendix B.1-B.5),
 driven with raw sockets so that ids, types and packet boundaries are visible."""
 import socket
+import threading
 import time
 
 import pytest
 
-from moos_missions.moos import db_engine, db_vars
+from moos_missions.moos import db_engine, db_vars, pymoos
 from moos_missions.moos.codec import BANNER, MOOSMsg, decode_packet
 from moos_missions.moos.db import MOOSDB
 from moos_missions.moos.wildcard import wildcard_match
@@ -406,3 +407,87 @@ def test_parse_filter_trims_and_defaults():
         "*", "NAV_*", 0.5)
     assert db_engine.parse_filter("VarPattern=X") == ("", "X", 0.0)
     assert db_engine.parse_filter("AppPattern=*,VarPattern=X,Interval=soon") == ("*", "X", 0.0)
+
+
+# ---- with our pymoos-compatible client -----------------------------------------------------------
+class _Mailbox:
+    """A pymoos comms whose mail callback collects everything it fetches."""
+
+    def __init__(self, port: int, name: str, subscribe=()) -> None:
+        self.got = []
+        self.arrived = threading.Event()
+        self.comms = pymoos.comms()
+        self.comms.set_on_connect_callback(
+            lambda: all(self.comms.register(*spec) for spec in subscribe))
+        self.comms.set_on_mail_callback(self._on_mail)
+        self.comms.run("127.0.0.1", port, name)
+        self.connected = self.comms.wait_until_connected(3000)
+
+    def _on_mail(self) -> bool:
+        self.got.extend(self.comms.fetch())
+        self.arrived.set()
+        return True
+
+    def wait_for(self, key: str, count: int = 1, timeout: float = 3.0) -> list:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            hits = [m for m in self.got if m.key() == key]
+            if len(hits) >= count:
+                return hits
+            self.arrived.wait(0.05)
+            self.arrived.clear()
+        return [m for m in self.got if m.key() == key]
+
+    def close(self) -> None:
+        self.comms.close(True)
+
+
+def test_pymoos_clients_see_register_replies_and_type_lock(db):
+    writer = _Mailbox(db.port, "pm_writer")
+    assert writer.connected and writer.comms.get_community_name() == "probe"
+    assert writer.comms.notify("X_D", 3.5, "auxsrc", 1234.5)
+    assert writer.comms.notify("LOCK", 1.0)
+    time.sleep(0.2)
+    reader = _Mailbox(db.port, "pm_reader", subscribe=[("X_D", 0), ("LOCK", 0)])
+    try:
+        (first,) = reader.wait_for("X_D")
+        assert (first.time(), first.double(), first.source(), first.source_aux()) == (
+            1234.5, 3.5, "pm_writer", "auxsrc")
+        assert writer.comms.notify("LOCK", "now a string")  # accepted by the client...
+        assert writer.comms.notify("LOCK", 2.0)
+        locks = reader.wait_for("LOCK", count=2)
+        assert [m.double() for m in locks] == [1.0, 2.0]  # ...but the DB kept the double type
+        assert not [m for m in reader.got if m.key() == "LOCK" and m.is_string()]
+    finally:
+        reader.close()
+        writer.close()
+
+
+def test_pymoos_wildcard_and_server_request(db):
+    pub = _Mailbox(db.port, "nav_pub")
+    sub = _Mailbox(db.port, "nav_sub", subscribe=[("NAV_*", "*", 0)])
+    try:
+        for key, value in (("NAV_X", 1.0), ("NAV_Y", 2.0), ("OTHER", 3.0)):
+            pub.comms.notify(key, value)
+        assert [m.double() for m in sub.wait_for("NAV_Y")] == [2.0]
+        assert [m.double() for m in sub.wait_for("NAV_X")] == [1.0]
+        assert not [m for m in sub.got if m.key() == "OTHER"]
+        (summary,) = sub.comms.server_request("VAR_SUMMARY")
+        assert {"NAV_X", "NAV_Y", "OTHER"} <= set(summary.string().split(","))
+    finally:
+        sub.close()
+        pub.close()
+
+
+def test_pymoos_duplicate_name_is_refused_and_first_keeps_working(db):
+    first = _Mailbox(db.port, "twin", subscribe=[("TWIN_VAR", 0)])
+    second = _Mailbox(db.port, "twin")
+    try:
+        assert first.connected and not second.connected
+        pub = _Mailbox(db.port, "twin_pub")
+        pub.comms.notify("TWIN_VAR", 9.0)
+        assert [m.double() for m in first.wait_for("TWIN_VAR")] == [9.0]
+        pub.close()
+    finally:
+        second.close()
+        first.close()
