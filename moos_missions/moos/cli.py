@@ -101,3 +101,87 @@ def mission_show(path, apps, compact, defines, strict) -> None:
             click.echo("  %s = %s" % (key, value))
         click.echo("}")
     _echo_problems(parsed.problems, strict)
+
+
+def _mission_setting(parsed, key: str, kind, source: str):
+    """A global of the mission as ``kind`` (int/float), None if absent; a clear error if malformed."""
+    if key not in parsed.globals:
+        return None
+    raw = parsed.globals[key]
+    try:
+        return kind(raw)
+    except ValueError:
+        what = "whole number" if kind is int else "number"
+        raise click.ClickException("%s: %s = %r is not a %s" % (source, key, raw, what))
+
+
+@moos.command("db")
+@click.argument("mission_file", metavar="[MISSION.moos]", required=False,
+                type=click.Path(exists=True, dir_okay=False))
+@click.option("--port", type=click.IntRange(0, 65535), default=None,
+              help="TCP port (default: the mission's ServerPort, else 9000; 0 picks a free one).")
+@click.option("--community", default=None,
+              help="Community name (default: the mission's Community, else #1).")
+@click.option("--host", default="127.0.0.1", show_default=True,
+              help="Interface to listen on; 0.0.0.0 accepts clients from other hosts.")
+@click.option("--client-timeout", type=click.FloatRange(min=0.1), default=None,
+              help="Seconds of silence before a client is dropped (default: the mission's "
+                   "ClientTimeout, else 5).")
+@click.option("--time-warp", type=click.FloatRange(min=0, min_open=True, max=400), default=None,
+              help="MOOS time warp (default: the mission's MOOSTimeWarp, else 1).")
+@click.option("-v", "--verbose", is_flag=True, help="Log every connect and disconnect.")
+def db(mission_file, port, community, host, client_timeout, time_warp, verbose) -> None:
+    """Run a MOOSDB until interrupted (Ctrl-C).
+
+    Speaks the core-moos v10 protocol, so real MOOS apps, pymoos and our own client connect to it.
+    With MISSION.moos, ServerPort, Community, ClientTimeout and MOOSTimeWarp come from its globals;
+    options given on the command line win. Dropped clients are logged with the reason.
+
+    \b
+    Examples:
+      splash moos db --port 9000 --community shoreside
+      splash moos db alpha.moos --host 0.0.0.0
+    """
+    import asyncio
+    import logging
+
+    from . import moostime
+    from .db import CLIENT_TIMEOUT, DEFAULT_PORT, MOOSDB
+    from .db_engine import DEFAULT_COMMUNITY
+
+    if mission_file is not None:
+        from .mission import MissionError, MissionFile
+
+        try:
+            parsed = MissionFile.read(mission_file)
+        except MissionError as exc:
+            raise click.ClickException(str(exc))
+        if port is None:
+            port = _mission_setting(parsed, "ServerPort", int, mission_file)
+        if community is None and "Community" in parsed.globals:
+            community = parsed.globals["Community"]
+        if client_timeout is None:
+            client_timeout = _mission_setting(parsed, "ClientTimeout", float, mission_file)
+        if time_warp is None:
+            time_warp = _mission_setting(parsed, "MOOSTimeWarp", float, mission_file)
+    if time_warp is not None and not moostime.set_time_warp(time_warp):
+        raise click.ClickException("%s: MOOSTimeWarp = %r is outside (0, 400]"
+                                   % (mission_file, time_warp))
+    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING,
+                        format="%(asctime)s %(levelname)s %(message)s")
+    server = MOOSDB(port=DEFAULT_PORT if port is None else port,
+                    community=community or DEFAULT_COMMUNITY, host=host,
+                    client_timeout=CLIENT_TIMEOUT if client_timeout is None else client_timeout)
+
+    async def serve() -> None:
+        await server.start()
+        click.echo("MOOSDB %s listening on %s:%d (time warp %g)"
+                   % (server.engine.name, host, server.port, moostime.get_time_warp()), err=True)
+        await asyncio.Event().wait()
+
+    try:
+        asyncio.run(serve())
+    except OSError as exc:
+        raise click.ClickException("cannot listen on %s:%s: %s" % (host, port, exc.strerror))
+    except KeyboardInterrupt:
+        click.echo("MOOSDB stopped", err=True)

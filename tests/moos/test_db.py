@@ -1,11 +1,15 @@
 """Our MOOSDB against the behaviour of the real core-moos DB (moos_protocol.md §1, §3, Appendix B.1-B.5),
 driven with raw sockets so that ids, types and packet boundaries are visible."""
 import socket
+import subprocess
+import sys
 import threading
 import time
 
 import pytest
+from click.testing import CliRunner
 
+from moos_missions.moos import cli as moos_cli
 from moos_missions.moos import db_engine, db_vars, pymoos
 from moos_missions.moos.codec import BANNER, MOOSMsg, decode_packet
 from moos_missions.moos.db import MOOSDB
@@ -491,3 +495,35 @@ def test_pymoos_duplicate_name_is_refused_and_first_keeps_working(db):
     finally:
         second.close()
         first.close()
+
+
+# ---- command line ----------------------------------------------------------------------------------
+def _start_cli(*args):
+    proc = subprocess.Popen([sys.executable, "-m", "splash.cli", "moos", "db", *args],
+                            stderr=subprocess.PIPE, text=True)
+    line = proc.stderr.readline()
+    return proc, line
+
+
+def test_cli_db_reads_community_and_timeout_from_mission(tmp_path):
+    mission = tmp_path / "alpha.moos"
+    mission.write_text("ServerHost = localhost\nServerPort = 9000\nCommunity = alpha\n"
+                       "ClientTimeout = 0.5\n")
+    proc, line = _start_cli(str(mission), "--port", "0")  # the command line wins over ServerPort
+    try:
+        assert "MOOSDB_alpha listening on 127.0.0.1:" in line, line
+        port = int(line.split("127.0.0.1:")[1].split()[0])
+        with RawClient(port, "cli_probe") as c:
+            assert c.welcome.community == "alpha"
+            assert c.is_closed_by_peer(timeout=3.0)  # ClientTimeout 0.5 s from the mission
+    finally:
+        proc.terminate()
+        proc.wait(5)
+
+
+def test_cli_db_names_the_bad_setting(tmp_path):
+    mission = tmp_path / "bad.moos"
+    mission.write_text("ServerPort = ninety\nCommunity = beta\n")
+    result = CliRunner().invoke(moos_cli.moos, ["db", str(mission)])
+    assert result.exit_code != 0
+    assert "bad.moos: ServerPort = 'ninety' is not a whole number" in result.output
