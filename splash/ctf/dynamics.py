@@ -4,7 +4,9 @@ Both models are simplified uSimMarine + pMarinePID chains (ctf.md §2). ``step_2
 model with its two trajectory-changing quirks kept on purpose (subtractive turn loss, accel clamp
 applied to the new speed instead of the old one); ``fixed=True`` turns them off. ``step_heron`` is the
 MOOS-faithful Heron model used for sim-to-real checks. Controller memories (thrust, PID previous
-errors) live in a `DynamicsMemory` of arrays so one call advances every agent of every game.
+errors) live in a `DynamicsMemory` of arrays so one call advances every agent of every game. The
+heading comes back as a change (a few degrees, unwrapped) so the caller can average old and new
+heading without trigonometry.
 """
 from dataclasses import dataclass
 from typing import Optional, Tuple
@@ -129,10 +131,10 @@ def _turn(params: USVParams, rudder: np.ndarray, thrust: np.ndarray, dt: float) 
     return rudder * thrust * (params.turn_rate / 100.0 * dt / 50.0)
 
 
-def step_2024(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, heading: np.ndarray,
-              desired_speed: np.ndarray, heading_error: np.ndarray, dt: float, fixed: bool = False,
+def step_2024(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired_speed: np.ndarray,
+              heading_error: np.ndarray, dt: float, fixed: bool = False,
               moving: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
-    """One 2024 motion update (ctf.md §2.1 steps 1-5): returns (new speed, new heading in deg).
+    """One 2024 motion update (ctf.md §2.1 steps 1-5): returns (new speed, heading change in deg).
 
     The new speed is returned *unclipped* because the original integrates position with it (it can
     exceed max speed or go negative after the accel-clamp quirk); the caller stores clip(s, 0, max).
@@ -157,13 +159,13 @@ def step_2024(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, heading
                        np.where((speed - new) / dt > params.max_dec, new - params.max_dec * dt, new))
     turn = _turn(params, rudder, thrust, dt)
     turn[(new + speed) / 2.0 < 0.5] = 0.0  # cannot turn when the mean speed is below 0.5 m/s
-    return new, wrap_deg(heading + turn)
+    return new, turn
 
 
-def step_heron(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, heading: np.ndarray,
-               desired_speed: np.ndarray, heading_error: np.ndarray, dt: float,
+def step_heron(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired_speed: np.ndarray,
+               heading_error: np.ndarray, dt: float,
                moving: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
-    """One Heron motion update (ctf.md §2.2): returns (new speed in [0, max], new heading in deg)."""
+    """One Heron motion update (ctf.md §2.2): returns (new speed in [0, max], heading change in deg)."""
     thrust = mem.thrust + mem.speed_pid.output(desired_speed - speed, dt, moving)
     thrust[thrust < 0.01] = 0.0
     np.minimum(thrust, params.max_thrust, out=thrust)
@@ -181,7 +183,7 @@ def step_heron(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, headin
     np.clip(new, 0.0, params.max_speed, out=new)
     turn = _turn(params, rudder, thrust, dt)
     turn[new == 0.0] = 0.0
-    return new, wrap_deg(heading + turn)
+    return new, turn
 
 
 def wrap_deg(deg: np.ndarray) -> np.ndarray:

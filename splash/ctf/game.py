@@ -19,7 +19,7 @@ from splash.ctf.dynamics import DynamicsMemory, params_for, step_2024, step_hero
 
 # state arrays a frozen (finished) game keeps through a step
 _FROZEN_STATE = ("pos", "prev_pos", "heading", "speed", "tagged", "has_flag", "on_side", "cooldown",
-                 "flag_pos", "flag_taken", "captures", "grabs", "tags", "time",
+                 "flag_pos", "flag_taken", "captures", "grabs", "tags", "steps", "time",
                  "oob", "made_tag", "grabbed", "captured")
 
 GameSelection = Union[None, np.ndarray]
@@ -32,7 +32,7 @@ class CTFGame:
     ``pos`` (G, A, 2) m, ``heading`` (G, A) compass deg in [−180, 180), ``speed`` (G, A) m/s,
     ``tagged``/``has_flag``/``on_side`` (G, A) bool, ``cooldown`` (G, A) s (max = ready),
     ``flag_pos`` (G, 2, 2), ``flag_taken`` (G, 2), ``captures``/``grabs``/``tags`` (G, 2) per team,
-    ``time``/``done``/``winner`` (G,), ``thrust`` (G, A). Events of the last step: ``oob`` (G, A)
+    ``steps``/``time``/``done``/``winner`` (G,), ``thrust`` (G, A). Events of the last step: ``oob`` (G, A)
     bool (bounced off the boundary), ``made_tag`` (G, A) id of the agent it tagged or −1,
     ``grabbed``/``captured`` (G, A) bool.
     """
@@ -63,7 +63,8 @@ class CTFGame:
         self._spawn_heading = np.where(self._team == 0, -90.0, 90.0)
         # tagged agents with teleport_on_tag: own flag home moved keepout + 0.1 m toward the scrimmage
         toward = np.sign(cfg.scrimmage_x - self._own_home[:, 0])
-        self._tag_spot = self._own_home + np.stack([toward * (cfg.flag_keepout + 0.1), 0 * toward], -1)
+        self._toward_scrimmage = np.stack([toward, np.zeros(A)], -1)
+        self._tag_spot = self._own_home + (cfg.flag_keepout + 0.1) * self._toward_scrimmage
 
         self.pos = np.zeros((G, A, 2))
         self.prev_pos = np.zeros((G, A, 2))
@@ -78,6 +79,7 @@ class CTFGame:
         self.captures = np.zeros((G, 2), dtype=np.int64)
         self.grabs = np.zeros((G, 2), dtype=np.int64)
         self.tags = np.zeros((G, 2), dtype=np.int64)
+        self.steps = np.zeros(G, dtype=np.int64)
         self.time = np.zeros(G)
         self.done = np.zeros(G, dtype=bool)
         self.winner = np.full(G, -1, dtype=np.int64)
@@ -128,7 +130,7 @@ class CTFGame:
         self.flag_pos[sel] = self.cfg.flag_home
         for name in ("tagged", "has_flag", "flag_taken", "oob", "grabbed", "captured", "done"):
             getattr(self, name)[sel] = False
-        for name in ("captures", "grabs", "tags", "time"):
+        for name in ("captures", "grabs", "tags", "steps", "time"):
             getattr(self, name)[sel] = 0
         self.made_tag[sel] = -1
         self.winner[sel] = -1
@@ -158,7 +160,8 @@ class CTFGame:
             kept_mem = _memory_arrays(self._mem, frozen)
 
         cfg = self.cfg
-        self.time += cfg.step_dt
+        self.steps += 1
+        self.time[...] = self.steps * cfg.step_dt  # counted, not summed: 100 s is exactly 1000 steps
         np.minimum(self.cooldown + cfg.step_dt, cfg.tag_cooldown, out=self.cooldown)
         self.oob[...] = False
         self.made_tag[...] = -1
@@ -208,32 +211,34 @@ class CTFGame:
         moving = ~oob if any_oob else None
 
         if self.tagged.any():  # tagged agents ignore their action and drive to their own flag home
-            to_home = self._own_home - pos
-            home_error = wrap_deg(np.degrees(np.arctan2(to_home[..., 0], to_home[..., 1])) - self.heading)
-            desired_speed = np.where(self.tagged, cfg.max_speed, desired_speed)
-            heading_error = np.where(self.tagged, home_error, heading_error)
+            gi, ai = np.nonzero(self.tagged)
+            to_home = self._own_home[ai] - pos[gi, ai]
+            desired_speed, heading_error = desired_speed.copy(), heading_error.copy()
+            desired_speed[gi, ai] = cfg.max_speed
+            heading_error[gi, ai] = wrap_deg(np.degrees(np.arctan2(to_home[:, 0], to_home[:, 1]))
+                                             - self.heading[gi, ai])
         speed = self.speed
-        new_speed, new_heading = self._dynamics(self._params, self._mem, speed, self.heading,
-                                                desired_speed, heading_error, cfg.tau, moving=moving)
+        new_speed, turn = self._dynamics(self._params, self._mem, speed, desired_speed, heading_error,
+                                         cfg.tau, moving=moving)
         start = pos.copy()
-        self._keep_out(start, new_speed, new_heading, oob)
+        self._keep_out(start, new_speed, turn, oob)
         if any_oob:  # what a bounce restores, taken before the state moves on
             back, back_heading = self.prev_pos[oob], self.heading[oob]
 
-        # position by mean speed along the mean heading (never 180° apart within one update)
-        h0, h1 = np.radians(self.heading), np.radians(new_heading)
-        east, north = np.sin(h0) + np.sin(h1), np.cos(h0) + np.cos(h1)
-        travel = cfg.tau * 0.5 * (new_speed + speed) / np.hypot(east, north)
-        pos[..., 0] = start[..., 0] + travel * east
-        pos[..., 1] = start[..., 1] + travel * north
+        # position by mean speed along the mean of old and new heading (|turn| < 180°, so the
+        # half-way angle is that mean)
+        mean = np.radians(self.heading + 0.5 * turn)
+        travel = cfg.tau * 0.5 * (new_speed + speed)
+        pos[..., 0] = start[..., 0] + travel * np.sin(mean)
+        pos[..., 1] = start[..., 1] + travel * np.cos(mean)
         self.prev_pos[...] = start
-        self.heading[...] = new_heading
+        self.heading[...] = wrap_deg(self.heading + turn)
         np.clip(new_speed, 0.0, cfg.max_speed, out=self.speed)
         if any_oob:
             self._bounce(oob, back, back_heading)
         self._carry_flags()
 
-    def _keep_out(self, start: np.ndarray, new_speed: np.ndarray, new_heading: np.ndarray,
+    def _keep_out(self, start: np.ndarray, new_speed: np.ndarray, turn: np.ndarray,
                   oob: np.ndarray) -> None:
         """Own-flag keep-out (pre-move check): back to where the path entered, radial velocity removed."""
         cfg, n = self.cfg, self._n
@@ -260,21 +265,25 @@ class CTFGame:
         with np.errstate(divide="ignore", invalid="ignore"):
             t = (-b - np.sqrt(np.maximum(b * b - a * c, 0.0))) / a
         entry = q + t[:, None] * d
-        radial_dir = p - home  # no path (agent was placed here): push straight out instead
-        norm = np.hypot(radial_dir[:, 0], radial_dir[:, 1])
-        radial_dir = np.where(norm[:, None] > 0, radial_dir / np.where(norm > 0, norm, 1.0)[:, None],
-                              np.array([1.0, 0.0]) * np.sign(cfg.scrimmage_x - home[:, :1]))
-        placed = np.where((a > 0)[:, None], entry, home + radius * radial_dir)
+        # an agent placed inside (no path) is pushed straight out, or toward the scrimmage from dead centre
+        out = p - home
+        norm = np.hypot(out[:, 0], out[:, 1])[:, None]
+        out = np.where(norm > 0, out / np.where(norm > 0, norm, 1.0), self._toward_scrimmage[ai])
+        placed = np.where((a > 0)[:, None], entry, home + radius * out)
         start[gi, ai] = placed
 
         s = new_speed[gi, ai]
-        rad = np.radians(new_heading[gi, ai])
+        heading = self.heading[gi, ai]
+        rad = np.radians(heading + turn[gi, ai])
         vel = s[:, None] * np.stack([np.sin(rad), np.cos(rad)], -1)
         u = (placed - home) / radius
         vel -= np.einsum("ki,ki->k", vel, u)[:, None] * u
+        slid = np.hypot(vel[:, 0], vel[:, 1])
         fast = s > 0.1  # speed and heading are re-derived from the slid velocity only when moving
-        new_speed[gi[fast], ai[fast]] = np.hypot(vel[fast, 0], vel[fast, 1])
-        new_heading[gi[fast], ai[fast]] = np.degrees(np.arctan2(vel[fast, 0], vel[fast, 1]))
+        new_speed[gi[fast], ai[fast]] = slid[fast]
+        turns = fast & (slid > 1e-9)  # a head-on approach stops dead: a zero vector has no heading
+        slid_heading = np.degrees(np.arctan2(vel[:, 0], vel[:, 1]))
+        turn[gi[turns], ai[turns]] = wrap_deg(slid_heading - heading)[turns]
 
     def _bounce(self, oob: np.ndarray, back: np.ndarray, back_heading: np.ndarray) -> None:
         """Agents that started the update out of bounds (ctf.md §1.9): they do not move this update."""

@@ -9,10 +9,11 @@ from splash.ctf.dynamics import (DynamicsMemory, params_2024, params_heron, step
 DT = 0.1
 
 
-def call(step, params, mem, speed, heading, v_des, err, **kw):
+def call(step, params, mem, speed, v_des, err, **kw):
+    """One update of a single agent: (new speed, heading change)."""
     arr = lambda v: np.array([float(v)])  # noqa: E731
-    s, h = step(params, mem, arr(speed), arr(heading), arr(v_des), arr(err), DT, **kw)
-    return float(s[0]), float(h[0])
+    s, turn = step(params, mem, arr(speed), arr(v_des), arr(err), DT, **kw)
+    return float(s[0]), float(turn[0])
 
 
 def test_2024_turn_loss_is_subtracted_and_clamp_applies_to_new_speed():
@@ -20,12 +21,12 @@ def test_2024_turn_loss_is_subtracted_and_clamp_applies_to_new_speed():
     mem = DynamicsMemory(p, (1,))
     mem.thrust[:] = 30.0
     mem.heading_pid.prev_error[:] = 45.0
-    s, h = call(step_2024, p, mem, 1.0, 10.0, 1.5, 45.0)
+    s, turn = call(step_2024, p, mem, 1.0, 1.5, 45.0)
     # T = 30 + 20·0.5 = 40 -> map 2.0; δ = 0.35·45 = 15.75; s = min(2.0 − 0.85·0.1575, 1.5) = 1.5
     # (1.5 − 1.0)/0.1 > 1 -> quirk: s = 1.5 + 0.1 (not 1.0 + 0.1)
     assert mem.thrust[0] == pytest.approx(40.0)
     assert s == pytest.approx(1.6)
-    assert h == pytest.approx(10.0 + 15.75 * 0.7 * 0.1 * 40 / 50)
+    assert turn == pytest.approx(15.75 * 0.7 * 0.1 * 40 / 50)
 
 
 def test_2024_fixed_multiplies_turn_loss_and_limits_acceleration():
@@ -33,13 +34,13 @@ def test_2024_fixed_multiplies_turn_loss_and_limits_acceleration():
     mem = DynamicsMemory(p, (1,))
     mem.thrust[:] = 30.0
     mem.heading_pid.prev_error[:] = 45.0
-    s, _ = call(step_2024, p, mem, 1.45, 0.0, 1.5, 45.0, fixed=True)
+    s, _ = call(step_2024, p, mem, 1.45, 1.5, 45.0, fixed=True)
     # T = 31 -> map 1.55; s = 1.55·(1 − 0.85·0.1575) = 1.3425, a drop of 0.1075 > 0.1 -> 1.45 − 0.1
     assert mem.thrust[0] == pytest.approx(31.0)
     assert s == pytest.approx(1.35)
     # from rest the fixed model accelerates at exactly 1 m/s²
     mem = DynamicsMemory(p, (1,))
-    s, _ = call(step_2024, p, mem, 0.0, 0.0, 1.5, 0.0, fixed=True)
+    s, _ = call(step_2024, p, mem, 0.0, 1.5, 0.0, fixed=True)
     assert s == pytest.approx(0.1)
 
 
@@ -66,29 +67,29 @@ def test_2024_slow_boats_do_not_turn():
     mem = DynamicsMemory(p, (1,))
     mem.thrust[:] = 6.0
     mem.heading_pid.prev_error[:] = 90.0
-    s, h = call(step_2024, p, mem, 0.3, 0.0, 0.3, 90.0)
+    s, turn = call(step_2024, p, mem, 0.3, 0.3, 90.0)
     # T = 6 -> map 0.3; s = 0.3 − 0.85·0.315 = 0.032; decel quirk −0.1; mean (−0.068 + 0.3)/2 < 0.5
     assert s == pytest.approx(0.3 - 0.85 * 0.315 - 0.1)
-    assert h == 0.0
+    assert turn == 0.0
 
 
 def test_heron_first_call_has_no_derivative_kick_and_rudder_needs_thrust():
     p = params_heron()
     mem = DynamicsMemory(p, (1,))
-    s, h = call(step_heron, p, mem, 0.0, 0.0, 2.0, 90.0)
+    s, turn = call(step_heron, p, mem, 0.0, 2.0, 90.0)
     # T = 0 + 1.0·2.0 = 2; δ = 0.9·90 = 81 (no D on the first call); s = map(2)·(1 − 0.85·0.81)
     assert mem.thrust[0] == pytest.approx(2.0)
     assert s == pytest.approx(0.05 * (1 - 0.85 * 0.81))
-    assert h == pytest.approx(81 * 0.6 * 0.1 * 2.0 / 50)
+    assert turn == pytest.approx(81 * 0.6 * 0.1 * 2.0 / 50)
     # second call with a new error: D = 0.6·(45 − 90)/0.1 = −270 -> δ = 40.5 − 270 -> clipped −100
-    s2, h2 = call(step_heron, p, mem, s, h, 2.0, 45.0)
+    _, turn2 = call(step_heron, p, mem, s, 2.0, 45.0)
     thrust2 = 2.0 + (2.0 - s)
     assert mem.thrust[0] == pytest.approx(thrust2)
-    assert h2 == pytest.approx(h - 100 * 0.6 * 0.1 * thrust2 / 50)
+    assert turn2 == pytest.approx(-100 * 0.6 * 0.1 * thrust2 / 50)
     # no thrust: no rudder, no turn
     mem = DynamicsMemory(p, (1,))
-    s, h = call(step_heron, p, mem, 0.0, 30.0, 0.0, 90.0)
-    assert (s, h, mem.thrust[0]) == (0.0, 30.0, 0.0)
+    s, turn = call(step_heron, p, mem, 0.0, 0.0, 90.0)
+    assert (s, turn, mem.thrust[0]) == (0.0, 0.0, 0.0)
 
 
 def test_heron_brakes_at_most_half_a_metre_per_second_squared():
@@ -107,7 +108,7 @@ def test_memory_advances_only_for_moving_agents():
     p = params_2024()
     mem = DynamicsMemory(p, (2,))
     moving = np.array([True, False])
-    step_2024(p, mem, np.zeros(2), np.zeros(2), np.full(2, 1.5), np.full(2, 90.0), DT, moving=moving)
+    step_2024(p, mem, np.zeros(2), np.full(2, 1.5), np.full(2, 90.0), DT, moving=moving)
     np.testing.assert_array_equal(mem.thrust, [30.0, 0.0])
     np.testing.assert_array_equal(mem.heading_pid.prev_error, [90.0, 0.0])
 

@@ -97,6 +97,18 @@ def test_keep_out_places_on_the_circle_and_removes_radial_velocity():
     assert np.hypot(*(expected - home)) > 5.0
 
 
+def test_keep_out_head_on_stops_dead_and_a_start_inside_is_pushed_out():
+    game = make([(134.9, 40.0), PARK["red"]], [90.0, 90.0], [1.5, 0.0])
+    act(game, STRAIGHT, NOOP)            # x = 135.05: 4.95 m from (140, 40)
+    act(game, STRAIGHT, NOOP)            # entry at x = 134.9; the velocity is all radial -> speed 0
+    assert game.pos[0, 0, 0] == pytest.approx(134.9 + 0.1 * (0.0 + 1.5) / 2)
+    assert game.speed[0, 0] == pytest.approx(0.0, abs=1e-9) and game.heading[0, 0] == 90.0
+    game = make([(138.0, 41.0), PARK["red"]], [0.0, 90.0])   # at rest inside, no path to follow
+    act(game, NOOP, NOOP)
+    out = np.array([-2.0, 1.0]) / np.sqrt(5.0)
+    np.testing.assert_allclose(game.pos[0, 0], np.array([140.0, 40.0]) + 5.1 * out, atol=1e-9)
+
+
 def test_keep_out_is_off_while_the_own_flag_is_taken_and_for_attackers():
     game = _keep_out_scenario()
     game.pos[0, 1] = game.prev_pos[0, 1] = (100.0, 70.0)   # red holds the blue flag, off its side
@@ -243,6 +255,26 @@ def test_end_of_game_red_checked_first_then_blue_then_clock():
     for _ in range(3):
         game.step(np.full((4, 4), NOOP))
     assert game.time[2] == pytest.approx(0.4) and game.done[2] and game.winner[2] == -1
+
+
+def test_clock_counts_steps_so_max_time_is_an_exact_number_of_steps():
+    game = CTFGame(CTFConfig(team_size=1, max_time=100.0), n_games=1)
+    for _ in range(999):
+        game.step(np.array([[NOOP, NOOP]]))
+    assert not game.done[0]
+    game.step(np.array([[NOOP, NOOP]]))
+    assert game.done[0] and game.time[0] == 100.0 and game.steps[0] == 1000
+
+
+def test_tagger_is_ready_again_exactly_300_steps_after_a_tag():
+    game = make([(100.0, 40.0), (105.0, 40.0)], [0.0, 0.0])
+    act(game, NOOP, NOOP)
+    assert game.cooldown[0, 0] == 0.0
+    for _ in range(299):
+        act(game, NOOP, NOOP)
+    assert game.cooldown[0, 0] < 30.0
+    act(game, NOOP, NOOP)
+    assert game.cooldown[0, 0] == 30.0
 
 
 def test_finished_games_stay_frozen_until_reset():
