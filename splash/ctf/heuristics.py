@@ -4,175 +4,257 @@ They are SPLASH's demonstrators and opponents, so they reproduce the 2024 behavi
 trajectory-changing [BUG]s (turned off by ``cfg.fixed``). One policy object drives one agent slot in
 every game; all maths is numpy over games (branches become masks), and, as in the original, an agent
 sees the world only through its own unnormalized observation, in its own polar frame: a point at
-(distance d, bearing b) is the vector (d·cos b forward, d·sin b starboard).
+(distance d, bearing b) is the vector (x, y) = (d·cos b forward, d·sin b starboard). Vectors are kept
+as separate x / y arrays of shape (G,): that is several times faster than stacking (G, 2).
 """
-from typing import Optional, Tuple
+from functools import cached_property, lru_cache
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 
 from splash.ctf.config import CTFConfig
-from splash.ctf.observation import N_OWN, OTHER_FIELDS, obs_index, other_blocks
+from splash.ctf.observation import obs_index
 
 MODES = ("easy", "medium", "hard")
 HALF_SPEED = (12, 14, 10)   # (straight, left −90°, right +90°) at half speed
 FULL_SPEED = (4, 6, 2)
 NOOP = 16
 
-_D, _B = OTHER_FIELDS.index("distance"), OTHER_FIELDS.index("bearing")
-_HAS_FLAG, _TAGGED = OTHER_FIELDS.index("has_flag"), OTHER_FIELDS.index("is_tagged")
+Vec = Tuple[np.ndarray, np.ndarray]   # (forward, starboard) components, each (G,)
 
 
-def polar_to_rect(dist: np.ndarray, bearing: np.ndarray) -> np.ndarray:
-    """(distance, bearing deg) -> (..., 2) vector (forward, starboard) in the agent's frame."""
+def unit(bearing: np.ndarray) -> Vec:
+    """Unit vector toward a relative bearing (deg)."""
     rad = np.radians(bearing)
-    return np.stack([dist * np.cos(rad), dist * np.sin(rad)], -1)
+    return np.cos(rad), np.sin(rad)
 
 
-def bang_bang(vec: np.ndarray, speeds: Tuple[int, int, int], nan_action: int) -> np.ndarray:
+def polar_to_rect(dist: np.ndarray, bearing: np.ndarray) -> Vec:
+    """(distance, bearing deg) -> (forward, starboard) in the agent's frame."""
+    c, s = unit(bearing)
+    return dist * c, dist * s
+
+
+def bang_bang(vec: Vec, speeds: Tuple[int, int, int], nan_action: int) -> np.ndarray:
     """Discretize a desired direction (ctf.md §6.1): within ±1° straight, else hard left / right."""
-    rel = np.degrees(np.arctan2(vec[..., 1], vec[..., 0]))
+    return bang_bearing(np.degrees(np.arctan2(vec[1], vec[0])), speeds, nan_action)
+
+
+def bang_bearing(rel: np.ndarray, speeds: Tuple[int, int, int], nan_action: int) -> np.ndarray:
+    """``bang_bang`` of a vector given by its bearing in [−180, 180] (no trigonometry needed)."""
     straight, left, right = speeds
     act = np.where(rel > 1.0, right, np.where(rel < -1.0, left, straight))
     return np.where(np.isnan(rel), nan_action, act)
 
 
-def avoid_vector(dist: np.ndarray, bearing: np.ndarray, threshold: float,
-                 valid: Optional[np.ndarray] = None) -> np.ndarray:
-    """Unit vector away from the threats (G, K) closer than ``threshold``, weighted threshold/d; 0 if none."""
+def opposite(bearing: np.ndarray) -> np.ndarray:
+    """Bearing of −unit(b), with the sign-of-zero of atan2(−sin b, −cos b): 0 -> −180, −0 -> 180."""
+    return np.where(np.signbit(bearing), bearing + 180.0, bearing - 180.0)
+
+
+def avoid_vector(dist: np.ndarray, bearing: np.ndarray, threshold: float) -> Vec:
+    """Unit vector away from the threats (K, G) closer than ``threshold``; 0 where there are none.
+
+    Each threat pushes with weight threshold / d, as in the original; an absent threat has d = inf.
+    """
     near = dist < threshold
-    if valid is not None:
-        near &= valid
     with np.errstate(all="ignore"):
-        push = np.where(near, threshold / dist, 0.0)[..., None] * polar_to_rect(1.0, bearing)
-        total = push.sum(-2)
-        norm = np.sqrt(total[..., 0] ** 2 + total[..., 1] ** 2)[..., None]
-        return np.where(near.any(-1)[..., None], -total / norm, 0.0)
+        weight = np.where(near, threshold / dist, 0.0)
+        c, s = unit(np.where(near, bearing, 0.0))
+        sx, sy = (weight * c).sum(0), (weight * s).sum(0)
+        norm = np.sqrt(sx * sx + sy * sy)
+        hit = near.any(0)
+        return np.where(hit, -sx / norm, 0.0), np.where(hit, -sy / norm, 0.0)
+
+
+def _threatened(dist: np.ndarray, threshold: float) -> np.ndarray:
+    """Indices of the games (columns) with a threat closer than ``threshold``."""
+    return np.flatnonzero((dist < threshold).any(0))
+
+
+@lru_cache(maxsize=None)
+def _layout(team_size: int) -> Tuple[np.ndarray, Dict[str, slice]]:
+    """Observation columns the heuristics read, and the rows each group lands in after gathering."""
+    ix = obs_index(team_size)
+    mates = [f"teammate_{k}" for k in range(team_size - 1)]
+    opps = [f"opponent_{k}" for k in range(team_size)]
+    groups = {name: [name] for name in ("has_flag", "on_side", "own_home_distance", "own_home_bearing",
+                                        "opponent_home_distance", "opponent_home_bearing")}
+    groups["wall_d"] = [f"wall_{i}_distance" for i in range(4)]
+    groups["wall_b"] = [f"wall_{i}_bearing" for i in range(4)]
+    for group, who in (("opp", opps), ("mate", mates)):
+        for field, key in (("distance", "d"), ("bearing", "b"), ("has_flag", "flag"), ("is_tagged", "tag")):
+            groups[f"{group}_{key}"] = [f"{w}_{field}" for w in who]
+    columns, rows = [], {}
+    for key, names in groups.items():
+        rows[key] = slice(len(columns), len(columns) + len(names))
+        columns += [ix[name] for name in names]
+    return np.array(columns, dtype=np.intp), rows
 
 
 class LocalView:
     """What one agent knows (ctf.md §6.1 ``update_state``), read from its raw observations (G, obs_dim).
 
     Flag positions follow the carriers: an opponent holding my flag *is* "my flag"; a teammate
-    holding theirs is "their flag", and my own position (0, 0) if I hold it.
+    holding theirs is "their flag", and my own position (0, 0) if I hold it. Per-agent groups
+    (opponents, walls) are (k, G) arrays, one row per member in observation order. Trigonometry,
+    the dominant cost, is done lazily and once.
     """
 
     def __init__(self, raw: np.ndarray, team_size: int):
-        ix = obs_index(team_size)
-        col = lambda name: raw[:, ix[name]]  # noqa: E731 - tiny local accessor
-        self.raw, self.col = raw, col
-        self.has_flag = col("has_flag") != 0
-        self.on_side = col("on_side") != 0
-        self.home_d, self.home_b = col("own_home_distance"), col("own_home_bearing")
-        self.wall_d = raw[:, [ix[f"wall_{i}_distance"] for i in range(4)]]
-        self.wall_b = raw[:, [ix[f"wall_{i}_bearing"] for i in range(4)]]
+        self.raw, self.team_size = raw, team_size
+        columns, rows = _layout(team_size)
+        t = raw.T[columns]                       # (K, G) contiguous rows: fast column maths
+        get = lambda key: t[rows[key]]           # noqa: E731 - tiny local accessor
+        self.has_flag = get("has_flag")[0] != 0
+        self.on_side = get("on_side")[0] != 0
+        self.home_d, self.home_b = get("own_home_distance")[0], get("own_home_bearing")[0]
+        self.opp_home_d, self.opp_home_b = get("opponent_home_distance")[0], get("opponent_home_bearing")[0]
+        self.wall_d, self.wall_b = get("wall_d"), get("wall_b")
+        self.opp_d, self.opp_b = get("opp_d"), get("opp_b")
+        self.opp_tagged = get("opp_tag") != 0
 
-        blocks = other_blocks(raw, team_size)
-        mates, opps = blocks[:, :team_size - 1], blocks[:, team_size - 1:]
-        self.opp_d, self.opp_b = opps[..., _D], opps[..., _B]
-        self.opp_tagged = opps[..., _TAGGED] != 0
-
-        self.my_flag_d, self.my_flag_b, self.opp_has_flag = _follow_carrier(opps, self.home_d, self.home_b)
+        self.my_flag_d, self.my_flag_b, self.opp_has_flag = _follow_carrier(
+            self.home_d, self.home_b, self.opp_d, self.opp_b, get("opp_flag") != 0)
         opp_d, opp_b, self.mate_has_flag = _follow_carrier(
-            mates, col("opponent_home_distance"), col("opponent_home_bearing"))
+            self.opp_home_d, self.opp_home_b, get("mate_d"), get("mate_b"), get("mate_flag") != 0)
         self.opp_flag_d = np.where(self.has_flag, 0.0, opp_d)
         self.opp_flag_b = np.where(self.has_flag, 0.0, opp_b)
-        self.my_flag = polar_to_rect(self.my_flag_d, self.my_flag_b)
-        self.opp_flag = polar_to_rect(self.opp_flag_d, self.opp_flag_b)
+
+    def subset(self, games: np.ndarray) -> "LocalView":
+        """The same view for some games only (an index array)."""
+        return LocalView(self.raw[games], self.team_size)
+
+    @cached_property
+    def opp_xy(self) -> Vec:
+        """Opponents as (n, G) forward / starboard arrays."""
+        return polar_to_rect(self.opp_d, self.opp_b)
+
+    @cached_property
+    def my_flag_unit(self) -> Vec:
+        return unit(self.my_flag_b)
+
+    @cached_property
+    def my_flag(self) -> Vec:
+        c, s = self.my_flag_unit
+        return self.my_flag_d * c, self.my_flag_d * s
 
 
-def _follow_carrier(blocks: np.ndarray, home_d: np.ndarray, home_b: np.ndarray):
-    """(distance, bearing) of a flag: its home, or the last agent in ``blocks`` carrying it."""
-    carrying = blocks[..., _HAS_FLAG] != 0
-    any_carrier = carrying.any(-1)
-    if blocks.shape[1] == 0:
-        return home_d, home_b, any_carrier
-    last = blocks.shape[1] - 1 - np.argmax(carrying[:, ::-1], axis=1)
-    rows = np.arange(len(blocks))
-    return (np.where(any_carrier, blocks[rows, last, _D], home_d),
-            np.where(any_carrier, blocks[rows, last, _B], home_b), any_carrier)
+def _follow_carrier(home_d: np.ndarray, home_b: np.ndarray, d: np.ndarray, b: np.ndarray,
+                    carrying: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(distance, bearing) of a flag: its home, or the last member (row) of the group carrying it."""
+    for k in range(len(d)):
+        home_d = np.where(carrying[k], d[k], home_d)
+        home_b = np.where(carrying[k], b[k], home_b)
+    return home_d, home_b, carrying.any(0)
 
 
-def _wall_threats(view: LocalView, near: float, fixed: bool) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Walls closer than ``near`` within ±90° of the bow as (dist, bearing, valid) (G, 2) threats.
+def _wall_threats(view: LocalView, near: float, fixed: bool) -> Tuple[np.ndarray, np.ndarray]:
+    """Walls closer than ``near`` within ±90° of the bow as (2, G) threats (d = inf: none).
 
-    One wall from the pair (0 or else 2) and one from (1 or else 3). [BUG] 2024 stores d·(d cos b,
-    d sin b) and reads that pair back as (distance, bearing); ``fixed`` stores (d, b).
+    One wall from the pair (0, else 2), one from (1, else 3). [BUG] 2024 stores d·(d cos b, d sin b)
+    and reads that pair back as (distance, bearing); ``fixed`` stores (d, b).
     """
     d, b = view.wall_d, view.wall_b
     close = (d < near) & (b > -90.0) & (b < 90.0)
-    pick = np.stack([np.where(close[:, 0], 0, 2), np.where(close[:, 1], 1, 3)], -1)
-    valid = np.take_along_axis(close, pick, 1)
-    d, b = np.take_along_axis(d, pick, 1), np.take_along_axis(b, pick, 1)
-    if not fixed:
-        rect = d[..., None] * polar_to_rect(d, b)
-        d, b = rect[..., 0], rect[..., 1]
-    return d, b, valid
+    pick = np.where(close[[0, 1]], [[0], [1]], [[2], [3]])
+    valid = np.take_along_axis(close, pick, 0)
+    wd = np.where(valid, np.take_along_axis(d, pick, 0), np.inf)
+    wb = np.where(valid, np.take_along_axis(b, pick, 0), 0.0)
+    if not fixed and valid.any():
+        d = wd[valid]
+        wd[valid], wb[valid] = polar_to_rect(d * d, wb[valid])
+    return wd, wb
 
 
 def attacker_actions(view: LocalView, mode: str, fixed: bool) -> np.ndarray:
-    """BaseAttacker (ctf.md §6.2): go for the flag, bring it home; (G,) action indices."""
-    homing = view.has_flag | view.mate_has_flag
-    if mode == "easy":
-        goal_b = np.where(homing, view.home_b, view.opp_flag_b)
-        return bang_bang(polar_to_rect(1.0, goal_b), HALF_SPEED, HALF_SPEED[0])
-    if mode == "medium":
-        goal_b = np.where(homing, view.home_b, view.opp_flag_b)
-        vec = 2.0 * polar_to_rect(1.0, goal_b) + avoid_vector(view.opp_d, view.opp_b, 10.0)
-        return bang_bang(vec, HALF_SPEED, HALF_SPEED[0])
+    """BaseAttacker (ctf.md §6.2): go for the flag, bring it home; (G,) action indices.
 
-    wall_d, wall_b, wall_ok = _wall_threats(view, 10.0, fixed)
-    valid = np.concatenate([np.ones(view.opp_d.shape, bool), wall_ok], 1)
-    avoid = avoid_vector(np.concatenate([view.opp_d, wall_d], 1),
-                         np.concatenate([view.opp_b, wall_b], 1), 30.0, valid)
-    home = 1.25 * polar_to_rect(1.0, view.home_b) + avoid
-    goal = polar_to_rect(1.0, view.opp_flag_b)
+    Without a threat in range the direction is the goal's own bearing; the vector sum is worked
+    out only for the threatened games.
+    """
+    homing = view.has_flag | view.mate_has_flag
+    goal_b = np.where(homing, view.home_b, view.opp_flag_b)
+    speeds = FULL_SPEED if mode == "hard" else HALF_SPEED
+    act = bang_bearing(goal_b, speeds, speeds[0])
+    if mode == "easy":
+        return act
+    if mode == "medium":
+        games = _threatened(view.opp_d, 10.0)
+        if games.size:
+            gx, gy = unit(goal_b[games])
+            ax, ay = avoid_vector(view.opp_d[:, games], view.opp_b[:, games], 10.0)
+            act[games] = bang_bang((2.0 * gx + ax, 2.0 * gy + ay), speeds, speeds[0])
+        return act
+
+    wall_d, wall_b = _wall_threats(view, 10.0, fixed)
+    dist, bearing = np.concatenate([view.opp_d, wall_d]), np.concatenate([view.opp_b, wall_b])
+    games = _threatened(dist, 30.0)
+    if not games.size:
+        return act
+    ax, ay = avoid_vector(dist[:, games], bearing[:, games], 30.0)
+    gx, gy = unit(goal_b[games])
+    homing = homing[games]
     with np.errstate(invalid="ignore"):
-        cancels = ~((goal + avoid) != 0).any(-1) | (np.abs(np.abs(goal) - np.abs(avoid)) <= 0.1).all(-1)
+        cancels = ~homing & ((((gx + ax) == 0) & ((gy + ay) == 0)) | (
+            (np.abs(np.abs(gx) - np.abs(ax)) <= 0.1) & (np.abs(np.abs(gy) - np.abs(ay)) <= 0.1)))
+    pulled = bang_bang((1.25 * gx + ax, 1.25 * gy + ay), speeds, speeds[0])
     # an opponent dead ahead cancels the pull: swerve toward the farther side wall (bias to wall 2)
-    top, bottom = view.wall_d[:, 0], view.wall_d[:, 2]
-    side = np.where((top > 1.25 * bottom)[:, None], polar_to_rect(top, view.wall_b[:, 0]),
-                    polar_to_rect(bottom, view.wall_b[:, 2]))
-    attack = np.where(cancels[:, None], side, 1.25 * goal + avoid)
-    return bang_bang(np.where(homing[:, None], home, attack), FULL_SPEED, FULL_SPEED[0])
+    top, bottom = view.wall_d[0, games], view.wall_d[2, games]
+    to_top = top > 1.25 * bottom
+    swerve = bang_bang(polar_to_rect(np.where(to_top, top, bottom),
+                                     np.where(to_top, view.wall_b[0, games], view.wall_b[2, games])),
+                       speeds, speeds[0])
+    act[games] = np.where(cancels, swerve, pulled)
+    return act
 
 
 def defender_actions(view: LocalView, mode: str, fixed: bool,
                      flag_keepout: float = 10.0, catch_radius: float = 10.0) -> np.ndarray:
     """BaseDefender (ctf.md §6.3): guard my flag, chase its carrier; (G,) action indices."""
-    to_flag = polar_to_rect(1.0, view.my_flag_b)
     if mode in ("easy", "medium"):
-        far = view.my_flag_d > flag_keepout + catch_radius + 1.0
-        vec = np.where(far[:, None], to_flag, -to_flag)
+        toward = view.my_flag_d > flag_keepout + catch_radius + 1.0
         if mode == "medium":
-            vec = np.where(view.opp_has_flag[:, None], to_flag, vec)
-        return bang_bang(vec, HALF_SPEED, HALF_SPEED[0])
+            toward = toward | view.opp_has_flag
+        return bang_bearing(np.where(toward, view.my_flag_b, opposite(view.my_flag_b)),
+                            HALF_SPEED, HALF_SPEED[0])
 
-    rows = np.arange(len(view.opp_d))
+    # target: nearest untagged opponent, else the nearest
     untagged_d = np.where(view.opp_tagged | ~(view.opp_d < 1000.0), np.inf, view.opp_d)
-    target = np.where(np.isfinite(untagged_d).any(1), np.argmin(untagged_d, 1), np.argmin(view.opp_d, 1))
-    enemy = polar_to_rect(view.opp_d[rows, target], view.opp_b[rows, target])
-    target_tagged = view.opp_tagged[rows, target]
-    flag = view.my_flag
+    target = np.where(np.isfinite(untagged_d).any(0), np.argmin(untagged_d, 0), np.argmin(view.opp_d, 0))
+    games = np.arange(len(target))
+    ex, ey = polar_to_rect(view.opp_d[target, games], view.opp_b[target, games])
+    target_tagged = view.opp_tagged[target, games]
+    fx, fy = view.my_flag
     perimeter = 5.0 * flag_keepout
 
     with np.errstate(all="ignore"):
-        # defend point: closest point to me (the origin) on the segment flag -> enemy
-        seg = enemy - flag
-        seg_len = np.sqrt((seg ** 2).sum(-1))
-        proj = (-flag * seg).sum(-1) / seg_len
-        inner = flag + seg / seg_len[:, None] * proj[:, None]
-        defend = np.where((proj <= 0)[:, None], flag, np.where((proj >= seg_len)[:, None], enemy, inner))
-        to_defend = defend - flag
-        defend_dist = np.sqrt((to_defend ** 2).sum(-1))
+        # defend point: the point of segment flag -> enemy closest to me (the origin)
+        vx, vy = ex - fx, ey - fy
+        seg_len = np.sqrt(vx * vx + vy * vy)
+        proj = (-fx * vx - fy * vy) / seg_len
+        before, beyond = proj <= 0, proj >= seg_len
+        dx = np.where(before, fx, np.where(beyond, ex, fx + vx / seg_len * proj))
+        dy = np.where(before, fy, np.where(beyond, ey, fy + vy / seg_len * proj))
+        ox, oy = dx - fx, dy - fy
+        defend_dist = np.sqrt(ox * ox + oy * oy)
         # [BUG] 2024 steps from the flag *away* from the defend point; fixed steps toward it
-        step = (to_defend if fixed else -to_defend) / defend_dist[:, None]
-        rim = flag + step * perimeter
-    guide = np.where(((defend_dist > perimeter) | target_tagged)[:, None], rim, defend)
-    guide = np.where(((seg_len > perimeter) | target_tagged)[:, None], guide, enemy)
-    vec = np.where(view.opp_has_flag[:, None], to_flag, guide)
-    wall_d, wall_b, wall_ok = _wall_threats(view, 7.0, fixed)
-    vec = vec + avoid_vector(wall_d, wall_b, 10.0, wall_ok)
-    return bang_bang(vec, FULL_SPEED, NOOP)
+        step = (1.0 if fixed else -1.0) * perimeter / defend_dist
+        rx, ry = fx + ox * step, fy + oy * step
+    use_rim = (defend_dist > perimeter) | target_tagged
+    outside = (seg_len > perimeter) | target_tagged
+    x = np.where(outside, np.where(use_rim, rx, dx), ex)
+    y = np.where(outside, np.where(use_rim, ry, dy), ey)
+    # chasing a carrier: the unit vector toward it
+    tx, ty = view.my_flag_unit
+    x, y = np.where(view.opp_has_flag, tx, x), np.where(view.opp_has_flag, ty, y)
+    wall_d, wall_b = _wall_threats(view, 7.0, fixed)
+    near = _threatened(wall_d, 10.0)
+    if near.size:
+        wx, wy = avoid_vector(wall_d[:, near], wall_b[:, near], 10.0)
+        x[near] += wx
+        y[near] += wy
+    return bang_bang((x, y), FULL_SPEED, NOOP)
 
 
 class _Heuristic:
@@ -238,48 +320,68 @@ class HeuristicCTFAgent(_Heuristic):
         self.scrimmage[slice(None) if games is None else games] = np.nan
 
     def _decide(self, view: LocalView) -> np.ndarray:
-        # [BUG] "opp_x + my_x / 2", not the midpoint, and only once per game
-        first = np.isnan(self.scrimmage)
-        self.scrimmage[first] = (view.opp_flag[first, 0] + view.my_flag[first, 0] / 2.0)
-        centre = polar_to_rect(view.opp_d, view.opp_b).mean(1)
-        flag_gap = np.sqrt(((centre - view.my_flag) ** 2).sum(-1))
-        close = (flag_gap < 30.0) & (~view.opp_tagged).any(1)
-        far = flag_gap > 50.0
+        # [BUG] "opp_x + my_x / 2", not the midpoint, and remembered from the first call of each game
+        first = np.flatnonzero(np.isnan(self.scrimmage))
+        if first.size:
+            opp_x = polar_to_rect(view.opp_flag_d[first], view.opp_flag_b[first])[0]
+            self.scrimmage[first] = opp_x + view.my_flag[0][first] / 2.0
+        fx, fy = view.my_flag
+        cx, cy = view.opp_xy[0].mean(0) - fx, view.opp_xy[1].mean(0) - fy
+        flag_gap = np.sqrt(cx * cx + cy * cy)
+        close = (flag_gap < 30.0) & (~view.opp_tagged).any(0)
 
-        attack = attacker_actions(view, self.mode, self.cfg.fixed)
-        defend = defender_actions(view, self.mode, self.cfg.fixed, self.flag_keepout, self.catch_radius)
         if self.mode == "easy":
-            return np.where(close, defend, attack)
-        if self.mode == "hard":
-            fallback = attack
+            defend = close
         else:
-            fallback = self._random_defence(view, self.rng.random((self.n_games, 3)))
-        return np.select([view.has_flag, view.opp_has_flag, close, far],
-                         [attack, defend, defend, attack], fallback)
+            defend = ~view.has_flag & (view.opp_has_flag | close)
+        attack = ~defend
+        if self.mode == "medium":
+            patrol = attack & ~view.has_flag & ~(flag_gap > 50.0)
+            attack &= ~patrol
+        out = np.empty(self.n_games, dtype=np.intp)
+        # a branch is worked out only if some game takes it (each is a pure function of the view)
+        if attack.any():
+            out[attack] = attacker_actions(view, self.mode, self.cfg.fixed)[attack]
+        if defend.any():
+            out[defend] = defender_actions(view, self.mode, self.cfg.fixed,
+                                           self.flag_keepout, self.catch_radius)[defend]
+        if self.mode == "medium":
+            uniforms = self.rng.random((self.n_games, 3))
+            if patrol.any():
+                out[patrol] = self._random_defence(view, uniforms, np.flatnonzero(patrol))
+        return out
 
-    def _random_defence(self, view: LocalView, uniforms: np.ndarray) -> np.ndarray:
-        """Medium's patrol: a random point ahead, the nearest opponent, or my flag (ctf.md §6.4)."""
+    def _random_defence(self, view: LocalView, uniforms: np.ndarray, games: np.ndarray) -> np.ndarray:
+        """Medium's patrol for the indexed games (ctf.md §6.4)."""
+        act = np.full(len(games), FULL_SPEED[0], dtype=np.intp)
+        # [BUG] on its own side the original's direction is undefined; its error path says "full ahead"
+        steer = np.ones(len(games), bool) if self.cfg.fixed else ~view.on_side[games]
+        if steer.any():
+            sub = view.subset(games[steer])
+            if self.cfg.fixed:   # the forward distance to the flags' midpoint, every step
+                span = (polar_to_rect(sub.opp_home_d, sub.opp_home_b)[0]
+                        + polar_to_rect(sub.home_d, sub.home_b)[0]) / 2.0
+            else:
+                span = self.scrimmage[games[steer]]
+            act[steer] = self._patrol(sub, uniforms[games[steer]], span)
+        return act
+
+    def _patrol(self, view: LocalView, uniforms: np.ndarray, span: np.ndarray) -> np.ndarray:
+        """A random point ahead (25 %), else the nearest opponent or my flag; dodge when off side."""
         u_point, u_choice, u_span = uniforms.T
-        if self.cfg.fixed:
-            span = (view.col("opponent_home_distance") * np.cos(np.radians(view.col("opponent_home_bearing")))
-                    + view.home_d * np.cos(np.radians(view.home_b))) / 2.0
-        else:
-            span = self.scrimmage
-        ahead = np.stack([u_choice * span, np.zeros_like(span)], -1)
-        ahead_short = np.stack([u_span * (span - self.defensiveness), np.zeros_like(span)], -1)
-        rows = np.arange(len(span))
-        nearest = np.argmin(np.where(view.opp_d < 1000.0, view.opp_d, np.inf), 1)
-        to_enemy = polar_to_rect(1.0, view.opp_b[rows, nearest])
-        to_flag = polar_to_rect(1.0, view.my_flag_b)
-        flag_far = view.my_flag_d > self.flag_keepout + 2.0
-        goal = np.where((u_point < 0.25)[:, None], ahead,
-                        np.where((u_choice < 0.5)[:, None], to_enemy,
-                                 np.where(flag_far[:, None], to_flag, ahead_short)))
+        games = np.arange(len(span))
+        nearest = np.argmin(np.where(view.opp_d < 1000.0, view.opp_d, np.inf), 0)
+        ex, ey = unit(view.opp_b[nearest, games])
+        tx, ty = view.my_flag_unit
+        ahead = u_point < 0.25
+        enemy = ~ahead & (u_choice < 0.5)
+        flag = ~ahead & ~enemy & (view.my_flag_d > self.flag_keepout + 2.0)
+        x = np.where(ahead, u_choice * span,
+                     np.where(enemy, ex, np.where(flag, tx, u_span * (span - self.defensiveness))))
+        y = np.where(enemy, ey, np.where(flag, ty, 0.0))
         off_side = ~view.on_side
-        direction = goal + np.where(off_side[:, None], avoid_vector(view.opp_d, view.opp_b, 15.0), 0.0)
-        act = bang_bang(direction, HALF_SPEED, NOOP)
-        # [BUG] on own side the original's direction is undefined and its error path says "full ahead"
-        return act if self.cfg.fixed else np.where(off_side, act, FULL_SPEED[0])
+        ax, ay = avoid_vector(view.opp_d, view.opp_b, 15.0)
+        return bang_bang((x + np.where(off_side, ax, 0.0), y + np.where(off_side, ay, 0.0)), HALF_SPEED, NOOP)
 
 
 Heuristic_CTF_Agent = HeuristicCTFAgent  # pyquaticus' name for it
