@@ -5,8 +5,7 @@ are in the field frame (x east in [0, W], y north in [0, H]).
 """
 from splash.ctf.actions import ACTION_MAP, N_ACTIONS, NOOP, action_map, actions_to_commands
 from splash.ctf.config import PROFILES, CTFConfig
-from splash.ctf.dynamics import wrap_deg
 from splash.ctf.game import CTFGame
 
 __all__ = ["ACTION_MAP", "NOOP", "N_ACTIONS", "PROFILES", "CTFConfig", "CTFGame", "action_map",
-           "actions_to_commands", "wrap_deg"]
+           "actions_to_commands"]

@@ -185,7 +185,3 @@ def step_heron(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desire
     turn[new == 0.0] = 0.0
     return new, turn
 
-
-def wrap_deg(deg: np.ndarray) -> np.ndarray:
-    """Wrap compass angles to [−180, 180)."""
-    return np.mod(deg + 180.0, 360.0) - 180.0

@@ -15,7 +15,8 @@ import numpy as np
 
 from splash.ctf.actions import action_map, actions_to_commands
 from splash.ctf.config import CTFConfig
-from splash.ctf.dynamics import DynamicsMemory, params_for, step_2024, step_heron, wrap_deg
+from splash.ctf.dynamics import DynamicsMemory, params_for, step_2024, step_heron
+from splash.ctf.observation import compass, compute_obs, normalize, wrap180
 
 # state arrays a frozen (finished) game keeps through a step
 _FROZEN_STATE = ("pos", "prev_pos", "heading", "speed", "tagged", "has_flag", "on_side", "cooldown",
@@ -114,7 +115,7 @@ class CTFGame:
             new_pos = np.broadcast_to(self._spawn_pos, (g, A, 2))
             new_heading = np.broadcast_to(self._spawn_heading, (g, A))
         new_pos = new_pos if pos is None else _state_input("pos", pos, (g, A, 2))
-        new_heading = new_heading if heading is None else wrap_deg(_state_input("heading", heading, (g, A)))
+        new_heading = new_heading if heading is None else wrap180(_state_input("heading", heading, (g, A)))
         new_speed = np.zeros((g, A)) if speed is None else _state_input("speed", speed, (g, A))
         if (new_speed < 0).any():
             raise ValueError("CTFGame.reset: speed must be >= 0")
@@ -195,7 +196,7 @@ class CTFGame:
             if not np.isfinite(act).all():
                 g, a = np.argwhere(~np.isfinite(act).all(-1))[0]
                 raise ValueError(f"CTFGame.step: non-finite continuous action for game {g}, agent {a}")
-            return np.clip(act[..., 0], 0.0, self.cfg.max_speed), wrap_deg(act[..., 1])
+            return np.clip(act[..., 0], 0.0, self.cfg.max_speed), wrap180(act[..., 1])
         raise TypeError(f"CTFGame.step: actions must be int indices or float (speed, heading), got {act.dtype}")
 
     def _move(self, desired_speed: np.ndarray, heading_error: np.ndarray) -> None:
@@ -215,8 +216,7 @@ class CTFGame:
             to_home = self._own_home[ai] - pos[gi, ai]
             desired_speed, heading_error = desired_speed.copy(), heading_error.copy()
             desired_speed[gi, ai] = cfg.max_speed
-            heading_error[gi, ai] = wrap_deg(np.degrees(np.arctan2(to_home[:, 0], to_home[:, 1]))
-                                             - self.heading[gi, ai])
+            heading_error[gi, ai] = wrap180(compass(to_home) - self.heading[gi, ai])
         speed = self.speed
         new_speed, turn = self._dynamics(self._params, self._mem, speed, desired_speed, heading_error,
                                          cfg.tau, moving=moving)
@@ -232,7 +232,7 @@ class CTFGame:
         pos[..., 0] = start[..., 0] + travel * np.sin(mean)
         pos[..., 1] = start[..., 1] + travel * np.cos(mean)
         self.prev_pos[...] = start
-        self.heading[...] = wrap_deg(self.heading + turn)
+        self.heading[...] = wrap180(self.heading + turn)
         np.clip(new_speed, 0.0, cfg.max_speed, out=self.speed)
         if any_oob:
             self._bounce(oob, back, back_heading)
@@ -282,8 +282,7 @@ class CTFGame:
         fast = s > 0.1  # speed and heading are re-derived from the slid velocity only when moving
         new_speed[gi[fast], ai[fast]] = slid[fast]
         turns = fast & (slid > 1e-9)  # a head-on approach stops dead: a zero vector has no heading
-        slid_heading = np.degrees(np.arctan2(vel[:, 0], vel[:, 1]))
-        turn[gi[turns], ai[turns]] = wrap_deg(slid_heading - heading)[turns]
+        turn[gi[turns], ai[turns]] = wrap180(compass(vel) - heading)[turns]
 
     def _bounce(self, oob: np.ndarray, back: np.ndarray, back_heading: np.ndarray) -> None:
         """Agents that started the update out of bounds (ctf.md §1.9): they do not move this update."""
@@ -295,7 +294,7 @@ class CTFGame:
         if cfg.teleport_on_tag:
             back, back_heading = self._spawn_pos[ai], self._spawn_heading[ai]
         else:
-            back_heading = wrap_deg(back_heading + 180.0)
+            back_heading = wrap180(back_heading + 180.0)
         self.pos[oob] = back
         self.prev_pos[oob] = back
         self.heading[oob] = back_heading
@@ -417,7 +416,6 @@ class CTFGame:
     # ---- observation -------------------------------------------------------------------------------
     def observe(self, normalized: bool = True) -> np.ndarray:
         """(G, A, obs_dim) observation of every agent (ctf.md §4), normalized to [−1, 1] by default."""
-        from splash.ctf.observation import compute_obs, normalize  # sibling module, loaded on first use
         raw = compute_obs(self.cfg, self)
         return normalize(self.cfg, raw) if normalized else raw
 

@@ -3,8 +3,7 @@ import numpy as np
 import pytest
 
 from splash.ctf import CTFConfig, CTFGame
-from splash.ctf.dynamics import (DynamicsMemory, params_2024, params_heron, step_2024, step_heron,
-                                 wrap_deg)
+from splash.ctf.dynamics import DynamicsMemory, params_2024, params_heron, step_2024, step_heron
 
 DT = 0.1
 
@@ -139,7 +138,3 @@ def test_reset_speed_comes_with_the_thrust_that_holds_it():
                    profile == "splash2024" else 1.0, 0.0]])
         assert game.thrust[0, 0] == pytest.approx(thrust)
 
-
-def test_wrap_deg_maps_to_the_half_open_compass_range():
-    np.testing.assert_allclose(wrap_deg(np.array([180.0, -180.0, 190.0, -190.0, 540.0, 0.0])),
-                               [-180.0, -180.0, -170.0, 170.0, -180.0, 0.0])
