@@ -9,7 +9,7 @@ the mail callback. All threads are daemons.
 
 Where MOOS drops data quietly we do not: a full outbox refuses (or, if configured, blocks for a
 bounded time) instead of discarding half of it; an overfull inbox discards its oldest mail with a
-warning and a counter rather than purging itself; mail already received survives a reconnect; and
+warning and a counter (never from the packet just received) rather than purging itself; mail already received survives a reconnect; and
 ``close()`` flushes the outbox before it hangs up.
 """
 import collections
@@ -502,22 +502,26 @@ class AsyncClient:
         if replies and waiting is not None:
             waiting.put(replies)
             mail = [m for m in mail if m.id != codec.SERVER_REQUEST_ID]
-        added = 0
         with self._lock:
-            for msg in mail:
-                queues = self._routes.get(msg.key) if msg.msg_type == codec.NOTIFY else None
-                if queues:
-                    for name in queues:
-                        self._queues[name].put(msg)
-                else:
-                    self._inbox.append(msg)
-                    added += 1
-            overflow = len(self._inbox) - self.inbox_limit
+            unread = len(self._inbox)
+            if not self._routes:
+                self._inbox.extend(mail)
+            else:
+                for msg in mail:
+                    queues = self._routes.get(msg.key) if msg.msg_type == codec.NOTIFY else None
+                    if queues:
+                        for name in queues:
+                            self._queues[name].put(msg)
+                    else:
+                        self._inbox.append(msg)
+            added = len(self._inbox) - unread
+            # mail left unread from earlier packets makes room; a new packet is kept whole
+            overflow = min(unread, unread + added - self.inbox_limit)
             for _ in range(max(0, overflow)):
                 self._inbox.popleft()
         if overflow > 0:
             self.dropped_inbox += overflow
-            log.warning("%s: inbox over %d unread messages: discarded the %d oldest",
-                        self.name, self.inbox_limit, overflow)
+            log.warning("%s: over %d unread messages: discarded the %d oldest", self.name,
+                        self.inbox_limit, overflow)
         if added and self.on_mail is not None:
             _safe_call("on-mail", self.on_mail)

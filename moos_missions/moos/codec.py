@@ -39,9 +39,9 @@ TIMING_KEY = "_async_timing"
 
 _INT = struct.Struct("<i")
 _PKT_HEADER = struct.Struct("<iiB")
-_MSG_HEAD = struct.Struct("<iiccI")  # length, id, type, data type, len(src)
-_TAIL = struct.Struct("<dddI")  # time, double, double2, len(string)
-_DDD = struct.Struct("<ddd")
+_MSG_HEAD = struct.Struct("<iicci")  # length, id, type, data type, len(src)
+_TAIL = struct.Struct("<dddi")  # time, double, double2, len(string)
+_new_msg = object.__new__
 
 
 class ProtocolError(ValueError):
@@ -149,41 +149,62 @@ def encode_packet(msgs: Sequence[MOOSMsg]) -> bytes:
     return _PKT_HEADER.pack(HEADER_SIZE + len(body), len(msgs), 0) + body
 
 
-def _decode_string(buf: bytes, pos: int, end: int, field: str) -> tuple:
-    if pos + 4 > end:
-        raise ProtocolError(f"message truncated in the length of {field}")
-    (n,) = _INT.unpack_from(buf, pos)
-    pos += 4
-    if n < 0 or pos + n > end:
-        raise ProtocolError(f"{field} length {n} does not fit in the message")
-    return bytes(buf[pos:pos + n]), pos + n
-
-
 def _decode_message(buf: bytes, pos: int, end: int) -> tuple:
-    """Decode the message at ``pos``; return it and the offset after it."""
+    """Decode the message at ``pos`` of ``buf`` (bytes); return it and the offset after it.
+
+    Written out flat, without helper calls: this is the hot path of every reader.
+    """
     if pos + MESSAGE_OVERHEAD > end:
         raise ProtocolError(f"message at byte {pos} truncated: {end - pos} bytes left, need at least "
                             f"{MESSAGE_OVERHEAD}")
-    size, msg_id = struct.unpack_from("<ii", buf, pos)
-    if size < MESSAGE_OVERHEAD or pos + size > end:
+    size, msg_id, msg_type, data_type, n = _MSG_HEAD.unpack_from(buf, pos)
+    stop = pos + size
+    if size < MESSAGE_OVERHEAD or stop > end:
         raise ProtocolError(f"message at byte {pos} declares length {size}, but {end - pos} bytes "
                             f"are left (minimum {MESSAGE_OVERHEAD})")
-    stop = pos + size
-    msg_type, data_type = chr(buf[pos + 8]), chr(buf[pos + 9])
-    p = pos + 10
-    src, p = _decode_string(buf, p, stop, "src")
-    aux, p = _decode_string(buf, p, stop, "src_aux")
-    com, p = _decode_string(buf, p, stop, "community")
-    key, p = _decode_string(buf, p, stop, "key")
-    if p + 24 > stop:
+    # four strings (int32 length, bytes), unrolled: each length must fit before the next field
+    p = pos + 14
+    if n < 0 or p + n + 4 > stop:
+        raise ProtocolError(f"src length {n} does not fit in the message at byte {pos}")
+    src = buf[p:p + n]
+    p += n
+    (n,) = _INT.unpack_from(buf, p)
+    p += 4
+    if n < 0 or p + n + 4 > stop:
+        raise ProtocolError(f"src_aux length {n} does not fit in the message at byte {pos}")
+    aux = buf[p:p + n]
+    p += n
+    (n,) = _INT.unpack_from(buf, p)
+    p += 4
+    if n < 0 or p + n + 4 > stop:
+        raise ProtocolError(f"community length {n} does not fit in the message at byte {pos}")
+    com = buf[p:p + n]
+    p += n
+    (n,) = _INT.unpack_from(buf, p)
+    p += 4
+    if n < 0 or p + n > stop:
+        raise ProtocolError(f"key length {n} does not fit in the message at byte {pos}")
+    key = buf[p:p + n]
+    p += n
+    if p + 28 > stop:
         raise ProtocolError(f"message at byte {pos} truncated in its doubles")
-    t, d, d2 = _DDD.unpack_from(buf, p)
-    value, p = _decode_string(buf, p + 24, stop, "string value")
-    if p != stop:
-        raise ProtocolError(f"message at byte {pos} declares length {size} but its fields use {p - pos}")
-    msg = MOOSMsg(msg_type, data_type, key.decode("utf-8", "surrogateescape"), d, value, t, d2,
-                  msg_id, src.decode("utf-8", "surrogateescape"),
-                  aux.decode("utf-8", "surrogateescape"), com.decode("utf-8", "surrogateescape"))
+    t, d, d2, n = _TAIL.unpack_from(buf, p)
+    p += 28
+    if n < 0 or p + n != stop:
+        raise ProtocolError(f"string value length {n} does not fit the declared message length "
+                            f"{size} at byte {pos}")
+    msg = _new_msg(MOOSMsg)
+    msg.msg_type = chr(msg_type[0])
+    msg.data_type = chr(data_type[0])
+    msg.id = msg_id
+    msg.src = src.decode("utf-8", "surrogateescape")
+    msg.src_aux = aux.decode("utf-8", "surrogateescape")
+    msg.community = com.decode("utf-8", "surrogateescape")
+    msg.key = key.decode("utf-8", "surrogateescape")
+    msg.time = t
+    msg.double = d
+    msg.double2 = d2
+    msg.string = buf[p:stop]
     return msg, stop
 
 
@@ -265,7 +286,7 @@ class PacketReader:
                 if len(buf) - pos < length:
                     break
                 start, pos = pos, pos + length
-                packets.append(_decode_body(buf, start, pos))
+                packets.append(_decode_body(bytes(buf[start:pos]), 0, length))
         except ProtocolError as exc:
             exc.packets = packets
             raise

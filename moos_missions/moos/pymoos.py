@@ -228,19 +228,22 @@ class comms:  # noqa: N801 - pymoos' name
         str and bytes go out as strings (type S), numbers as doubles (D); time -1 means now.
         False if not connected or the outbox is full; nothing is queued then.
         """
-        a = _bind("notify", [_NOTIFY, _NOTIFY_AUX], args, kwargs,
-                  lambda b: _is_number(b["time"]) and isinstance(b.get("aux_src", ""), str))
-        name, value = a["name"], a["value"]
+        if len(args) == 2 and not kwargs:  # the common call, without the overload machinery
+            name, value, aux_src, stamp = args[0], args[1], "", -1.0
+        else:
+            a = _bind("notify", [_NOTIFY, _NOTIFY_AUX], args, kwargs,
+                      lambda b: _is_number(b["time"]) and isinstance(b.get("aux_src", ""), str))
+            name, value, aux_src, stamp = a["name"], a["value"], a.get("aux_src", ""), a["time"]
         if value is None:
             raise RuntimeError("basic_string: construction from null is not valid")
         if isinstance(value, (str, bytes, bytearray)):
             msg = MOOSMsg(codec.NOTIFY, codec.STRING, key=name, string=value)
-        elif _is_number(value):
+        elif isinstance(value, (float, int)) or _is_number(value):
             msg = MOOSMsg(codec.NOTIFY, codec.DOUBLE, key=name, double=float(value))
         else:
             raise TypeError(f"notify(): value must be str, bytes or a number, not "
                             f"{type(value).__name__}")
-        return self._post_notify(msg, a.get("aux_src", ""), a["time"])
+        return self._post_notify(msg, aux_src, stamp)
 
     def notify_binary(self, name: str, binary_data: object, time: float = -1) -> bool:
         """Publish bytes as type B; every byte is kept."""

@@ -278,17 +278,34 @@ def test_overfull_inbox_keeps_the_newest_and_says_so(db, caplog):
     pub = _engine(db, "pub")
     try:
         time.sleep(0.15)
-        for i in range(30):
+        for i in range(30):  # one at a time, so each arrives in its own packet
             pub.post(MOOSMsg("N", "D", key="FLOOD", double=float(i)))
-        deadline = time.monotonic() + 3
-        while sub.dropped_inbox < 20 and time.monotonic() < deadline:
-            time.sleep(0.01)
+            deadline = time.monotonic() + 2
+            while sub.unread + sub.dropped_inbox <= i and time.monotonic() < deadline:
+                time.sleep(0.001)
         assert sub.unread == 10 and sub.dropped_inbox == 20
         assert [m.double for m in sub.fetch()] == [float(i) for i in range(20, 30)]
-        assert "discarded the" in caplog.text
+        assert "discarded the 1 oldest" in caplog.text
+
     finally:
         sub.close()
         pub.close()
+
+
+def test_a_packet_bigger_than_the_inbox_is_kept_whole(peer_client):
+    peer, client = peer_client()
+    client.inbox_limit = 2
+    assert client.wait_until_connected(2.0)
+    peer.conn.sendall(codec.encode_packet([MOOSMsg("N", "D", key="OLD", double=-1.0)]))
+    deadline = time.monotonic() + 2
+    while client.unread < 1 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    peer.conn.sendall(codec.encode_packet(
+        [MOOSMsg("N", "D", key="NEW", double=float(i)) for i in range(5)]))
+    while client.dropped_inbox < 1 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert [m.double for m in client.fetch()] == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert client.dropped_inbox == 1
 
 
 def test_mail_survives_a_lost_link_and_the_client_reconnects(db):
