@@ -46,7 +46,7 @@ def team_policies(cfg: CTFConfig, team: int, specs: Sequence[str], n_games: int,
 
 @dataclasses.dataclass(frozen=True)
 class MatchResult:
-    """Outcome of every game of a match; ``winner`` is 0 blue, 1 red, -1 draw (time ran out level)."""
+    """Outcome of every game of a match; ``winner`` is 0 blue, 1 red, -1 draw (see `outcome`)."""
 
     config: CTFConfig
     blue: Tuple[str, ...]
@@ -90,6 +90,13 @@ class MatchResult:
         return out
 
 
+def outcome(engine_winner: np.ndarray, captures: np.ndarray) -> np.ndarray:
+    """Winner per game: the team that reached max_score, else the one with more captures when time
+    ran out (the engine itself names no winner then, as in 2024), else -1 for a draw."""
+    ahead = np.where(captures[:, 0] > captures[:, 1], 0, np.where(captures[:, 1] > captures[:, 0], 1, -1))
+    return np.where(engine_winner >= 0, engine_winner, ahead)
+
+
 def run_match(cfg: CTFConfig, blue: Sequence[str], red: Sequence[str], n_games: int = 1,
               seed: int = 0, trace_game: Optional[int] = None, progress: bool = False) -> MatchResult:
     """Play ``n_games`` games to the end (max_score or max_time) and collect the scores.
@@ -125,7 +132,7 @@ def run_match(cfg: CTFConfig, blue: Sequence[str], red: Sequence[str], n_games: 
         else:
             raise RuntimeError(f"games still running after {limit} steps of max_time "
                                f"{cfg.max_time} s: the engine did not end them")
-    return MatchResult(cfg, tuple(blue), tuple(red), seed, np.array(game.winner),
+    return MatchResult(cfg, tuple(blue), tuple(red), seed, outcome(game.winner, game.captures),
                        np.array(game.captures), np.array(game.grabs), np.array(game.tags),
                        np.array(game.time), None if recorder is None else recorder.trace())
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from splash.ctf import CTFConfig
-from splash.ctf.match import format_result, run_match, side_specs, team_policies
+from splash.ctf.match import format_result, outcome, run_match, side_specs, team_policies
 from splash.ctf.trace import FIELDS, Trace, trace_events
 
 
@@ -147,3 +147,9 @@ def test_trace_file_errors_name_file_and_field(tmp_path, trace):
     np.savez(path, x=np.zeros(2))
     with pytest.raises(ValueError, match="not a trace file"):
         Trace.load(str(path))
+
+
+def test_outcome_goes_to_max_score_else_to_more_captures_else_draw():
+    engine = np.array([0, 1, -1, -1, -1])
+    captures = np.array([[10, 3], [2, 10], [2, 1], [0, 4], [5, 5]])
+    assert outcome(engine, captures).tolist() == [0, 1, 0, 1, -1]
