@@ -373,3 +373,48 @@ def test_bad_actions_are_rejected_clearly(actions, message):
     with pytest.raises((ValueError, TypeError), match=message):
         game.step(actions)
     assert game.time[0] == 0.0
+
+
+def test_teleport_on_tag_sends_an_out_of_bounds_agent_back_to_its_spawn():
+    game = make([(100.0, 78.5), PARK["red"]], [0.0, 90.0], teleport_on_tag=True)
+    act(game, NOOP, NOOP)
+    np.testing.assert_allclose(game.pos[0, 0], [120.0, 40.0])      # 3W/4, H/(n+1) for team size 1
+    assert game.heading[0, 0] == -90.0 and game.oob[0, 0] and list(game.tags[0]) == [0, 1]
+
+
+def test_heron_profile_plays_the_same_rules_with_its_own_speeds():
+    cfg = CTFConfig(profile="heron", team_size=1)
+    assert cfg.max_speed == 2.0 and cfg.action_speeds == (2.0, 1.0)
+    assert CTFConfig(profile="heron", max_speed=1.8).max_speed == 1.8
+    game = make([(100.0, 40.0), (105.0, 40.0)], [0.0, 0.0], profile="heron")
+    act(game, NOOP, NOOP)
+    assert game.tagged[0, 1]
+    for _ in range(600):
+        act(game, NOOP, NOOP)
+    assert game.speed[0, 1] <= 2.0 and game.pos[0, 1, 0] < 105.0
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"profile": "pyq2025"}, "profile"), ({"team_size": 0}, "team_size"),
+    ({"sim_speedup": 0}, "sim_speedup"), ({"catch_radius": -1.0}, "catch_radius"),
+    ({"world_size": (160.0, 0.0)}, "world_size"),
+])
+def test_bad_configuration_names_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=f"CTFConfig.{field}"):
+        CTFConfig(**kwargs)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"pos": np.zeros((3, 2))}, "pos has shape"),
+    ({"heading": np.full((1, 4), np.inf)}, "heading contains non-finite"),
+    ({"speed": np.full(4, -1.0)}, "speed must be >= 0"),
+    ({"games": np.array([True, False])}, "games mask"),
+    ({"games": np.array([5])}, "out of range"),
+])
+def test_bad_reset_input_is_rejected_and_keeps_the_games(kwargs, message):
+    game = CTFGame(CTFConfig(), n_games=3)
+    game.step(np.full((3, 4), STRAIGHT))
+    before = game.pos.copy()
+    with pytest.raises(ValueError, match=message):
+        game.reset(**kwargs)
+    np.testing.assert_array_equal(game.pos, before)
