@@ -19,8 +19,8 @@ from .alog import (ALogHeader, ALogProblem, ALogRecord, BINARY_OPEN, PathLike, d
                    open_alog, read_header_lines, report_problems, split_source, string_value)
 
 CHUNK_BYTES = 8 << 20
-# widest time, variable, source and double the vectorised path takes (others go line by line)
-_TIME_W, _VAR_W, _SRC_W, _VALUE_W = 24, 48, 64, 32
+# widest variable and source the vectorised path takes (others go line by line)
+_VAR_W, _SRC_W = 48, 64
 _PAD = 64  # spare bytes after a chunk so that every window stays inside the buffer
 _SPACE, _DOT, _MINUS, _PLUS = 32, 46, 45, 43
 _BINARY_TAG = np.frombuffer(BINARY_OPEN.encode(), dtype=np.uint8)
@@ -139,64 +139,59 @@ class _Codes:
         return local[inverse.ravel()]
 
     def names(self) -> List[str]:
-        return [decode(token) for token in self.index]
+        return decode(b"\n".join(self.index)).split("\n") if self.index else []
 
 
-def _windows(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, width: int, fill: int) -> np.ndarray:
-    """A row of ``width`` bytes from each start; bytes at or past each length become ``fill``."""
+def _windows(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, width: int) -> np.ndarray:
+    """A row of ``width`` bytes from each start, NUL past each length (for hashing tokens)."""
     view = as_strided(buf, shape=(len(buf) - width + 1, width), strides=(1, 1))
-    inside = np.arange(width) < lengths[:, None]
-    if fill == 0:
-        return view[starts] * inside
-    return np.where(inside, view[starts], np.uint8(fill))
+    return view[starts] * (np.arange(width) < lengths[:, None])
 
 
 def _round8(n: int) -> int:
     return max(8, (n + 7) // 8 * 8)
 
 
-def _fixed_point(rows: np.ndarray, plus: bool, leading_digit: bool) -> np.ndarray:
-    """Rows (space padded) that read as MI numbers: optional sign, digits, at most one '.'."""
-    digit = (rows >= 48) & (rows <= 57)
-    dot = rows == _DOT
-    space = rows == _SPACE
-    sign = rows[:, 0] == _MINUS
-    if plus:
-        sign |= rows[:, 0] == _PLUS
-    allowed = digit | dot | space
-    allowed[:, 0] |= sign
-    ok = allowed.all(axis=1) & (dot.sum(axis=1) <= 1) & digit.any(axis=1)
-    ok &= (space[:, 1:] >= space[:, :-1]).all(axis=1)  # no character after the padding starts
-    if leading_digit:  # the time stamp: a digit first, after the sign
-        ok &= digit[:, 0] | (sign & digit[:, 1])
-    return ok
-
-
-_POW10 = 10.0 ** np.arange(23)
+_NUM_W = 16  # widest number token taken here (wider ones go to the regex)
+_DIGIT_WEIGHT = 10 ** np.arange(_NUM_W - 1, -1, -1, dtype=np.int64)
+_DOT_WEIGHT = np.arange(_NUM_W - 1, -1, -1, dtype=np.int64)
+_POW10_INT = 10 ** np.arange(_NUM_W + 1, dtype=np.int64)
+_POW10 = 10.0 ** np.arange(_NUM_W + 1)
 _EXACT = 2 ** 53
 
 
-def _parse_fixed(rows: np.ndarray) -> np.ndarray:
-    """Values of validated fixed-point rows (space padded), exactly as ``float()`` gives them.
+def _numbers(buf: np.ndarray, start: np.ndarray, end: np.ndarray, plus: bool) -> Tuple[np.ndarray, np.ndarray]:
+    """Which tokens ``buf[start:end]`` (at most _NUM_W long) are MI numbers, and their values.
 
-    Digits are gathered into an int64 mantissa and divided by a power of ten: with a mantissa
-    below 2**53 and at most 22 decimals both are exact, so the one IEEE division is correctly
-    rounded (Clinger's fast path). Wider numbers go to numpy's parser.
+    A token is a number if it is an optional sign, then digits with at most one '.', and at
+    least one digit. Values are exactly what ``float()`` gives: the digits make an int64
+    mantissa (one matrix product over right-aligned windows) that is divided by a power of ten;
+    both are exact below 2**53, so the one IEEE division is correctly rounded (Clinger's fast
+    path). Larger mantissas go through numpy's own parser.
     """
-    digit = (rows >= 48) & (rows <= 57)
-    mantissa = np.zeros(len(rows), dtype=np.int64)
-    for j in range(rows.shape[1]):
-        col = digit[:, j]
-        mantissa = np.where(col, mantissa * 10 + (rows[:, j].astype(np.int64) - 48), mantissa)
-    dot = rows == _DOT
-    after_dot = np.cumsum(dot, axis=1, dtype=np.int8) > 0
-    decimals = (digit & after_dot).sum(axis=1)
-    values = mantissa / _POW10[np.minimum(decimals, 22)]
-    values = np.where(rows[:, 0] == _MINUS, -values, values)
-    wide = (digit.sum(axis=1) > 18) | (mantissa >= _EXACT) | (decimals > 22)
-    if wide.any():
-        values[wide] = rows[wide].view(f"S{rows.shape[1]}").ravel().astype(np.float64)
-    return values
+    first = buf[start]
+    negative = first == _MINUS
+    signed = negative | (first == _PLUS) if plus else negative
+    view = as_strided(buf, shape=(len(buf) - _NUM_W + 1, _NUM_W), strides=(1, 1))
+    rows = view[end - _NUM_W]  # right-aligned: the token ends at the last column
+    lead = _NUM_W - (end - start) + signed  # columns before the digits: other bytes and the sign
+    inside = np.arange(_NUM_W, dtype=np.int64) >= lead[:, None]
+    digit = rows - np.uint8(48)  # wraps for anything below '0'
+    dot = (rows == _DOT) & inside
+    bad = ((digit > 9) & ~dot & inside).view(np.uint64)
+    dots = np.einsum("ij->i", dot.view(np.uint8), dtype=np.int64)
+    ok = ((bad[:, 0] | bad[:, 1]) == 0) & (dots <= 1) & (end - start - signed - dots >= 1)
+    digit *= inside & ~dot
+    merged = np.einsum("ij,j->i", digit, _DIGIT_WEIGHT)
+    decimals = np.einsum("ij,j->i", dot.view(np.uint8), _DOT_WEIGHT)
+    fraction = merged % _POW10_INT[decimals]
+    mantissa = np.where(dots == 1, (merged - fraction) // 10 + fraction, merged)
+    values = mantissa / _POW10[decimals]
+    wide = ok & (mantissa >= _EXACT)
+    if wide.any():  # rebuild those tokens without the sign and let numpy parse them
+        text = np.where(inside[wide], rows[wide], np.uint8(_SPACE))
+        values[wide] = text.view(f"S{_NUM_W}").ravel().astype(np.float64)
+    return ok, np.where(negative, -values, values)
 
 
 class _Chunk:
@@ -217,78 +212,85 @@ class _Chunk:
 def _parse_chunk(chunk: bytes, first_line: int, match, var_codes: _Codes, src_codes: _Codes,  # noqa: ANN001
                  vectorise: bool, found: List[ALogProblem]) -> _Chunk:
     """Parse whole lines (``chunk`` ends with a newline); append damaged lines to ``found``."""
-    buf = np.frombuffer(chunk + b" " * _PAD, dtype=np.uint8)
-    ends = np.flatnonzero(buf[:len(chunk)] == 10)
-    starts = np.concatenate(([0], ends[:-1] + 1))
+    buf = np.frombuffer(b" " * _PAD + chunk + b" " * _PAD, dtype=np.uint8)
+    low = np.flatnonzero(buf < _SPACE)  # newlines, and the rare tab, CR or NUL
+    newline = buf[low] == 10
+    ends = low[newline]
+    starts = np.concatenate(([_PAD], ends[:-1] + 1))
     out = _Chunk(len(ends))
     fast = np.zeros(len(ends), dtype=bool)
     string_parts: List[Tuple[np.ndarray, List[bytes]]] = []
     if vectorise and len(ends):
-        blank = buf <= _SPACE
-        flips = np.flatnonzero(blank[1:] != blank[:-1]) + 1
-        if not blank[0]:
-            flips = np.concatenate(([0], flips))
-        flips = np.concatenate((flips, np.full(7, len(buf))))
-        at = np.searchsorted(flips, starts)
-        tok = flips[at[:, None] + np.arange(7)]
-        t_len, v_len, s_len = tok[:, 1] - tok[:, 0], tok[:, 3] - tok[:, 2], tok[:, 5] - tok[:, 4]
-        cand = np.flatnonzero((tok[:, 0] == starts) & (tok[:, 5] < ends)
-                              & (t_len <= _TIME_W) & (v_len <= _VAR_W) & (s_len <= _SRC_W))
-        times = _windows(buf, starts[cand], t_len[cand], _TIME_W, _SPACE)
-        ok = _fixed_point(times, plus=False, leading_digit=True)
-        cand = cand[ok]
-        _fill_fast(out, buf, chunk, cand, times[ok], tok[cand], ends[cand], var_codes, src_codes, string_parts)
-        fast[cand] = True
+        fast = _fill_fast(out, buf, chunk, starts, ends, low[~newline], var_codes, src_codes, string_parts)
     slow = np.flatnonzero(~fast).tolist()
     if slow:
-        slow_strings = _fill_slow(out, chunk, slow, starts, ends, first_line, match, var_codes, src_codes, found)
-        string_parts.append(slow_strings)
+        lines = chunk.split(b"\n")
+        string_parts.append(_fill_slow(out, lines, slow, first_line, match, var_codes, src_codes, found))
     out.strings = _merge_strings(string_parts)
     return out
 
 
-def _fill_fast(out: _Chunk, buf: np.ndarray, chunk: bytes, rows: np.ndarray, times: np.ndarray,
-               tok: np.ndarray, line_end: np.ndarray, var_codes: _Codes, src_codes: _Codes,
-               string_parts: List[Tuple[np.ndarray, List[bytes]]]) -> None:
-    """Rows whose time, var and source fit their windows: everything with numpy."""
-    if not len(rows):
-        return
+def _fill_fast(out: _Chunk, buf: np.ndarray, chunk: bytes, starts: np.ndarray, ends: np.ndarray,
+               control: np.ndarray, var_codes: _Codes, src_codes: _Codes,
+               string_parts: List[Tuple[np.ndarray, List[bytes]]]) -> np.ndarray:
+    """Fill every line numpy can vouch for; return the mask of those lines."""
+    blank = buf <= _SPACE
+    flips = np.flatnonzero(blank[1:] != blank[:-1]) + 1
+    flips = np.concatenate((flips, np.full(9, len(buf))))
+    # tok: time start/end, var start/end, source start/end, value start, first value token end,
+    # the start of anything after it
+    tok = flips[np.searchsorted(flips, starts)[:, None] + np.arange(9)]
+    t_len, v_len, s_len = tok[:, 1] - tok[:, 0], tok[:, 3] - tok[:, 2], tok[:, 5] - tok[:, 4]
+    ok = (tok[:, 0] == starts) & (tok[:, 5] < ends) & (t_len <= _NUM_W) & (v_len <= _VAR_W) & (s_len <= _SRC_W)
+    ok[np.searchsorted(ends, control)] = False  # tabs, CRs, NULs: the regex's business
+    rows = np.flatnonzero(ok)
+    tok, line_end = tok[rows], ends[rows]
+    is_time, time = _numbers(buf, tok[:, 0], tok[:, 1], plus=False)
+    is_time &= (buf[tok[:, 0]] != _MINUS) | ((buf[tok[:, 0] + 1] >= 48) & (buf[tok[:, 0] + 1] <= 57))
     value_start = np.minimum(tok[:, 6], line_end)
-    value_len = line_end - value_start
-    values = _windows(buf, value_start, value_len, _VALUE_W, _SPACE)
-    numeric = _fixed_point(values, plus=True, leading_digit=False)
-    is_double = numeric & (value_len <= _VALUE_W)
-    if (numeric & ~is_double).any():  # a number wider than the window: the regex decides
-        raise _Overflow
-    out.time[rows] = _parse_fixed(times)
+    value_end = np.minimum(tok[:, 7], line_end)
+    one_token = (tok[:, 8] > line_end) & (value_end > value_start)
+    first = buf[value_start]
+    maybe = one_token & (((first >= 48) & (first <= 57)) | (first == _DOT) | (first == _MINUS) | (first == _PLUS))
+    unsure = maybe & (value_end - value_start > _NUM_W)
+    keep = is_time & ~unsure
+    rows, tok, line_end, time = rows[keep], tok[keep], line_end[keep], time[keep]
+    value_start, value_end, maybe = value_start[keep], value_end[keep], maybe[keep]
+    if not len(rows):
+        return np.zeros(len(ends), dtype=bool)
+    is_double = np.zeros(len(rows), dtype=bool)
+    numeric, number = _numbers(buf, value_start[maybe], value_end[maybe], plus=True)
+    is_double[np.flatnonzero(maybe)[numeric]] = True
+    out.double[rows[is_double]] = number[numeric]
+    out.time[rows] = time
     var_w = _round8(int((tok[:, 3] - tok[:, 2]).max()))
-    out.var[rows] = var_codes.encode_windows(_windows(buf, tok[:, 2], tok[:, 3] - tok[:, 2], var_w, 0))
+    out.var[rows] = var_codes.encode_windows(_windows(buf, tok[:, 2], tok[:, 3] - tok[:, 2], var_w))
     src_w = _round8(int((tok[:, 5] - tok[:, 4]).max()))
-    out.src[rows] = src_codes.encode_windows(_windows(buf, tok[:, 4], tok[:, 5] - tok[:, 4], src_w, 0))
-    out.double[rows[is_double]] = _parse_fixed(values[is_double])
+    out.src[rows] = src_codes.encode_windows(_windows(buf, tok[:, 4], tok[:, 5] - tok[:, 4], src_w))
     out.is_double[rows] = is_double
-    out.is_binary[rows] = (values[:, :len(_BINARY_TAG)] == _BINARY_TAG).all(axis=1)
-    out.chars[rows] = value_len
+    out.chars[rows] = line_end - value_start
     out.valid[rows] = True
     text = ~is_double
     s_from, s_to = value_start[text], line_end[text]
-    s_to = s_to - ((buf[np.maximum(s_to - 1, 0)] == _SPACE) & (s_to > s_from))  # pLogger's trailing space
+    s_to = s_to - ((buf[s_to - 1] == _SPACE) & (s_to > s_from))  # pLogger's trailing space
+    tag = as_strided(buf, shape=(len(buf) - len(_BINARY_TAG) + 1, len(_BINARY_TAG)), strides=(1, 1))
+    out.is_binary[rows[text]] = (tag[s_from] == _BINARY_TAG).all(axis=1)
+    s_from -= _PAD
+    s_to -= _PAD
     pieces = list(map(chunk.__getitem__, map(slice, s_from.tolist(), s_to.tolist())))
     string_parts.append((rows[text], pieces))
+    fast = np.zeros(len(ends), dtype=bool)
+    fast[rows] = True
+    return fast
 
 
-class _Overflow(Exception):
-    """A chunk the vectorised path cannot take whole (a numeric value wider than its window)."""
-
-
-def _fill_slow(out: _Chunk, chunk: bytes, rows: List[int], starts: np.ndarray, ends: np.ndarray,
-               first_line: int, match, var_codes: _Codes, src_codes: _Codes,  # noqa: ANN001
-               found: List[ALogProblem]) -> Tuple[np.ndarray, List[bytes]]:
+def _fill_slow(out: _Chunk, lines: List[bytes], rows: List[int], first_line: int, match,  # noqa: ANN001
+               var_codes: _Codes, src_codes: _Codes, found: List[ALogProblem]) -> Tuple[np.ndarray, List[bytes]]:
+    """Lines the vectorised path left (or all, for MarkDataType logs): the regex, one by one."""
     text_rows: List[int] = []
     pieces: List[bytes] = []
-    begin, stop = starts.tolist(), ends.tolist()
     for i in rows:
-        line = chunk[begin[i]:stop[i]]
+        line = lines[i]
         m = match(line)
         if m is None:
             if line.strip() and not line.startswith(b"%"):
@@ -361,10 +363,7 @@ def read_columns(path: PathLike, problems: Optional[List[ALogProblem]] = None,
         line = header.lines + 1
         for chunk in _chunks(stream, chunk_bytes, first):
             vectorise = not header.datatype_marking
-            try:
-                part = _parse_chunk(chunk, line, match, var_codes, src_codes, vectorise, found)
-            except _Overflow:
-                part = _parse_chunk(chunk, line, match, var_codes, src_codes, False, found)
+            part = _parse_chunk(chunk, line, match, var_codes, src_codes, vectorise, found)
             parts.append(part)
             line += len(part.valid)
     report_problems(problems, found, str(path))
@@ -380,7 +379,7 @@ def _assemble(header: ALogHeader, parts: List[_Chunk], var_codes: _Codes, src_co
     strings = list(itertools.chain.from_iterable(p.strings for p in parts))
     # helm sources carry the iteration (pHelmIvP:261:waypt_grab), so tokens are many:
     # split each distinct one once, then map token codes to app and aux codes
-    tokens = [split_source(name) for name in src_codes.names()]
+    tokens = list(map(split_source, src_codes.names()))
     apps = {name: i for i, name in enumerate(dict.fromkeys(app for app, _ in tokens))}
     auxes = {name: i for i, name in enumerate(dict.fromkeys(aux for _, aux in tokens))}
     app_of = np.fromiter((apps[app] for app, _ in tokens), dtype=np.int32, count=len(tokens))
