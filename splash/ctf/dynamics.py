@@ -9,7 +9,7 @@ heading comes back as a change (a few degrees, unwrapped) so the caller can aver
 heading without trigonometry.
 """
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 
@@ -124,6 +124,11 @@ class DynamicsMemory:
         self.thrust = np.zeros(shape)
         self.speed_pid = PIDMemory(params.speed_pid, shape)
         self.heading_pid = PIDMemory(params.heading_pid, shape)
+
+    def arrays(self) -> List[np.ndarray]:
+        """Every memory array (for snapshots of selected games)."""
+        loops = (self.speed_pid, self.heading_pid)
+        return [self.thrust] + [a for p in loops for a in (p.prev_error, p.integral, p.primed)]
 
 
 def _turn(params: USVParams, rudder: np.ndarray, thrust: np.ndarray, dt: float) -> np.ndarray:

@@ -9,7 +9,7 @@ with 1-3 taggers a slot loop over all games is cheaper and clearer than a vector
 Finished games are frozen: a step leaves them exactly as they were until they are reset.
 """
 from functools import partial
-from typing import Optional, Union
+from typing import Optional
 
 import numpy as np
 
@@ -22,8 +22,6 @@ from splash.ctf.observation import compass, compute_obs, normalize, wrap180
 _FROZEN_STATE = ("pos", "prev_pos", "heading", "speed", "tagged", "has_flag", "on_side", "cooldown",
                  "flag_pos", "flag_taken", "captures", "grabs", "tags", "steps", "time",
                  "oob", "made_tag", "grabbed", "captured")
-
-GameSelection = Union[None, np.ndarray]
 
 
 class CTFGame:
@@ -97,7 +95,7 @@ class CTFGame:
 
     # ---- reset ----------------------------------------------------------------------------------
     def reset(self, pos: Optional[np.ndarray] = None, heading: Optional[np.ndarray] = None,
-              speed: Optional[np.ndarray] = None, games: GameSelection = None,
+              speed: Optional[np.ndarray] = None, games: Optional[np.ndarray] = None,
               random_init: bool = False) -> None:
         """Start the selected games afresh (all if ``games`` is None; a bool mask or index array).
 
@@ -158,7 +156,7 @@ class CTFGame:
         frozen = self.done.copy() if self.done.any() else None
         if frozen is not None:
             kept = {name: getattr(self, name)[frozen] for name in _FROZEN_STATE}
-            kept_mem = _memory_arrays(self._mem, frozen)
+            kept_mem = [a[frozen] for a in self._mem.arrays()]
 
         cfg = self.cfg
         self.steps += 1
@@ -180,7 +178,8 @@ class CTFGame:
         if frozen is not None:
             for name, value in kept.items():
                 getattr(self, name)[frozen] = value
-            _restore_memory(self._mem, frozen, kept_mem)
+            for array, value in zip(self._mem.arrays(), kept_mem):
+                array[frozen] = value
 
     def _commands(self, actions: np.ndarray):
         shape = (self.n_games, self.n_agents)
@@ -352,7 +351,8 @@ class CTFGame:
         close = (dist2 > 0) & (dist2 < cfg.catch_radius ** 2)
         tagger = self.on_side & ~self.tagged & (self.cooldown >= cfg.tag_cooldown)
         target = ~self.on_side & ~self.tagged
-        # cand[g, team, k, m]: team's k-th agent may tag the opponent team's m-th agent
+        # cand[g, team, k, m]: team's k-th agent may tag the opponent team's m-th agent. Taggers are on
+        # their own side and targets off theirs, so no agent is both: the teams resolve independently
         cand = np.stack([close & tagger[:, :n, None] & target[:, None, n:],
                          close.transpose(0, 2, 1) & tagger[:, n:, None] & target[:, None, :n]], axis=1)
         if not cand.any():
@@ -444,14 +444,3 @@ def _state_input(name: str, value: np.ndarray, shape: tuple) -> np.ndarray:
         raise ValueError(f"CTFGame.reset: {name} contains non-finite values")
     return arr
 
-
-def _memory_arrays(mem: DynamicsMemory, games: np.ndarray) -> list:
-    loops = (mem.speed_pid, mem.heading_pid)
-    return [mem.thrust[games]] + [getattr(p, k)[games] for p in loops for k in ("prev_error", "integral", "primed")]
-
-
-def _restore_memory(mem: DynamicsMemory, games: np.ndarray, kept: list) -> None:
-    mem.thrust[games] = kept[0]
-    arrays = [getattr(p, k) for p in (mem.speed_pid, mem.heading_pid) for k in ("prev_error", "integral", "primed")]
-    for arr, value in zip(arrays, kept[1:]):
-        arr[games] = value
