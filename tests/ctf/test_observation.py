@@ -222,3 +222,18 @@ def test_bad_shapes_name_the_problem():
     s = reset_state(1, 3)
     with pytest.raises(ValueError, match="team size 2"):
         compute_obs(cfg, s)
+
+
+def test_engine_observe_at_reset_is_the_worked_example():
+    from splash.ctf.game import CTFGame
+
+    cfg = CTFConfig()
+    game = CTFGame(cfg, n_games=3, seed=0)
+    game.reset()
+    raw = game.observe(normalized=False)
+    np.testing.assert_allclose(raw, compute_obs(cfg, reset_state(3)), atol=1e-9)
+    o = named(cfg, raw[2, 0])
+    assert (o["opponent_home_bearing"], o["own_home_distance"]) == (pytest.approx(7.595, abs=1e-3),
+                                                                    pytest.approx(24.037, abs=1e-3))
+    assert (o["wall_1_bearing"], o["opponent_0_distance"]) == (-180.0, pytest.approx(80.0))
+    np.testing.assert_allclose(game.observe(), normalize(cfg, raw))
