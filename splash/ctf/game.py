@@ -3,9 +3,12 @@
 Every state array has the games on axis 0 and the agents (blue then red) on axis 1, and a step is a
 fixed sequence of array operations in the order of ctf.md §1.4: clock, cooldowns, actions, motion
 (x sim_speedup), grabs, tags, captures, untags, end of game. The only Python loops are over the
-sim_speedup sub-steps and over the ``team_size`` tagger slots of the tag resolution (the original's
-"first found in id order, a target tagged earlier is no longer eligible" is a greedy sequential match;
-with 1-3 taggers a slot loop over all games is cheaper and clearer than a vectorized matching).
+sim_speedup sub-steps, the two teams, and the ``team_size`` tagger slots of the tag resolution (the
+original's "first found in id order, a target tagged earlier is no longer eligible" is a greedy
+sequential match; with 1-3 taggers a slot loop over all games is cheaper and clearer than a
+vectorized matching). Where the original handles agents one by one inside the motion update, the
+only order effect that survives batching (a bouncing blue carrier returning the red flag before the
+red agents' keep-out check) is reproduced explicitly.
 Finished games are frozen: a step leaves them exactly as they were until they are reset.
 """
 from functools import partial
