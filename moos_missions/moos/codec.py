@@ -114,28 +114,28 @@ class MOOSMsg:
                 f"src={self.src!r} aux={self.src_aux!r} community={self.community!r} t={self.time!r})")
 
 
+_CHAR_BYTES = {chr(i): bytes([i]) for i in range(256)}
+
+
 def _char(value: str, field: str) -> bytes:
-    try:
-        raw = value.encode("latin-1")
-    except (UnicodeEncodeError, AttributeError):
-        raw = b""
-    if len(raw) != 1:
+    raw = _CHAR_BYTES.get(value) if isinstance(value, str) else None
+    if raw is None:
         raise ProtocolError(f"{field} must be a single byte-sized character, got {value!r}")
     return raw
 
 
-def _text(value: str) -> bytes:
-    return value.encode("utf-8", "surrogateescape")
-
-
 def encode_message(msg: MOOSMsg) -> bytes:
     """Serialise one message exactly as CMOOSMsg::Serialize does."""
-    src, aux, com, key = _text(msg.src), _text(msg.src_aux), _text(msg.community), _text(msg.key)
+    src = msg.src.encode("utf-8", "surrogateescape")
+    aux = msg.src_aux.encode("utf-8", "surrogateescape")
+    com = msg.community.encode("utf-8", "surrogateescape")
+    key = msg.key.encode("utf-8", "surrogateescape")
     value = msg.string
     size = MESSAGE_OVERHEAD + len(src) + len(aux) + len(com) + len(key) + len(value)
+    mt = _CHAR_BYTES.get(msg.msg_type) or _char(msg.msg_type, "msg_type")
+    dt = _CHAR_BYTES.get(msg.data_type) or _char(msg.data_type, "data_type")
     return b"".join((
-        _MSG_HEAD.pack(size, msg.id, _char(msg.msg_type, "msg_type"),
-                       _char(msg.data_type, "data_type"), len(src)),
+        _MSG_HEAD.pack(size, msg.id, mt, dt, len(src)),
         src, _INT.pack(len(aux)), aux, _INT.pack(len(com)), com, _INT.pack(len(key)), key,
         _TAIL.pack(msg.time, msg.double, msg.double2, len(value)), value,
     ))
