@@ -124,6 +124,23 @@ def test_keep_out_is_off_while_the_own_flag_is_taken_and_for_attackers():
     assert game.has_flag[0, 1]
 
 
+def test_a_bouncing_blue_carrier_frees_the_red_keep_out_in_the_same_update():
+    # agents move in id order: blue's bounce returns the red flag before red (a later id) is checked
+    game = make([(10.0, 78.5), (22.0, 41.0)], [0.0, 0.0])
+    game.has_flag[0, 0] = game.flag_taken[0, 1] = True
+    act(game, NOOP, NOOP)
+    out = np.array([2.0, 1.0]) / np.sqrt(5.0)
+    np.testing.assert_allclose(game.pos[0, 1], np.array([20.0, 40.0]) + 5.1 * out, atol=1e-9)
+    # the other way round blue has already moved when the red carrier bounces: one update later
+    game = make([(138.0, 41.0), (150.0, 78.5)], [0.0, 0.0])
+    game.has_flag[0, 1] = game.flag_taken[0, 0] = True
+    act(game, NOOP, NOOP)
+    np.testing.assert_allclose(game.pos[0, 0], [138.0, 41.0])
+    act(game, NOOP, NOOP)
+    out = np.array([-2.0, 1.0]) / np.sqrt(5.0)
+    np.testing.assert_allclose(game.pos[0, 0], np.array([140.0, 40.0]) + 5.1 * out, atol=1e-9)
+
+
 def test_grab_needs_strictly_less_than_catch_radius_and_goes_to_the_first_agent():
     blue = [PARK["blue"], (10.0, 10.0)]
     game = make(blue + [(130.0, 40.0), PARK["red"]], [0, 0, 90, 90])
