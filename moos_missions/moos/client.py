@@ -180,7 +180,11 @@ class AsyncClient:
             self._queues.clear()
             self._routes.clear()
             self._inbox.clear()
+            unsent = len(self._outbox)
             self._outbox.clear()
+        if unsent:
+            self.dropped_outbox += unsent
+            log.warning("%s: closed with %d messages unsent", self.name, unsent)
         for q in queues:
             q.stop()
         self._writer = None
