@@ -132,12 +132,13 @@ def _signature(*names: str, **defaults: object) -> inspect.Signature:
 
 
 # pymoos' overloads, in the order pybind11 tries them
-_NOTIFY = _signature("name", "value", "time", time=-1.0)
-_NOTIFY_AUX = _signature("name", "value", "aux_src", "time", time=-1.0)
 _REGISTER = _signature("name", "interval", interval=0.0)
 _REGISTER_WILDCARD = _signature("var_pattern", "app_pattern", "interval")
 _UNREGISTER = _signature("name")
 _UNREGISTER_WILDCARD = _signature("var_pattern", "app_pattern")
+
+
+_UNSET = object()  # an argument not given
 
 
 def _is_number(value: object) -> bool:
@@ -222,18 +223,23 @@ class comms:  # noqa: N801 - pymoos' name
     def fetch(self) -> moos_msg_list:
         return moos_msg_list(moos_msg(m) for m in self._client.fetch())
 
-    def notify(self, *args: object, **kwargs: object) -> bool:
+    def notify(self, name: str, value: object, aux_src: object = _UNSET,
+               time: object = _UNSET) -> bool:
         """``notify(name, value, time=-1)`` or ``notify(name, value, aux_src, time=-1)``.
 
-        str and bytes go out as strings (type S), numbers as doubles (D); time -1 means now.
-        False if not connected or the outbox is full; nothing is queued then.
+        As pymoos' overloads: a number in third place is the time, a str the aux source. str and
+        bytes go out as strings (type S), numbers as doubles (D); time -1 means now. False if not
+        connected or the outbox is full; nothing is queued then.
         """
-        if len(args) == 2 and not kwargs:  # the common call, without the overload machinery
-            name, value, aux_src, stamp = args[0], args[1], "", -1.0
+        if aux_src is _UNSET or isinstance(aux_src, str):
+            stamp = -1.0 if time is _UNSET else time
+        elif time is _UNSET:
+            aux_src, stamp = _UNSET, aux_src
         else:
-            a = _bind("notify", [_NOTIFY, _NOTIFY_AUX], args, kwargs,
-                      lambda b: _is_number(b["time"]) and isinstance(b.get("aux_src", ""), str))
-            name, value, aux_src, stamp = a["name"], a["value"], a.get("aux_src", ""), a["time"]
+            raise TypeError("notify(): aux_src must be a str")
+        if not _is_number(stamp):
+            raise TypeError(f"notify(): time must be a number, not {type(stamp).__name__}")
+        aux_src = "" if aux_src is _UNSET else aux_src
         if value is None:
             raise RuntimeError("basic_string: construction from null is not valid")
         if isinstance(value, (str, bytes, bytearray)):
@@ -243,7 +249,7 @@ class comms:  # noqa: N801 - pymoos' name
         else:
             raise TypeError(f"notify(): value must be str, bytes or a number, not "
                             f"{type(value).__name__}")
-        return self._post_notify(msg, aux_src, stamp)
+        return self._post_notify(msg, str(aux_src), stamp)
 
     def notify_binary(self, name: str, binary_data: object, time: float = -1) -> bool:
         """Publish bytes as type B; every byte is kept."""

@@ -170,6 +170,24 @@ def test_numbers_go_out_as_doubles_and_text_as_strings(pm, connect):
         pub.notify("N_NONE", None)
 
 
+def test_notify_overloads_pick_time_and_aux_as_pymoos(pm, connect):
+    sub, box = connect("sub", register=["OV"])
+    pub, _ = connect("pub")
+    settle()
+    calls = [(("OV", 1.0, 5.0), {}), (("OV", 2.0, "aux_b"), {}), (("OV", 3.0, "aux_c", 7.0), {}),
+             (("OV", 4.0), {"time": 8.0}), (("OV", 5.0), {"aux_src": "aux_e", "time": 9.0}),
+             ((), {"name": "OV", "value": "six", "time": 10.0})]
+    for args, kwargs in calls:
+        assert pub.notify(*args, **kwargs) is True
+    got = box.wait(lambda ms: len(ms) >= 5)  # "six" is refused by the DB: OV is locked to D
+    assert [(m.double(), m.source_aux()) for m in got] == [
+        (1.0, ""), (2.0, "aux_b"), (3.0, "aux_c"), (4.0, ""), (5.0, "aux_e")]
+    assert [m.time() for m in got if m.double() != 2.0] == [5.0, 7.0, 8.0, 9.0]
+    for args in (("OV", 1.0, 5.0, 6.0), ("OV", 1.0, "a", "b"), ("OV", [1.0])):
+        with pytest.raises(TypeError):
+            pub.notify(*args)
+
+
 def test_register_delivers_the_current_value(pm, connect):
     pub, _ = connect("pub")
     assert pub.notify("EARLY", 7.0, 1500.25)
