@@ -189,7 +189,7 @@ def iter_records(path: PathLike, problems: Optional[List[ALogProblem]] = None) -
             line = raw.rstrip(b"\n")
             m = match(line)
             if m is None:
-                if line.strip():
+                if line.strip() and not line.startswith(b"%"):
                     found.append(ALogProblem(lineno, diagnose(line), decode(line[:80])))
                 continue
             time, var, src_token, double_raw, text = m.groups()
@@ -200,6 +200,38 @@ def iter_records(path: PathLike, problems: Optional[List[ALogProblem]] = None) -
                 value = string_value(decode(text[:-1] if text.endswith(b" ") else text))
             yield ALogRecord(float(time), decode(var), src, aux, value, lineno)
     report_problems(problems, found, str(path))
+
+
+BANNER_ROW = "%" * 59
+
+
+def format_header(log_file: str, logstart: float, opened_on: str = "Thu Jan  1 00:00:00 1970",
+                  datatype_marking: bool = False) -> str:
+    """The header block pLogger opens every log with (§6.2): LOGSTART with 16 significant digits.
+
+    ``opened_on`` defaults to the epoch date core-moos has printed since 2014.
+    """
+    lines = [BANNER_ROW, f"%% LOG FILE:       {log_file}", f"%% FILE OPENED ON  {opened_on}",
+             f"%% LOGSTART        {logstart:>20.16g}"]
+    if datatype_marking:
+        lines.append("%% DATATYPE MARKING ON")
+    lines.append(BANNER_ROW)
+    return "\n".join(lines) + "\n"
+
+
+def format_value(value: Union[float, str, BinaryRef], precision: int = 5) -> str:
+    """VALUE as pLogger writes it: doubles fixed-point padded to 12, strings with a trailing space."""
+    if isinstance(value, BinaryRef):
+        return f"{BINARY_OPEN}File={value.file},Offset={value.offset},Bytes={value.nbytes}</MOOS_BINARY>"
+    if isinstance(value, float):
+        return f"{value:<12.{precision}f} "
+    return f"{value} "
+
+
+def format_line(time: float, var: str, source: str, value: Union[float, str, BinaryRef],
+                precision: int = 5) -> str:
+    """One alog line (newline included): TIME (5 decimals, 15 wide), VAR (20), SOURCE (15), VALUE."""
+    return f"{time:<15.5f} {var:<20} {source:<15} {format_value(value, precision)}\n"
 
 
 def read_header(path: PathLike) -> ALogHeader:

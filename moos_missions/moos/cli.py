@@ -9,7 +9,68 @@ def moos() -> None:
 
 @moos.group()
 def alog() -> None:
-    """Read pLogger .alog files."""
+    """Read pLogger .alog files (plain or .alog.gz)."""
+
+
+@alog.command("scan")
+@click.argument("path", type=click.Path(exists=True, dir_okay=False))
+@click.option("--sort", "sort_key", type=click.Choice(["proc", "vars", "start", "stop", "chars", "lines"]),
+              default="proc", show_default=True, help="Row order, as alogscan's --sort.")
+@click.option("-r", "--reverse", is_flag=True, help="Reverse the order.")
+@click.option("--loglist", is_flag=True, help="Also list the variables as pLogger 'Log =' lines.")
+@click.option("--rate-only", "--rate_only", is_flag=True, help="Print only the data rate.")
+@click.option("--noaux", is_flag=True, help="Show sources without pHelmIvP's behaviour names.")
+def alog_scan(path, sort_key, reverse, loglist, rate_only, noaux) -> None:
+    """Summarise PATH per variable exactly as MOOS-IvP's alogscan prints it.
+
+    Lines, characters, first and last time and the publishing apps of every variable, then the
+    totals and the data rate. Damaged lines are skipped with a warning on standard error.
+
+    Example: splash moos alog scan LOG_ABE_14_6_2025_____13_05_22.alog --sort=chars -r
+    """
+    from .alog_columns import read_columns
+    from .alogscan import format_report, scan_columns
+
+    cols = read_columns(path, problems=[])
+    _echo_problems(cols.problems[:20], strict=False)
+    if len(cols.problems) > 20:
+        click.echo("warning: %d more damaged lines" % (len(cols.problems) - 20), err=True)
+    click.echo(format_report(scan_columns(cols, aux=not noaux), path, sort_key, reverse, loglist,
+                             rate_only), nl=False)
+
+
+@alog.command("grep")
+@click.argument("path", type=click.Path(exists=True, dir_okay=False))
+@click.argument("keys", nargs=-1, required=True)
+@click.option("-s", "--sort", "sort_time", is_flag=True, help="Sort the lines by time.")
+@click.option("-d", "--dedupe", is_flag=True, help="Drop repeated (time, var, source, value) lines.")
+def alog_grep(path, keys, sort_time, dedupe) -> None:
+    """Print the lines of PATH whose variable or source is one of KEYS (``KEY*``: contains KEY).
+
+    The output is an alog (header included) as pLogger writes it, like aloggrep's.
+
+    Example: splash moos alog grep shoreside.alog.gz 'TAG_RESULT*' FLAG_SUMMARY -sd
+    """
+    from .alog import format_header, format_line
+    from .alog_columns import read_columns
+
+    cols = read_columns(path, problems=[])
+    _echo_problems(cols.problems[:20], strict=False)
+    if sort_time:
+        cols = cols.sorted_by_time()
+    if dedupe:
+        cols = cols.without_duplicates()
+    exact = {k for k in keys if not k.endswith("*")}
+    parts = [k[:-1] for k in keys if k.endswith("*")]
+
+    def wanted(name: str) -> bool:
+        return name in exact or any(part in name for part in parts)
+
+    click.echo(format_header(cols.header.log_file, cols.header.logstart, cols.header.opened_on), nl=False)
+    for rec in cols.records():
+        if wanted(rec.var) or wanted(rec.src):
+            source = rec.src + (":" + rec.src_aux if rec.src_aux else "")
+            click.echo(format_line(rec.time, rec.var, source, rec.value), nl=False)
 
 
 @moos.group()
