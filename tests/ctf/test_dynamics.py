@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from splash.ctf import CTFConfig, CTFGame
-from splash.ctf.dynamics import DynamicsMemory, params_2024, params_heron, step_2024, step_heron
+from splash.ctf.dynamics import (DynamicsMemory, PIDGains, PIDMemory, params_2024, params_heron,
+                                 step_2024, step_heron)
 
 DT = 0.1
 
@@ -138,3 +139,14 @@ def test_reset_speed_comes_with_the_thrust_that_holds_it():
                    profile == "splash2024" else 1.0, 0.0]])
         assert game.thrust[0, 0] == pytest.approx(thrust)
 
+
+
+def test_pid_integral_accumulates_ki_e_dt_and_is_clamped():
+    # the mission's yaw loop (Kp 0.9, Kd 0.6, Ki 0.3, limit 0.3), ctf.md §2.2
+    pid = PIDMemory(PIDGains(kp=0.9, kd=0.6, ki=0.3, integral_limit=0.3, zero_first_derivative=True), (1,))
+    first = pid.output(np.array([5.0]), DT, None)
+    assert first[0] == pytest.approx(0.9 * 5 + 0.3 * 5 * DT)            # no D on the first call
+    second = pid.output(np.array([10.0]), DT, None)
+    # integral 0.15 + 0.3 = 0.45 -> clamped to 0.3; D = 0.6·(10 − 5)/0.1
+    assert second[0] == pytest.approx(0.9 * 10 + 0.6 * 50 + 0.3)
+    assert pid.integral[0] == pytest.approx(0.3)
