@@ -132,7 +132,8 @@ class DynamicsMemory:
 
 
 def _turn(params: USVParams, rudder: np.ndarray, thrust: np.ndarray, dt: float) -> np.ndarray:
-    # Δψ = δ·(turn_rate/100)·dt·(1 + (|T|−50)/50), sign flipped for reverse thrust: = δ·rate·dt·T/50
+    # Δψ = δ·(turn_rate/100)·dt·(1 + (|T|−50)/50), sign flipped for reverse thrust
+    #    = δ·(turn_rate/100)·dt·T/50
     return rudder * thrust * (params.turn_rate / 100.0 * dt / 50.0)
 
 

@@ -199,7 +199,8 @@ class CTFGame:
                 g, a = np.argwhere(~np.isfinite(act).all(-1))[0]
                 raise ValueError(f"CTFGame.step: non-finite continuous action for game {g}, agent {a}")
             return np.clip(act[..., 0], 0.0, self.cfg.max_speed), wrap180(act[..., 1])
-        raise TypeError(f"CTFGame.step: actions must be int indices or float (speed, heading), got {act.dtype}")
+        raise TypeError("CTFGame.step: actions must be int indices or float (speed, heading), "
+                        f"got {act.dtype}")
 
     def _move(self, desired_speed: np.ndarray, heading_error: np.ndarray) -> None:
         """One motion update of every agent (ctf.md §1.4 step 4, §1.9, §1.10, §2)."""

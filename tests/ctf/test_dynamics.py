@@ -128,8 +128,8 @@ def test_pid_memory_survives_reset_as_in_the_original():
     assert game.speed[0, 0] == pytest.approx(s)
     assert game.heading[0, 0] == pytest.approx(turn)
     mean = np.radians(turn / 2)
-    np.testing.assert_allclose(game.pos[0, 0], [80 + 0.1 * s / 2 * np.sin(mean), 40 + 0.1 * s / 2 * np.cos(mean)],
-                               atol=1e-9)
+    step = 0.1 * s / 2
+    np.testing.assert_allclose(game.pos[0, 0], [80 + step * np.sin(mean), 40 + step * np.cos(mean)], atol=1e-9)
 
 
 def test_reset_speed_comes_with_the_thrust_that_holds_it():
