@@ -6,6 +6,7 @@ import sys
 
 import pytest
 from click.testing import CliRunner
+from PIL import Image
 
 from splash.cli import main
 from splash.ctf import CTFConfig
@@ -63,6 +64,14 @@ def test_plot_trace_and_replot(tmp_path):
     res = CliRunner().invoke(main, ["sim", "plot", str(npz), str(again)])
     assert res.exit_code == 0, res.output
     assert again.stat().st_size > 10_000
+
+
+def test_animate_writes_a_gif_of_game_0(tmp_path):
+    gif = tmp_path / "game.gif"
+    res = _play("--animate", str(gif), "--max-time", "12", "--no-progress")
+    assert res.exit_code == 0, res.output
+    with Image.open(gif) as img:
+        assert img.n_frames == 7          # one frame per 2 s of game time, 0..12 s
 
 
 def test_plot_of_a_bad_trace_file_names_it(tmp_path):
