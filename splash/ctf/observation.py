@@ -5,7 +5,8 @@ fixed facts, not choices: 20 own entries, then 7 per other agent (teammates, the
 id order). The heuristics and the MOOS bridge read entries by name through ``obs_index`` /
 ``obs_dict`` / ``other_blocks`` rather than by magic offsets.
 """
-from typing import Dict, List, Tuple
+from functools import lru_cache
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -27,6 +28,7 @@ N_OTHER = len(OTHER_FIELDS)
 
 # world walls, indexed by the per-team order below: top (y=H), right (x=W), bottom (y=0), left (x=0)
 _TOP, _RIGHT, _BOTTOM, _LEFT = range(4)
+_WALL_COMPASS = np.array([0.0, 90.0, 180.0, -90.0, 0.0])   # from inside the field; 5th: scrimmage line
 
 
 def obs_names(team_size: int) -> List[str]:
@@ -68,28 +70,42 @@ def obs_bounds(cfg: CTFConfig) -> Tuple[np.ndarray, np.ndarray]:
     return box[:, 0].copy(), box[:, 1].copy()
 
 
-def normalize(cfg: CTFConfig, raw: np.ndarray) -> np.ndarray:
-    """Raw observation (..., obs_dim) -> [−1, 1] scale; out-of-range values pass through unclipped (2024)."""
+def normalize(cfg: CTFConfig, raw: np.ndarray, out: Optional[np.ndarray] = None) -> np.ndarray:
+    """Raw observation (..., obs_dim) -> [−1, 1] scale; out-of-range values pass through unclipped (2024).
+
+    ``out`` (may be ``raw`` itself) saves the batch-sized allocation, which costs more than the maths.
+    """
     mid, half = _affine(cfg, np.shape(raw))
-    return (np.asarray(raw, dtype=float) - mid) / half
+    out = np.subtract(raw, mid, out=out, dtype=float)
+    return np.divide(out, half, out=out)
 
 
 def denormalize(cfg: CTFConfig, norm: np.ndarray) -> np.ndarray:
     """Exact inverse of ``normalize``."""
     mid, half = _affine(cfg, np.shape(norm))
-    return np.asarray(norm, dtype=float) * half + mid
+    out = np.multiply(norm, half, dtype=float)
+    return np.add(out, mid, out=out)
 
 
 def _affine(cfg: CTFConfig, shape: Tuple[int, ...]) -> Tuple[np.ndarray, np.ndarray]:
     if not shape or shape[-1] != cfg.obs_dim:
         raise ValueError(f"observation has shape {shape}; its last axis must be obs_dim = {cfg.obs_dim}")
+    return _centre_and_half_width(cfg)
+
+
+@lru_cache(maxsize=None)
+def _centre_and_half_width(cfg: CTFConfig) -> Tuple[np.ndarray, np.ndarray]:
     low, high = obs_bounds(cfg)
-    return (high + low) / 2.0, (high - low) / 2.0
+    return _readonly((high + low) / 2.0), _readonly((high - low) / 2.0)
 
 
 def wrap180(deg: np.ndarray) -> np.ndarray:
-    """Wrap angles to [−180, 180) — 180 becomes −180, as in the original's observation."""
-    return np.mod(np.asarray(deg) + 180.0, 360.0) - 180.0
+    """Wrap angles to [−180, 180): 180 becomes −180, as in the original's observation.
+
+    Angles already in range come back bit-for-bit (no add-and-subtract rounding).
+    """
+    deg = np.asarray(deg, dtype=float)
+    return deg - 360.0 * np.floor((deg + 180.0) / 360.0)
 
 
 def compass(vec: np.ndarray) -> np.ndarray:
@@ -97,6 +113,21 @@ def compass(vec: np.ndarray) -> np.ndarray:
     return np.degrees(np.arctan2(vec[..., 0], vec[..., 1]))
 
 
+def _axis_compass(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """``compass`` of vectors that are mostly axis-aligned (to walls, to the scrimmage line).
+
+    Same values as atan2, signed zeros included, but the arctangent is only taken where both
+    components are non-zero (an agent outside the field, past a corner).
+    """
+    out = np.copysign(np.where(np.signbit(dy), 180.0, 0.0), dx)
+    out = np.where(dx != 0, np.copysign(90.0, dx), out)
+    mixed = (dx != 0) & (dy != 0)
+    if mixed.any():
+        out[mixed] = np.degrees(np.arctan2(dx[mixed], dy[mixed]))
+    return out
+
+
+@lru_cache(maxsize=None)
 def other_agents(team_size: int) -> np.ndarray:
     """(n_agents, n_agents−1) ids of each agent's "other agent" slots: teammates, then opponents."""
     n = 2 * team_size
@@ -105,14 +136,41 @@ def other_agents(team_size: int) -> np.ndarray:
         team = a // team_size
         mates = [b for b in range(n) if b // team_size == team and b != a]
         table.append(mates + [b for b in range(n) if b // team_size != team])
-    return np.array(table, dtype=np.intp)
+    return _readonly(np.array(table, dtype=np.intp))
 
 
-def _wall_order(cfg: CTFConfig) -> np.ndarray:
-    """(2, 4) world-wall index of each team's wall_0..3: wall 1 behind its own flag (ctf.md §4.2)."""
+@lru_cache(maxsize=None)
+def _pair_tables(team_size: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Unordered agent pairs (i < j) and, per (agent, other slot), the column of the direction
+    me -> other and other -> me in ``[compass(i->j) for pairs] + [compass(j->i) for pairs]``."""
+    n = 2 * team_size
+    first, second = np.triu_indices(n, 1)
+    pair = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(first, second))}
+    n_pairs = len(first)
+    to_other, from_other = np.zeros((n, n - 1), np.intp), np.zeros((n, n - 1), np.intp)
+    for a, others in enumerate(other_agents(team_size)):
+        for slot, b in enumerate(others):
+            k = pair[(min(a, b), max(a, b))]
+            to_other[a, slot] = k if a < b else k + n_pairs
+            from_other[a, slot] = k + n_pairs if a < b else k
+    return first, second, _readonly(to_other), _readonly(from_other)
+
+
+@lru_cache(maxsize=None)
+def _targets(cfg: CTFConfig) -> Tuple[np.ndarray, np.ndarray]:
+    """Per agent: (A, 2) x and y of [opponent flag home, own flag home], and (A, 4) world-wall index
+    of its wall_0..3 — wall 1 behind its own flag, wall 0 on its right facing away from it (§4.2)."""
+    team = cfg.team_of
+    homes = cfg.flag_home[np.stack([1 - team, team], -1)]
     right_back = [_TOP, _RIGHT, _BOTTOM, _LEFT]
     left_back = [_BOTTOM, _LEFT, _TOP, _RIGHT]
-    return np.array([right_back if cfg.flag_home[t, 0] > cfg.width / 2.0 else left_back for t in range(2)])
+    order = np.array([right_back if cfg.flag_home[t, 0] > cfg.width / 2.0 else left_back for t in range(2)])
+    return _readonly(homes), _readonly(order[team])
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
 
 def compute_obs(cfg: CTFConfig, state) -> np.ndarray:
@@ -129,45 +187,58 @@ def compute_obs(cfg: CTFConfig, state) -> np.ndarray:
                          f"{cfg.n_agents} agents of team size {cfg.team_size}")
     team = cfg.team_of
     width, height = cfg.world_size
+    homes, wall_order = _targets(cfg)
     x, y = pos[..., 0], pos[..., 1]
+    obs = np.empty((n_games, n_agents, cfg.obs_dim))
+    head = heading[..., None]
 
-    # targets (G, A, 7, 2): opponent home, own home, walls 0..3 (team order), scrimmage line
-    walls = np.stack([
-        np.stack([np.clip(x, 0.0, width), np.full_like(y, height)], -1),
-        np.stack([np.full_like(x, width), np.clip(y, 0.0, height)], -1),
-        np.stack([np.clip(x, 0.0, width), np.zeros_like(y)], -1),
-        np.stack([np.zeros_like(x), np.clip(y, 0.0, height)], -1),
-    ], axis=2)
-    walls = walls[:, np.arange(n_agents)[:, None], _wall_order(cfg)[team]]
-    homes = np.broadcast_to(cfg.flag_home[np.stack([1 - team, team], -1)], (n_games, n_agents, 2, 2))
-    scrim = np.stack([np.full_like(x, cfg.scrimmage_x), np.clip(y, 0.0, height)], -1)[:, :, None]
-    to_target = np.concatenate([homes, walls, scrim], axis=2) - pos[:, :, None]
-    bearing = wrap180(compass(to_target) - heading[..., None])
-    dist = np.hypot(to_target[..., 0], to_target[..., 1])
+    # flag homes: general directions
+    hx, hy = homes[..., 0] - x[..., None], homes[..., 1] - y[..., None]            # (G, A, 2)
+    obs[..., 0:4:2] = wrap180(np.degrees(np.arctan2(hx, hy)) - head)
+    obs[..., 1:4:2] = np.sqrt(hx * hx + hy * hy)
+
+    # closest points of the walls (world order top, right, bottom, left) and of the scrimmage line.
+    # Strictly inside the field these are straight north / east / south / west of the agent; only
+    # agents on or past a boundary (or on the line) need the general closest-point geometry.
+    order = np.concatenate([wall_order, np.full((n_agents, 1), 4)], 1)             # walls 0..3, scrimmage
+    agents = np.arange(n_agents)[:, None]
+    scrim = cfg.scrimmage_x - x
+    dist = np.stack([height - y, width - x, y, x, np.abs(scrim)], -1)
+    direction = np.broadcast_to(_WALL_COMPASS, dist.shape).copy()
+    direction[..., 4] = np.copysign(90.0, scrim)
+    edge = ~((x > 0.0) & (x < width) & (y > 0.0) & (y < height) & (scrim != 0.0))
+    if edge.any():
+        ex, ey = x[edge], y[edge]
+        along_x, along_y = np.clip(ex, 0.0, width) - ex, np.clip(ey, 0.0, height) - ey
+        dx = np.stack([along_x, width - ex, along_x, 0.0 - ex, cfg.scrimmage_x - ex], -1)
+        dy = np.stack([height - ey, along_y, 0.0 - ey, along_y, along_y], -1)
+        direction[edge], dist[edge] = _axis_compass(dx, dy), np.sqrt(dx * dx + dy * dy)
+    obs[..., 4:14:2] = wrap180(direction[:, agents, order] - head)
+    obs[..., 5:14:2] = dist[:, agents, order]
 
     captures = np.asarray(state.captures)
-    own_flags = np.stack([
-        state.has_flag, state.on_side, state.cooldown, state.tagged,
-        captures[:, team], captures[:, 1 - team],
-    ], -1).astype(float)
+    obs[..., 14] = state.has_flag
+    obs[..., 15] = state.on_side
+    obs[..., 16] = state.cooldown
+    obs[..., 17] = state.tagged
+    obs[..., 18] = captures[:, team]
+    obs[..., 19] = captures[:, 1 - team]
 
+    # other agents: one arctangent and one distance per unordered pair
+    first, second, to_other, from_other = _pair_tables(cfg.team_size)
+    px, py = x[:, second] - x[:, first], y[:, second] - y[:, first]                 # (G, P)
+    toward = np.degrees(np.arctan2(px, py))
+    back = np.where(toward > 0, toward - 180.0, toward + 180.0)
+    back = np.where((px == 0) & (py == 0), 0.0, back)                             # coincident agents
+    pair_compass = np.concatenate([toward, back], 1)
+    pair_dist = np.sqrt(px * px + py * py)
     others = other_agents(cfg.team_size)
-    opos = pos[:, others]                                    # (G, A, A-1, 2)
-    to_other = opos - pos[:, :, None]
-    from_other = pos[:, :, None] - opos
-    other = np.stack([
-        wrap180(compass(to_other) - heading[..., None]),
-        np.hypot(to_other[..., 0], to_other[..., 1]),
-        wrap180(heading[:, others] - compass(from_other)),
-        np.asarray(state.has_flag)[:, others],
-        np.asarray(state.on_side)[:, others],
-        np.asarray(state.cooldown)[:, others],
-        np.asarray(state.tagged)[:, others],
-    ], -1).astype(float)
-
-    obs = np.empty((n_games, n_agents, cfg.obs_dim))
-    obs[..., 0:N_OWN - 6:2] = bearing
-    obs[..., 1:N_OWN - 6:2] = dist
-    obs[..., N_OWN - 6:N_OWN] = own_flags
-    obs[..., N_OWN:] = other.reshape(n_games, n_agents, -1)
+    block = obs[..., N_OWN:].reshape(n_games, n_agents, n_agents - 1, N_OTHER)
+    block[..., 0] = wrap180(pair_compass[:, to_other] - head)
+    block[..., 1] = np.concatenate([pair_dist, pair_dist], 1)[:, to_other]
+    block[..., 2] = wrap180(heading[:, others] - pair_compass[:, from_other])
+    block[..., 3] = np.asarray(state.has_flag)[:, others]
+    block[..., 4] = np.asarray(state.on_side)[:, others]
+    block[..., 5] = np.asarray(state.cooldown)[:, others]
+    block[..., 6] = np.asarray(state.tagged)[:, others]
     return obs

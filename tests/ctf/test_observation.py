@@ -237,3 +237,54 @@ def test_engine_observe_at_reset_is_the_worked_example():
                                                                     pytest.approx(24.037, abs=1e-3))
     assert (o["wall_1_bearing"], o["opponent_0_distance"]) == (-180.0, pytest.approx(80.0))
     np.testing.assert_allclose(game.observe(), normalize(cfg, raw))
+
+
+def _reference_row(cfg, s, g, a):
+    """ctf.md §4.2 for one agent, straight from the definitions with math.atan2 (closest points by clamping)."""
+    w, h = cfg.world_size
+    team = a // cfg.team_size
+    px, py = s.pos[g, a]
+
+    def polar(tx, ty):
+        return (math.degrees(math.atan2(tx - px, ty - py)) - s.heading[g, a], math.hypot(tx - px, ty - py))
+
+    cx, cy = min(max(px, 0.0), w), min(max(py, 0.0), h)
+    walls = {"top": (cx, h), "right": (w, cy), "bottom": (cx, 0.0), "left": (0.0, cy)}
+    order = ["top", "right", "bottom", "left"] if team == 0 else ["bottom", "left", "top", "right"]
+    homes = {0: (140.0, 40.0), 1: (20.0, 40.0)}
+    row = [*polar(*homes[1 - team]), *polar(*homes[team])]
+    for name in order:
+        row += polar(*walls[name])
+    row += polar(80.0, cy)
+    row += [s.has_flag[g, a], s.on_side[g, a], s.cooldown[g, a], s.tagged[g, a],
+            s.captures[g, team], s.captures[g, 1 - team]]
+    for b in other_agents(cfg.team_size)[a]:
+        bx, by = s.pos[g, b]
+        back = math.degrees(math.atan2(px - bx, py - by))
+        row += [*polar(bx, by), s.heading[g, b] - back, s.has_flag[g, b], s.on_side[g, b],
+                s.cooldown[g, b], s.tagged[g, b]]
+    return np.array(row, dtype=float)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2 ** 32 - 1))
+def test_matches_the_definitions_everywhere_including_on_and_past_the_edges(seed):
+    cfg = CTFConfig()
+    rng = np.random.default_rng(seed)
+    s = reset_state(6)
+    s.pos = rng.uniform([-4, -4], [164, 84], (6, 4, 2))
+    s.pos[0, 0], s.pos[1, 1], s.pos[2, 2] = [80.0, 30.0], [160.0, 80.0], [0.0, 12.0]   # line, corner, wall
+    s.pos[3, 3] = [-3.0, 85.0]                                                           # past a corner
+    s.heading = rng.uniform(-180, 180, (6, 4))
+    s.has_flag, s.tagged = rng.random((6, 4)) < 0.5, rng.random((6, 4)) < 0.5
+    s.cooldown, s.captures = rng.uniform(0, 30, (6, 4)), rng.integers(0, 10, (6, 2))
+    got = compute_obs(cfg, s)
+    low, high = obs_bounds(cfg)
+    angle = high == 180
+    for g in range(6):
+        for a in range(4):
+            want = _reference_row(cfg, s, g, a)
+            diff = got[g, a] - want
+            diff[angle] = (diff[angle] + 180.0) % 360.0 - 180.0
+            np.testing.assert_allclose(diff, 0.0, atol=1e-9, err_msg=f"game {g} agent {a}")
+            assert (got[g, a][angle] >= -180).all() and (got[g, a][angle] < 180).all()
