@@ -26,7 +26,8 @@ class CTFParallelEnv(ParallelEnv):
     """One game per env. Reward: +1 when the agent's team captures, -1 when the opponents do.
 
     ``terminated`` when a team reaches max_score, ``truncated`` when max_time runs out; all agents
-    end together. ``infos[agent]["unnorm_obs"]`` holds the raw observation the heuristics read.
+    end together. ``infos[agent]["unnorm_obs"]`` holds the raw observation the heuristics read and
+    ``infos[agent]["global_state"]`` the 2024-IRL centralised-critic vector (also ``state()``).
     ``render_mode="rgb_array"`` returns the Fig. 2-style plot of the game so far.
     """
 
@@ -47,6 +48,8 @@ class CTFParallelEnv(ParallelEnv):
             False: spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32),
         }
         self._action_space = spaces.Discrete(N_ACTIONS)
+        self._state_low, self._state_high = global_state_bounds(self.config)
+        self.state_space = spaces.Box(-1.0, 1.0, shape=self._state_low.shape, dtype=np.float32)
         self._seed = seed
         self.game = CTFGame(self.config, n_games=1, seed=seed)
         self._recorder: Optional[TraceRecorder] = None
@@ -107,6 +110,16 @@ class CTFParallelEnv(ParallelEnv):
 
         return figure_to_rgb(plot_game(self._recorder.trace()))
 
+    def state(self) -> np.ndarray:
+        """The normalized 2024-IRL global state (ctf.md §4.4): 34 entries for 2v2."""
+        g = self.game
+        per_agent = np.concatenate([g.pos[0], g.heading[0][:, None], g.has_flag[0][:, None],
+                                    g.on_side[0][:, None], g.cooldown[0][:, None],
+                                    g.tagged[0][:, None]], axis=1)
+        raw = np.concatenate([per_agent.ravel(), self.config.flag_home.ravel(), g.captures[0]])
+        mid, half = (self._state_high + self._state_low) / 2.0, (self._state_high - self._state_low) / 2.0
+        return ((raw - mid) / half).astype(np.float32)
+
     def close(self) -> None:
         self._recorder = None
 
@@ -119,5 +132,17 @@ class CTFParallelEnv(ParallelEnv):
         shown = normalize(self.config, raw) if self.normalize_obs else raw
         shown = shown.astype(np.float32)
         obs = {a: shown[a] for a in self.possible_agents}
-        infos = {a: {"unnorm_obs": raw[a]} for a in self.possible_agents}
+        state = self.state()
+        infos = {a: {"unnorm_obs": raw[a], "global_state": state} for a in self.possible_agents}
         return obs, infos
+
+
+def global_state_bounds(cfg: CTFConfig) -> Tuple[np.ndarray, np.ndarray]:
+    """Raw (low, high) of the global state: per agent x, y in [-10, W+10] x [-10, H+10], heading
+    ±180, has_flag, on_side, cooldown [0, max], tagged; both flag homes (as positions); both scores."""
+    w, h = cfg.world_size
+    agent_low = [-10.0, -10.0, -180.0, 0.0, 0.0, 0.0, 0.0]
+    agent_high = [w + 10.0, h + 10.0, 180.0, 1.0, 1.0, cfg.tag_cooldown, 1.0]
+    low = agent_low * cfg.n_agents + [-10.0, -10.0] * 2 + [0.0, 0.0]
+    high = agent_high * cfg.n_agents + [w + 10.0, h + 10.0] * 2 + [float(cfg.max_score)] * 2
+    return np.array(low), np.array(high)

@@ -1,7 +1,7 @@
 """The PettingZoo wrapper: passes PettingZoo's own API test and matches the array engine step for step."""
 import numpy as np
 import pytest
-from pettingzoo.test import parallel_api_test
+from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from splash.ctf import NOOP, CTFConfig
 from splash.ctf.env import CTFParallelEnv
@@ -20,6 +20,10 @@ def test_passes_with_default_settings_and_raw_observations():
     parallel_api_test(CTFParallelEnv(normalize_obs=False), num_cycles=300)
 
 
+def test_same_seed_same_episode_by_pettingzoo_seed_test():
+    parallel_seed_test(lambda: CTFParallelEnv(CTFConfig(max_time=15.0)), num_cycles=200)
+
+
 def test_ids_and_spaces_follow_pyquaticus_2024():
     env = CTFParallelEnv()
     assert env.possible_agents == [0, 1, 2, 3]
@@ -30,6 +34,21 @@ def test_ids_and_spaces_follow_pyquaticus_2024():
     assert set(obs) == set(infos) == {0, 1, 2, 3}
     assert all(space.contains(o) for o in obs.values())
     assert np.allclose(obs[0], normalize(env.config, infos[0]["unnorm_obs"]), atol=1e-6)
+
+
+def test_global_state_is_the_2024_irl_vector():
+    env = CTFParallelEnv()
+    _, infos = env.reset(seed=0)
+    state = env.state()
+    assert state.shape == (34,) and env.state_space.contains(state)
+    assert np.array_equal(infos[2]["global_state"], state)
+    # blue agent 0 at reset: (120, 26.67) heading -90, untagged, on side, cooldown full (ctf.md §1.13)
+    x, y, heading, has_flag, on_side, cooldown, tagged = state[:7]
+    assert x == pytest.approx((120 - 80) / 90) and y == pytest.approx((80 / 3 - 40) / 50)
+    assert heading == pytest.approx(-0.5)
+    assert (has_flag, on_side, cooldown, tagged) == (-1.0, 1.0, 1.0, -1.0)
+    assert state[28:30] == pytest.approx([(140 - 80) / 90, 0.0])        # blue flag home
+    assert state[32:] == pytest.approx([-1.0, -1.0])                    # no captures yet
 
 
 def test_env_steps_exactly_like_the_array_engine():
