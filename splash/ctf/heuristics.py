@@ -4,8 +4,12 @@ They are SPLASH's demonstrators and opponents, so they reproduce the 2024 behavi
 trajectory-changing [BUG]s (turned off by ``cfg.fixed``). One policy object drives one agent slot in
 every game; all maths is numpy over games (branches become masks), and, as in the original, an agent
 sees the world only through its own unnormalized observation, in its own polar frame: a point at
-(distance d, bearing b) is the vector (x, y) = (d·cos b forward, d·sin b starboard). Vectors are kept
-as separate x / y arrays of shape (G,): that is several times faster than stacking (G, 2).
+(distance d, bearing b) is the vector (x, y) = (d·cos b forward, d·sin b starboard).
+
+Speed (trigonometry is most of the cost): vectors are separate x / y arrays of shape (G,); a
+direction that is just a goal's bearing is discretized from the bearing itself (the same answer as
+the original's atan2 of its unit vector); vector sums with avoidance terms are worked out only for
+the games that have a threat in range.
 """
 from functools import cached_property, lru_cache
 from typing import Dict, Optional, Tuple

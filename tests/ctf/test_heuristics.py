@@ -454,3 +454,21 @@ def test_match_heuristic_easy_mirror_is_a_deadlock():
     result = run_match(MATCH, ["heuristic:easy"] * 2, ["heuristic:easy"] * 2, n_games=1, seed=0)
     assert result.captures.sum() == 0 and result.grabs.sum() == 0 and result.tags.sum() == 0
     assert result.end_time[0] == pytest.approx(600.0, abs=0.11)
+
+
+@pytest.mark.parametrize("team_size", [1, 3])
+def test_other_team_sizes(team_size):
+    cfg = CTFConfig(team_size=team_size)
+    ix = obs_index(team_size)
+    rng = np.random.default_rng(team_size)
+    obs = rng.uniform(0.5, 100, (16, cfg.obs_dim))
+    for spec in SPECS:
+        acts = make_policy(spec, cfg, agent=0, n_games=16, seed=0).act(obs)
+        assert acts.shape == (16,) and ((acts >= 0) & (acts <= 16)).all()
+    # the last opponent carries my flag: the medium defender chases it (at −60°: left)
+    carrier = np.zeros((1, cfg.obs_dim))
+    for k in range(team_size):
+        carrier[0, ix[f"opponent_{k}_distance"]], carrier[0, ix[f"opponent_{k}_bearing"]] = 50.0, 60.0
+    last = f"opponent_{team_size - 1}"
+    carrier[0, [ix[f"{last}_has_flag"], ix[f"{last}_bearing"], ix["own_home_distance"]]] = [1.0, -60.0, 5.0]
+    assert BaseDefender(cfg, 0, 1, mode="medium").act(carrier)[0] == 14
