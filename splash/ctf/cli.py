@@ -47,7 +47,7 @@ def _animation_path(ctx: click.Context, param: click.Parameter, value: Optional[
     return value
 
 
-@sim.command()
+@sim.command(short_help="Play a match between policies and print its result table.")
 @click.option("--blue", default="heuristic:hard", show_default=True, metavar="SPEC[,SPEC...]",
               help="Blue policies: one spec for the whole team or one per agent, comma-separated. "
                    "Specs: heuristic|attacker|defender:easy|medium|hard, noop, random.")
@@ -58,7 +58,8 @@ def _animation_path(ctx: click.Context, param: click.Parameter, value: Optional[
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the whole match.")
 @click.option("--profile", type=click.Choice(PROFILES), default=PROFILES[0], show_default=True,
               help="splash2024: the 2024-IRL rules and dynamics; heron: same rules, Heron dynamics.")
-@click.option("--team-size", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--team-size", type=click.IntRange(min=1), default=2, show_default=True,
+              help="Agents per team.")
 @click.option("--max-time", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Game length in seconds  [default: 750, the SPLASH rollouts].")
 @click.option("--max-score", type=click.IntRange(min=1), default=None,
@@ -78,6 +79,10 @@ def play(blue: str, red: str, n_games: int, seed: int, profile: str, team_size: 
          max_time: Optional[float], max_score: Optional[int], fixed: bool, plot_path: Optional[str],
          animate_path: Optional[str], trace_path: Optional[str], as_json: bool, progress: bool) -> None:
     """Play a match and print wins, losses and draws (blue's side) and mean captures, grabs, tags.
+
+    A game is won by reaching --max-score, or, when --max-time runs out first, by having more
+    captures; level games are draws. All games start alike, so differences between games come
+    from the policies' randomness (medium heuristics, random) and the seed.
 
     \b
     Example:
@@ -122,7 +127,7 @@ def _save_pictures(trace: "Trace", plot_path: Optional[str], animate_path: Optio
         click.echo(f"wrote {path}", err=True)
 
 
-@sim.command("plot")
+@sim.command("plot", short_help="Draw or animate a saved game trace.")
 @click.argument("trace_file", type=click.Path(exists=True, dir_okay=False))
 @click.argument("out", type=click.Path(dir_okay=False))
 @click.option("--game", type=click.IntRange(min=0), default=0, show_default=True,

@@ -79,3 +79,14 @@ def test_animation_formats_are_checked_before_drawing(tmp_path):
     else:
         with pytest.raises(ValueError, match="ffmpeg"):
             check_animation_path("x.mp4")
+
+
+def test_other_team_sizes_and_the_heron_profile_draw_too(tmp_path):
+    cfg = CTFConfig(profile="heron", team_size=3, max_time=15.0)
+    res = run_match(cfg, ["heuristic:hard"] * 3, ["attacker:easy", "defender:easy", "random"],
+                    n_games=2, seed=0, trace_game=1)
+    fig = plot_game(res.trace, n_marks=3)
+    tracks = [ln for ln in fig.axes[0].lines if ln.get_marker() in ("None", "") and ln.get_linestyle() == "-"]
+    assert len(tracks) == 6 + 1          # one solid track per agent, plus the scrimmage line
+    assert "heron" in fig.axes[0].get_title()
+    assert animate_game(res.trace, str(tmp_path / "h.gif"), seconds_per_frame=5.0, dpi=30) == 4
