@@ -22,6 +22,7 @@ log = logging.getLogger(__name__)
 NOT_SET = "~"  # data type of a variable registered for but never written
 REFRESH_PERIOD = 2.0  # DB_* variables are re-posted at most this often (DB seconds)
 DEFAULT_COMMUNITY = "#1"
+PUSH_PACKET_MAX = 1024  # messages per pushed packet
 _PACKET_HEADER = struct.Struct("<iiB")
 
 
@@ -30,19 +31,48 @@ def frame(parts: Sequence[bytes]) -> bytes:
     return _PACKET_HEADER.pack(9 + sum(map(len, parts)), len(parts), 0) + b"".join(parts)
 
 
+class _ForwardEncoder:
+    """Encodes mail for delivery from a cached head per (type, source, aux, community, key).
+
+    A variable is usually written by one source with one aux text, so everything but the size,
+    id, three doubles and the value is the same from one write to the next; only those are packed.
+    The head is cut from the codec's own encoding, so the layout stays the codec's.
+    """
+
+    _SIZE_ID = struct.Struct("<ii")
+    _TAIL = struct.Struct("<dddi")  # time, double, double2, len(string): the last fixed fields
+    _MAX_HEADS = 4096
+
+    def __init__(self) -> None:
+        self._heads: Dict[tuple, Tuple[bytes, int]] = {}
+
+    def encode(self, msg: MOOSMsg) -> bytes:
+        ident = (msg.msg_type, msg.data_type, msg.src, msg.src_aux, msg.community, msg.key)
+        head = self._heads.get(ident)
+        if head is None:
+            if len(self._heads) >= self._MAX_HEADS:
+                self._heads.clear()
+            empty = encode_message(MOOSMsg(msg.msg_type, msg.data_type, msg.key, src=msg.src,
+                                           src_aux=msg.src_aux, community=msg.community))
+            head = self._heads[ident] = (empty[8:-self._TAIL.size], len(empty))
+        value = msg.string
+        return b"".join((self._SIZE_ID.pack(head[1] + len(value), msg.id), head[0],
+                         self._TAIL.pack(msg.time, msg.double, msg.double2, len(value)), value))
+
+
 class _Variable:
     """One DB variable: its current value (the last accepted NOTIFY) and who subscribes to it."""
 
-    __slots__ = ("name", "data_type", "current", "writes", "writers", "wall_time", "moos_time",
+    __slots__ = ("name", "data_type", "current", "writes", "writers", "created", "moos_time",
                  "rate", "writes_at_refresh", "subscribers")
 
-    def __init__(self, name: str, wall_time: float, data_type: str = NOT_SET) -> None:
+    def __init__(self, name: str, created: float, data_type: str = NOT_SET) -> None:
         self.name = name
         self.data_type = data_type
         self.current: Optional[MOOSMsg] = None
         self.writes = 0
         self.writers: set = set()
-        self.wall_time = wall_time  # wall clock of the last write (or of creation)
+        self.created = created  # wall clock
         self.moos_time = -1.0  # DB MOOSTime of the last write
         self.rate = 0.0  # writes per DB second over the last refresh period
         self.writes_at_refresh = 0
@@ -106,6 +136,7 @@ class DBEngine:
         self._vars: Dict[str, _Variable] = {}
         self._clients: Dict[str, _Client] = {}  # in connection order
         self._filters: Dict[str, Dict[Tuple[str, str], float]] = {}  # src -> (app, var) -> interval
+        self._encoder = _ForwardEncoder()
         wall = time.time()
         for key in db_vars.DOUBLE_VARIABLES + db_vars.STRING_VARIABLES:
             self._vars[key] = _Variable(key, wall, DOUBLE if key in db_vars.DOUBLE_VARIABLES
@@ -196,12 +227,18 @@ class DBEngine:
         return (frame(reply) if reply else None), notified
 
     def take_async_mail(self) -> List[Tuple[str, bytes]]:
-        """Every async client's held mail as one packet each: what a NOTIFY anywhere triggers."""
+        """Every async client's held mail as packets: what a NOTIFY anywhere triggers.
+
+        At most PUSH_PACKET_MAX messages go in one packet, so that a client that empties its
+        inbox after each packet (pymoos keeps at most 2048 unread) never overflows it.
+        """
         pushes = []
         for client in self._clients.values():
             if client.is_async and client.mail:
-                pushes.append((client.name, frame(client.mail)))
+                mail = client.mail
                 client.mail = []
+                for start in range(0, len(mail), PUSH_PACKET_MAX):
+                    pushes.append((client.name, frame(mail[start:start + PUSH_PACKET_MAX])))
         return pushes
 
     # ---- message kinds -----------------------------------------------------------------------
@@ -212,7 +249,7 @@ class DBEngine:
         return var
 
     def _notify(self, msg: MOOSMsg, now: float) -> None:
-        var = self._variable(msg.key)
+        var = self._vars.get(msg.key) or self._variable(msg.key)
         if var.writes == 0:
             var.data_type = msg.data_type
             self._apply_filters(var, msg.src)
@@ -222,11 +259,10 @@ class DBEngine:
             return
         if not msg.community:
             msg.community = self.community
-        data = encode_message(msg)
+        data = self._encoder.encode(msg)
         var.current = msg
         var.writes += 1
         var.writers.add(msg.src)
-        var.wall_time = time.time()
         var.moos_time = now
         clients = self._clients
         for sub_name, sub in var.subscribers.items():
@@ -347,6 +383,7 @@ class DBEngine:
 
     def _var_summary(self) -> str:
         lines = []
+        warp = moostime.get_time_warp()
         for key in sorted(self._vars):
             var = self._vars[key]
             cur = var.current
@@ -356,7 +393,8 @@ class DBEngine:
                 writer = (db_vars.PLACEHOLDER_WRITER if key in db_vars.STRING_VARIABLES
                           or key in db_vars.DOUBLE_VARIABLES else db_vars.NEVER_WRITTEN)
                 value = ""
-            lines.append(db_vars.var_summary_line(key, var.wall_time, writer, var.rate,
+            wall = var.moos_time / warp if cur is not None else var.created
+            lines.append(db_vars.var_summary_line(key, wall, writer, var.rate,
                                                   var.data_type, value))
         return "\n".join(lines)
 

@@ -1,0 +1,341 @@
+"""MOOSDB throughput and notify-to-mail latency, on 127.0.0.1 only (issue 3, the DB figures).
+
+The DB under test runs in its own process, as on a vehicle. Three kinds of client drive it:
+
+* ``relay``: the baseline, measured in the same run. A plain asyncio byte relay (no MOOS parsing)
+  between a raw publisher and a raw subscriber: the ceiling of Python asyncio on this loopback.
+* ``raw``: raw-socket clients sending pre-encoded packets and reading mail with numpy, so that the
+  DB itself is the bottleneck: what our MOOSDB can route.
+* ``pymoos``: our pymoos drop-in (``moos_missions.moos.pymoos``) on both ends: the full stack.
+
+Scenarios (each bounded in count and seconds): one pair flat out (lossless messages/s), one pair paced
+at a fixed rate, and 10 pairs at 1 kHz each (p50/p99 latency from the publisher's own stamp, one
+clock). Anchors on the real C++ MOOSDB with real pymoos: ~150,000 msg/s for one paced pair; 10 pairs
+at 1 kHz p99 16 ms. Goals: >= 50,000 msg/s lossless and p99 < 16 ms for 10 pairs at 1 kHz.
+
+Run: ``.venv/bin/python benchmarks/moos_throughput.py [--messages 200000] [--seconds 2]``
+"""
+import argparse
+import asyncio
+import multiprocessing
+import socket
+import struct
+import threading
+import time
+from typing import Callable, List, Optional, Tuple
+
+import numpy as np
+
+from moos_missions.moos import pymoos
+from moos_missions.moos.codec import BANNER, MOOSMsg, PacketReader, encode_message, encode_packet
+from moos_missions.moos.db import MOOSDB
+
+HOST = "127.0.0.1"
+BATCH = 64  # messages per raw packet when flat out
+
+
+# ---- servers, each in its own process -------------------------------------------------------------
+def _serve_db(port_out, stop) -> None:
+    db = MOOSDB(port=0, community="bench", host=HOST)
+    with db.running_in_thread() as port:
+        port_out.put(port)
+        stop.wait()
+
+
+def _serve_relay(port_out, stop) -> None:
+    """Forward every byte from the second connection (publisher) to the first (subscriber)."""
+
+    async def main() -> None:
+        peers: List[asyncio.StreamWriter] = []
+
+        async def handle(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+            peers.append(writer)
+            if len(peers) == 1:  # the subscriber only receives
+                await reader.read()
+                return
+            while True:
+                data = await reader.read(1 << 18)
+                if not data:
+                    break
+                peers[0].write(data)
+                await peers[0].drain()
+
+        server = await asyncio.start_server(handle, HOST, 0)
+        port_out.put(server.sockets[0].getsockname()[1])
+        while not stop.is_set():
+            await asyncio.sleep(0.05)
+        server.close()
+
+    asyncio.run(main())
+
+
+class Server:
+    def __init__(self, target: Callable) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        queue, self.stop = ctx.Queue(), ctx.Event()
+        self.proc = ctx.Process(target=target, args=(queue, self.stop), daemon=True)
+        self.proc.start()
+        self.port = queue.get(timeout=30)
+
+    def close(self) -> None:
+        self.stop.set()
+        self.proc.join(5)
+
+
+# ---- raw-socket clients ---------------------------------------------------------------------------
+def _raw_connect(port: int, name: Optional[str]) -> socket.socket:
+    sock = socket.create_connection((HOST, port))
+    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    if name is not None:
+        sock.sendall(BANNER)
+        sock.sendall(encode_packet([MOOSMsg("i", "S", "asynchronous", string=name,
+                                            time=time.time())]))
+        reader = PacketReader()
+        while not reader.feed(sock.recv(4096)):
+            pass
+    return sock
+
+
+class RawSubscriber(threading.Thread):
+    """Reads mail packets and takes the double of every message with numpy (no per-message Python).
+
+    All benchmark messages of one variable have the same size, so a packet of n of them is a strided
+    array; anything else (a timing echo) is decoded normally and ignored.
+    """
+
+    def __init__(self, sock: socket.socket, expected: int, key: str, limit: float) -> None:
+        super().__init__(daemon=True)
+        self.sock, self.expected, self.limit = sock, expected, limit
+        self.msg_size = len(encode_message(MOOSMsg("N", "D", key, src="pub", community="bench")))
+        self.values: List[np.ndarray] = []
+        self.arrivals: List[Tuple[float, int]] = []
+        self.count = 0
+
+    def run(self) -> None:
+        buf = bytearray()
+        deadline = time.perf_counter() + self.limit
+        self.sock.settimeout(0.2)
+        while self.count < self.expected and time.perf_counter() < deadline:
+            try:
+                data = self.sock.recv(1 << 20)
+            except socket.timeout:
+                continue
+            if not data:
+                break
+            now = time.time()
+            buf += data
+            pos = 0
+            while len(buf) - pos >= 9:
+                length, n = struct.unpack_from("<ii", buf, pos)
+                if len(buf) - pos < length:
+                    break
+                if length == 9 + n * self.msg_size:
+                    values = np.ndarray((n,), "<f8", buf, pos + 9 + self.msg_size - 20,
+                                        (self.msg_size,)).copy()
+                    self.values.append(now - values)
+                    self.count += n
+                pos += length
+            del buf[:pos]
+            self.arrivals.append((time.perf_counter(), self.count))
+
+    def latencies_ms(self) -> np.ndarray:
+        return np.concatenate(self.values) * 1000.0 if self.values else np.zeros(0)
+
+
+def _stamp_packet(template: bytearray, n: int, size: int) -> bytes:
+    """The template packet of n NOTIFYs with every double set to now."""
+    np.ndarray((n,), "<f8", template, 9 + size - 20, (size,))[:] = time.time()
+    return bytes(template)
+
+
+def _template(key: str, n: int) -> Tuple[bytearray, int]:
+    # community already set, so the DB forwards these bytes unchanged (and the relay's are alike)
+    msg = encode_message(MOOSMsg("N", "D", key, double=0.0, src="pub", time=1.0, community="bench"))
+    return bytearray(struct.pack("<iiB", 9 + n * len(msg), n, 0) + msg * n), len(msg)
+
+
+def raw_flat_out(port: int, messages: int, handshake: bool) -> Tuple[float, int, np.ndarray]:
+    sub = _raw_connect(port, "raw_sub" if handshake else None)
+    if handshake:
+        sub.sendall(encode_packet([MOOSMsg("R", "D", "FLAT", double=0.0, src="raw_sub")]))
+    pub = _raw_connect(port, "raw_pub" if handshake else None)
+    time.sleep(0.2)
+    reader = RawSubscriber(sub, messages, "FLAT", 30.0)
+    reader.start()
+    template, size = _template("FLAT", BATCH)
+    t0 = time.perf_counter()
+    for _ in range(messages // BATCH):
+        pub.sendall(_stamp_packet(template, BATCH, size))
+    reader.join()
+    elapsed = reader.arrivals[-1][0] - t0 if reader.arrivals else float("inf")
+    sub.close()
+    pub.close()
+    sent = (messages // BATCH) * BATCH
+    return reader.count / elapsed, sent - reader.count, reader.latencies_ms()
+
+
+def raw_paced(port: int, pairs: int, rate: float, seconds: float) -> Tuple[float, int, np.ndarray]:
+    """``pairs`` raw publishers at ``rate`` Hz each, from one pacing thread ticking at most at 1 kHz.
+
+    Each tick a publisher sends what fell due since the last one as one packet, as an async client's
+    writer does with whatever was posted while it slept.
+    """
+    tag = f"{pairs}x{rate:g}"
+    tick_rate = min(rate, 1000.0)
+    per_tick = max(1, int(round(rate / tick_rate)))
+    ticks = int(tick_rate * seconds)
+    subs, pubs, templates = [], [], []
+    for i in range(pairs):
+        key = f"P_{tag}_{i}"
+        sock = _raw_connect(port, f"rsub{i}_{tag}")
+        sock.sendall(encode_packet([MOOSMsg("R", "D", key, double=0.0, src=f"rsub{i}_{tag}")]))
+        subs.append(RawSubscriber(sock, ticks * per_tick, key, seconds + 10))
+        pubs.append(_raw_connect(port, f"rpub{i}_{tag}"))
+        templates.append(_template(key, per_tick))
+    time.sleep(0.2)
+    for s in subs:
+        s.start()
+    start = time.perf_counter()
+    for k in range(ticks):
+        for pub, (template, size) in zip(pubs, templates):
+            pub.sendall(_stamp_packet(template, per_tick, size))
+        lag = start + (k + 1) / tick_rate - time.perf_counter()
+        if lag > 0:
+            time.sleep(lag)
+    for s in subs:
+        s.join()
+    elapsed = max(s.arrivals[-1][0] for s in subs if s.arrivals) - start
+    for sock in pubs + [s.sock for s in subs]:
+        sock.close()
+    got = sum(s.count for s in subs)
+    return got / elapsed, ticks * per_tick * pairs - got, np.concatenate(
+        [s.latencies_ms() for s in subs])
+
+
+# ---- our pymoos drop-in ---------------------------------------------------------------------------
+class PyMOOSSubscriber:
+    """A pymoos comms that records, for every message, now minus the publisher's stamp."""
+
+    def __init__(self, port: int, name: str, key: str) -> None:
+        self.comms = pymoos.comms()
+        self.lags: List[float] = []
+        self.comms.set_on_connect_callback(lambda: self.comms.register(key, 0))
+        self.comms.set_on_mail_callback(self._on_mail)
+        self.comms.run(HOST, port, name)
+
+    def _on_mail(self) -> bool:
+        mail = self.comms.fetch()
+        now = time.time()
+        self.lags.extend(now - m.double() for m in mail)
+        return True
+
+    @property
+    def count(self) -> int:
+        return len(self.lags)
+
+
+def _pymoos_publisher(port: int, name: str) -> "pymoos.comms":
+    comms = pymoos.comms()
+    comms.set_on_connect_callback(lambda: True)
+    comms.set_outbox_policy("block", limit=2048, timeout=5.0)
+    comms.run(HOST, port, name)
+    return comms
+
+
+def _await(clients: List["pymoos.comms"]) -> None:
+    for c in clients:
+        if not c.wait_until_connected(5000):
+            raise RuntimeError(f"{c.get_moos_name()} did not connect")
+    time.sleep(0.3)  # the on-connect registrations reach the DB
+
+
+def _wait_count(subs: List[PyMOOSSubscriber], expected: int, limit: float) -> float:
+    deadline = time.perf_counter() + limit
+    last, last_change = -1, time.perf_counter()
+    while time.perf_counter() < deadline:
+        got = sum(s.count for s in subs)
+        if got >= expected:
+            break
+        if got != last:
+            last, last_change = got, time.perf_counter()
+        elif time.perf_counter() - last_change > 2.0:
+            break  # nothing more is coming
+        time.sleep(0.001)
+    return last_change if sum(s.count for s in subs) < expected else time.perf_counter()
+
+
+def pymoos_run(port: int, pairs: int, rate: Optional[float], messages: int,
+               ) -> Tuple[float, int, np.ndarray]:
+    """``pairs`` pymoos pairs; ``rate`` None is flat out. Returns msg/s, lost, latencies (ms)."""
+    tag = f"{pairs}x{rate or 0:g}"
+    keys = [f"PM_{tag}_{i}" for i in range(pairs)]
+    subs = [PyMOOSSubscriber(port, f"pmsub{i}_{tag}", k) for i, k in enumerate(keys)]
+    pubs = [_pymoos_publisher(port, f"pmpub{i}_{tag}") for i in range(pairs)]
+    try:
+        _await([s.comms for s in subs] + pubs)
+        per_pub = messages // pairs
+        start = time.perf_counter()
+        refused = 0
+        for k in range(per_pub):
+            stamp = time.time()
+            for pub, key in zip(pubs, keys):
+                refused += not pub.notify(key, stamp)
+            if rate is not None:
+                lag = start + (k + 1) / rate - time.perf_counter()
+                if lag > 0:
+                    time.sleep(lag)
+        sent = per_pub * pairs - refused
+        end = _wait_count(subs, sent, 30.0)
+        got = sum(s.count for s in subs)
+        lat = np.asarray([x for s in subs for x in s.lags]) * 1000.0
+        return got / (end - start), per_pub * pairs - got, lat
+    finally:
+        for c in pubs + [s.comms for s in subs]:
+            c.close(True)
+
+
+# ---- report -----------------------------------------------------------------------------------------
+def _line(label: str, rate: float, lost: int, lat: np.ndarray, base: Optional[float] = None) -> str:
+    p50, p99 = (np.percentile(lat, [50, 99]) if lat.size else (float("nan"),) * 2)
+    ratio = f"  ({rate / base:.2f}x relay)" if base else ""
+    return (f"{label:<44} {rate:>10,.0f} msg/s  lost {lost:<6} p50 {p50:7.2f} ms  "
+            f"p99 {p99:7.2f} ms{ratio}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--messages", type=int, default=200_000, help="flat-out message count")
+    parser.add_argument("--seconds", type=float, default=2.0, help="length of each paced run")
+    parser.add_argument("--rate", type=float, default=50_000.0,
+                        help="paced single-pair rate in Hz (sent in 1 ms ticks)")
+    parser.add_argument("--skip-pymoos", action="store_true", help="DB-only figures")
+    args = parser.parse_args()
+
+    relay = Server(_serve_relay)
+    try:
+        base, lost, lat = raw_flat_out(relay.port, args.messages, handshake=False)
+        print(_line("relay baseline, 1 pair flat out", base, lost, lat))
+    finally:
+        relay.close()
+    db = Server(_serve_db)
+    try:
+        rate, lost, lat = raw_flat_out(db.port, args.messages, handshake=True)
+        print(_line("MOOSDB, raw clients, 1 pair flat out", rate, lost, lat, base))
+        rate, lost, lat = raw_paced(db.port, 1, args.rate, args.seconds)
+        print(_line(f"MOOSDB, raw clients, 1 pair paced {args.rate:,.0f} Hz", rate, lost, lat))
+        rate, lost, lat = raw_paced(db.port, 10, 1000.0, args.seconds)
+        print(_line("MOOSDB, raw clients, 10 pairs at 1 kHz", rate, lost, lat))
+        if not args.skip_pymoos:
+            rate, lost, lat = pymoos_run(db.port, 1, None, args.messages)
+            print(_line("MOOSDB + our pymoos, 1 pair flat out", rate, lost, lat, base))
+            rate, lost, lat = pymoos_run(db.port, 1, args.rate,
+                                         int(args.rate * args.seconds))
+            print(_line(f"MOOSDB + our pymoos, 1 pair paced {args.rate:,.0f} Hz", rate, lost, lat))
+            rate, lost, lat = pymoos_run(db.port, 10, 1000.0, int(10_000 * args.seconds))
+            print(_line("MOOSDB + our pymoos, 10 pairs at 1 kHz", rate, lost, lat))
+    finally:
+        db.close()
+
+
+if __name__ == "__main__":
+    main()
