@@ -229,9 +229,13 @@ def format_value(value: Union[float, str, BinaryRef], precision: int = 5) -> str
 
 
 def format_line(time: float, var: str, source: str, value: Union[float, str, BinaryRef],
-                precision: int = 5) -> str:
-    """One alog line (newline included): TIME (5 decimals, 15 wide), VAR (20), SOURCE (15), VALUE."""
-    return f"{time:<15.5f} {var:<20} {source:<15} {format_value(value, precision)}\n"
+                precision: int = 5, mark_type: bool = False) -> str:
+    """One alog line (newline included): TIME (5 decimals, 15 wide), VAR (20), SOURCE (15), VALUE.
+
+    ``mark_type`` prefixes the value with ``D:`` or ``S:`` as pLogger's MarkDataType does.
+    """
+    mark = ("D:" if isinstance(value, float) else "S:") if mark_type else ""
+    return f"{time:<15.5f} {var:<20} {source:<15} {mark}{format_value(value, precision)}\n"
 
 
 def read_header(path: PathLike) -> ALogHeader:

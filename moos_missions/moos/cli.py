@@ -73,6 +73,15 @@ def alog_grep(path, keys, sort_time, dedupe) -> None:
             click.echo(format_line(rec.time, rec.var, source, rec.value), nl=False)
 
 
+def _logger_command() -> click.Command:
+    from .logger import Logger
+
+    return Logger.command()
+
+
+moos.add_command(_logger_command(), "logger")
+
+
 @moos.group()
 def mission() -> None:
     """Build (nsplug) and inspect .moos mission files."""
