@@ -32,18 +32,20 @@ def _side(text: str, team_size: int, option: str) -> List[str]:
         raise click.BadParameter(str(exc), param_hint=option) from None
 
 
-def _check_animation(path: str, hint: str) -> None:
-    from splash.ctf.render import check_animation_path
+def _check_picture(path: str, hint: str) -> None:
+    """Refuse a file name we could not write, before any (long) match runs."""
+    from splash.ctf.render import check_animation_path, check_plot_path
 
+    animated = path.lower().endswith((".gif", ".mp4")) or hint == "--animate"
     try:
-        check_animation_path(path)
+        (check_animation_path if animated else check_plot_path)(path)
     except ValueError as exc:
         raise click.BadParameter(str(exc), param_hint=hint) from None
 
 
-def _animation_path(ctx: click.Context, param: click.Parameter, value: Optional[str]) -> Optional[str]:
+def _picture_path(ctx: click.Context, param: click.Parameter, value: Optional[str]) -> Optional[str]:
     if value is not None:
-        _check_animation(value, "--animate")
+        _check_picture(value, param.opts[0])
     return value
 
 
@@ -66,9 +68,9 @@ def _animation_path(ctx: click.Context, param: click.Parameter, value: Optional[
               help="Captures that end a game  [default: 10].")
 @click.option("--fixed", is_flag=True, help="Turn off the 2024 bugs that change trajectories.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
-              help="Save a Fig. 2-style picture of game 0 (.png, .pdf, .svg).")
+              callback=_picture_path, help="Save a Fig. 2-style picture of game 0 (.png, .pdf, .svg).")
 @click.option("--animate", "animate_path", type=click.Path(dir_okay=False), default=None,
-              callback=_animation_path, help="Save an animation of game 0 (.gif; .mp4 needs ffmpeg).")
+              callback=_picture_path, help="Save an animation of game 0 (.gif; .mp4 needs ffmpeg).")
 @click.option("--save-trace", "trace_path", type=click.Path(dir_okay=False), default=None,
               help="Save the recording of game 0 as a .npz (for `splash sim plot`).")
 @click.option("--json", "as_json", is_flag=True,
@@ -145,8 +147,8 @@ def plot_cmd(trace_file: str, out: str, game: int, marks: int) -> None:
         raise click.FileError(trace_file, str(exc)) from None
     if game >= trace.n_games:
         raise click.BadParameter(f"{trace_file} holds {trace.n_games} game(s)", param_hint="--game")
+    _check_picture(out, "OUT")
     if out.lower().endswith((".gif", ".mp4")):
-        _check_animation(out, "OUT")
         animate_game(trace, out, game=game, progress=sys.stderr.isatty())
     else:
         save_plot(trace, out, game=game, n_marks=marks)

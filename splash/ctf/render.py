@@ -133,8 +133,18 @@ def _legend_handles(team_size: int, colours: list, mark_times_s: np.ndarray) -> 
     return handles
 
 
+def check_plot_path(path: str) -> str:
+    """The picture format of ``path`` (e.g. "png"); ValueError when matplotlib can't write it."""
+    ext = os.path.splitext(path)[1].lower().lstrip(".")
+    formats = FigureCanvasAgg.get_supported_filetypes()
+    if ext not in formats:
+        raise ValueError(f"{path}: picture format {ext or '(none)'!r} is not one of {', '.join(sorted(formats))}")
+    return ext
+
+
 def save_plot(trace: Trace, path: str, game: int = 0, n_marks: int = 6, dpi: int = 120) -> None:
     """Write the `plot_game` picture of one game (format from the file name, e.g. .png, .pdf, .svg)."""
+    check_plot_path(path)
     fig = plot_game(trace, game, n_marks)
     _make_parent(path)
     fig.savefig(path, dpi=dpi)

@@ -45,6 +45,7 @@ def test_table_lists_both_teams_and_draws():
     (["--blue", "heuristic:hard,noop,noop"], ["--blue", "3 policies"]),
     (["--blue", "wizard"], ["--blue", "'wizard'"]),
     (["--animate", "game.avi"], ["--animate", ".gif or .mp4"]),
+    (["--plot", "game.xyz"], ["--plot", "'xyz'", "png"]),
     (["--profile", "pyq2025"], ["--profile"]),
 ])
 def test_bad_options_are_click_errors_naming_the_entry(args, words):
