@@ -374,7 +374,7 @@ def random_obs(rng, n):
     return obs
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=50, deadline=None)
 @given(seed=st.integers(0, 2 ** 32 - 1), spec=st.sampled_from([s for s in SPECS if ":" in s]),
        fixed=st.booleans())
 def test_vectorized_equals_row_by_row(seed, spec, fixed):
