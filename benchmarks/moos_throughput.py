@@ -219,6 +219,7 @@ class PyMOOSSubscriber:
     def __init__(self, port: int, name: str, key: str) -> None:
         self.comms = pymoos.comms()
         self.lags: List[float] = []
+        self.last_arrival = 0.0
         self.comms.set_on_connect_callback(lambda: self.comms.register(key, 0))
         self.comms.set_on_mail_callback(self._on_mail)
         self.comms.run(HOST, port, name)
@@ -227,19 +228,8 @@ class PyMOOSSubscriber:
         mail = self.comms.fetch()
         now = time.time()
         self.lags.extend(now - m.double() for m in mail)
+        self.last_arrival = now
         return True
-
-    @property
-    def count(self) -> int:
-        return len(self.lags)
-
-
-def _pymoos_publisher(port: int, name: str) -> "pymoos.comms":
-    comms = pymoos.comms()
-    comms.set_on_connect_callback(lambda: True)
-    comms.set_outbox_policy("block", limit=2048, timeout=5.0)
-    comms.run(HOST, port, name)
-    return comms
 
 
 def _await(clients: List["pymoos.comms"]) -> None:
@@ -249,48 +239,65 @@ def _await(clients: List["pymoos.comms"]) -> None:
     time.sleep(0.3)  # the on-connect registrations reach the DB
 
 
-def _wait_count(subs: List[PyMOOSSubscriber], expected: int, limit: float) -> float:
-    deadline = time.perf_counter() + limit
-    last, last_change = -1, time.perf_counter()
-    while time.perf_counter() < deadline:
-        got = sum(s.count for s in subs)
+def _pymoos_subscribers(port: int, keys: List[str], expected: int, pipe) -> None:
+    """Child process: subscribe, say ready, collect until all arrived or 2 s without news."""
+    subs = [PyMOOSSubscriber(port, f"pmsub_{key}", key) for key in keys]
+    _await([s.comms for s in subs])
+    pipe.send("ready")
+    last, last_change, deadline = -1, time.time(), time.time() + 60
+    while time.time() < deadline:
+        got = sum(len(s.lags) for s in subs)
         if got >= expected:
             break
         if got != last:
-            last, last_change = got, time.perf_counter()
-        elif time.perf_counter() - last_change > 2.0:
-            break  # nothing more is coming
-        time.sleep(0.001)
-    return last_change if sum(s.count for s in subs) < expected else time.perf_counter()
+            last, last_change = got, time.time()
+        elif time.time() - last_change > 2.0:
+            break
+        time.sleep(0.005)
+    lags = np.asarray([x for s in subs for x in s.lags])
+    pipe.send((len(lags), max(s.last_arrival for s in subs), lags.tobytes()))
+    for s in subs:
+        s.comms.close(True)
 
 
 def pymoos_run(port: int, pairs: int, rate: Optional[float], messages: int,
                ) -> Tuple[float, int, np.ndarray]:
-    """``pairs`` pymoos pairs; ``rate`` None is flat out. Returns msg/s, lost, latencies (ms)."""
+    """``pairs`` pymoos pairs, subscribers in their own process as separate MOOS apps would be;
+    ``rate`` None is flat out. Returns msg/s, lost, latencies (ms)."""
     tag = f"{pairs}x{rate or 0:g}"
     keys = [f"PM_{tag}_{i}" for i in range(pairs)]
-    subs = [PyMOOSSubscriber(port, f"pmsub{i}_{tag}", k) for i, k in enumerate(keys)]
-    pubs = [_pymoos_publisher(port, f"pmpub{i}_{tag}") for i in range(pairs)]
+    per_pub = messages // pairs
+    ctx = multiprocessing.get_context("spawn")
+    mine, theirs = ctx.Pipe()
+    proc = ctx.Process(target=_pymoos_subscribers, args=(port, keys, per_pub * pairs, theirs),
+                       daemon=True)
+    proc.start()
+    pubs = []
+    for i in range(pairs):
+        comms = pymoos.comms()
+        comms.set_on_connect_callback(lambda: True)
+        comms.set_outbox_policy("block", limit=2048, timeout=5.0)  # never refuse, never drop
+        comms.run(HOST, port, f"pmpub{i}_{tag}")
+        pubs.append(comms)
     try:
-        _await([s.comms for s in subs] + pubs)
-        per_pub = messages // pairs
-        start = time.perf_counter()
-        refused = 0
+        _await(pubs)
+        if not mine.poll(30) or mine.recv() != "ready":
+            raise RuntimeError("the subscriber process did not start")
+        start = time.time()
         for k in range(per_pub):
             stamp = time.time()
             for pub, key in zip(pubs, keys):
-                refused += not pub.notify(key, stamp)
+                if not pub.notify(key, stamp):
+                    raise RuntimeError("notify refused a message")
             if rate is not None:
-                lag = start + (k + 1) / rate - time.perf_counter()
+                lag = start + (k + 1) / rate - time.time()
                 if lag > 0:
                     time.sleep(lag)
-        sent = per_pub * pairs - refused
-        end = _wait_count(subs, sent, 30.0)
-        got = sum(s.count for s in subs)
-        lat = np.asarray([x for s in subs for x in s.lags]) * 1000.0
-        return got / (end - start), per_pub * pairs - got, lat
+        got, last_arrival, lags = mine.recv()
+        proc.join(10)
+        return got / (last_arrival - start), per_pub * pairs - got, np.frombuffer(lags) * 1000.0
     finally:
-        for c in pubs + [s.comms for s in subs]:
+        for c in pubs:
             c.close(True)
 
 

@@ -72,24 +72,12 @@ def _attack(port: int, payload: bytes, handshake: bool) -> None:
         attacker.close()
 
 
-@FUZZ
-@given(payload=st.binary(min_size=1, max_size=600))
-def test_random_bytes_instead_of_a_banner(community, payload):
-    _attack(community.port, payload, handshake=False)
-    community.check()
-
-
-@FUZZ
-@given(payload=st.binary(min_size=1, max_size=600))
-def test_random_bytes_after_banner(community, payload):
-    _attack(community.port, BANNER + payload, handshake=False)
-    community.check()
-
-
+@pytest.mark.parametrize("stage", ["instead_of_banner", "after_banner", "after_handshake"])
 @FUZZ
 @given(payload=st.binary(min_size=1, max_size=2000))
-def test_random_bytes_after_handshake(community, payload):
-    _attack(community.port, payload, handshake=True)
+def test_random_bytes(community, stage, payload):
+    prefix = BANNER if stage == "after_banner" else b""
+    _attack(community.port, prefix + payload, handshake=stage == "after_handshake")
     community.check()
 
 
