@@ -109,22 +109,24 @@ def count_records(path: str) -> int:
 
 def measure(label: str, fn: Callable[[str], object], path: str, size: int, lines: int,
             base: float) -> float:
-    start = time.perf_counter()
+    """Run once; print wall-clock MB/s and lines/s, and CPU MB/s (the machine is shared)."""
+    wall, cpu = time.perf_counter(), time.process_time()
     fn(path)
-    seconds = time.perf_counter() - start
+    seconds, cpu = time.perf_counter() - wall, time.process_time() - cpu
     ratio = f"{base / seconds:5.2f}x baseline" if base else "  (baseline)"
     print(f"{label:<14} {seconds:7.2f} s  {size / seconds / 1e6:7.1f} MB/s  "
-          f"{lines / seconds / 1e6:5.2f} M lines/s  {ratio}")
+          f"{lines / seconds / 1e6:5.2f} M lines/s  (CPU {size / cpu / 1e6:6.1f} MB/s)  {ratio}")
     return seconds
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mb", type=float, default=200.0, help="size of the generated alog (MB)")
+    parser.add_argument("--alog", help="measure this (plain) alog instead of a generated one")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        path = os.path.join(tmp, "bench.alog")
-        lines = write_alog(path, args.mb)
+        path = args.alog or os.path.join(tmp, "bench.alog")
+        lines = write_alog(path, args.mb) if not args.alog else count_records(path)
         size = os.path.getsize(path)
         print(f"alog: {size / 1e6:.0f} MB, {lines:,} lines, {size / lines:.0f} bytes/line")
         base = measure("baseline", naive_columns, path, size, lines, 0.0)

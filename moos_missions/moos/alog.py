@@ -17,9 +17,8 @@ import itertools
 import os
 import re
 import warnings
-from typing import IO, Dict, Iterator, List, NamedTuple, Optional, Tuple, Union
-
-import numpy as np
+import zlib
+from typing import IO, Iterator, List, NamedTuple, Optional, Tuple, Union
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -86,6 +85,21 @@ class ALogHeader(NamedTuple):
     logstart: float = 0.0
     datatype_marking: bool = False
     lines: int = 0
+
+
+# what reading a damaged or cut-short .alog.gz raises (a log copied while pLogger was writing)
+TRUNCATED = (EOFError, zlib.error, gzip.BadGzipFile)
+
+
+def cut_short(line: int, exc: BaseException) -> ALogProblem:
+    """The problem reported when a compressed log ends early; the lines before it are kept."""
+    return ALogProblem(line, "the compressed file ends early, the rest is lost (%s)" % exc, "")
+
+
+def unterminated(line: int, text: bytes) -> ALogProblem:
+    """The problem reported for a last line without its newline: cut short while being written,
+    so its value may be incomplete; it is dropped rather than trusted."""
+    return ALogProblem(line, "last line has no newline (cut short while being written)", decode(text[:80]))
 
 
 def open_alog(path: PathLike) -> IO[bytes]:
@@ -180,25 +194,32 @@ def iter_records(path: PathLike, problems: Optional[List[ALogProblem]] = None) -
     the end; reading always continues past them.
     """
     found: List[ALogProblem] = []
+    lineno = 0
     with open_alog(path) as stream:
-        header, first = read_header_lines(stream)
-        match = line_regex(header).match
-        lineno = header.lines
-        for raw in itertools.chain((first,), stream) if first else ():
-            lineno += 1
-            line = raw.rstrip(b"\n")
-            m = match(line)
-            if m is None:
-                if line.strip() and not line.startswith(b"%"):
-                    found.append(ALogProblem(lineno, diagnose(line), decode(line[:80])))
-                continue
-            time, var, src_token, double_raw, text = m.groups()
-            src, aux = split_source(decode(src_token))
-            if double_raw is not None:
-                value: Union[float, str, BinaryRef] = float(double_raw)
-            else:
-                value = string_value(decode(text[:-1] if text.endswith(b" ") else text))
-            yield ALogRecord(float(time), decode(var), src, aux, value, lineno)
+        try:
+            header, first = read_header_lines(stream)
+            match = line_regex(header).match
+            lineno = header.lines
+            for raw in itertools.chain((first,), stream) if first else ():
+                lineno += 1
+                if not raw.endswith(b"\n"):
+                    found.append(unterminated(lineno, raw))
+                    break
+                line = raw[:-1]
+                m = match(line)
+                if m is None:
+                    if line.strip() and not line.startswith(b"%"):
+                        found.append(ALogProblem(lineno, diagnose(line), decode(line[:80])))
+                    continue
+                time, var, src_token, double_raw, text = m.groups()
+                src, aux = split_source(decode(src_token))
+                if double_raw is not None:
+                    value: Union[float, str, BinaryRef] = float(double_raw)
+                else:
+                    value = string_value(decode(text[:-1] if text.endswith(b" ") else text))
+                yield ALogRecord(float(time), decode(var), src, aux, value, lineno)
+        except TRUNCATED as exc:
+            found.append(cut_short(lineno + 1, exc))
     report_problems(problems, found, str(path))
 
 

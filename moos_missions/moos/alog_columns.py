@@ -15,8 +15,9 @@ from typing import Dict, Iterator, List, Optional, Tuple
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
-from .alog import (ALogHeader, ALogProblem, ALogRecord, BINARY_OPEN, PathLike, decode, diagnose, line_regex,
-                   open_alog, read_header_lines, report_problems, split_source, string_value)
+from .alog import (BINARY_OPEN, TRUNCATED, ALogHeader, ALogProblem, ALogRecord, PathLike, cut_short, decode,
+                   diagnose, line_regex, open_alog, read_header_lines, report_problems, split_source,
+                   string_value, unterminated)
 
 CHUNK_BYTES = 8 << 20
 # widest variable and source the vectorised path takes (others go line by line)
@@ -328,23 +329,29 @@ def _merge_strings(parts: List[Tuple[np.ndarray, List[bytes]]]) -> List[str]:
     return decode(b"\n".join(pieces)).split("\n")
 
 
-def _chunks(stream, size: int, tail: bytes) -> Iterator[bytes]:  # noqa: ANN001
-    """Whole-line chunks of about ``size`` bytes starting with ``tail``; each ends with a newline.
+def _chunks(stream, size: int, tail: bytes, cut: List[BaseException], rest: List[bytes]) -> Iterator[bytes]:  # noqa: ANN001
+    """Whole-line chunks of about ``size`` bytes starting with ``tail``.
 
-    A last line cut short (no newline: pLogger was killed mid-write) gets one, so it is still
-    parsed or reported.
+    A last line without its newline (cut short while pLogger wrote it) goes to ``rest``; a
+    compressed stream that ends early ends the chunks, its error going to ``cut``.
     """
     while True:
-        block = stream.read(size)
+        try:
+            block = stream.read(size)
+        except TRUNCATED as exc:
+            cut.append(exc)
+            block = b""
         if not block:
-            if tail:
-                yield tail if tail.endswith(b"\n") else tail + b"\n"
+            if tail.endswith(b"\n"):
+                yield tail
+            elif tail:
+                rest.append(tail)
             return
         block = tail + block
-        cut = block.rfind(b"\n") + 1
-        tail = block[cut:]
-        if cut:
-            yield block[:cut]
+        end = block.rfind(b"\n") + 1
+        tail = block[end:]
+        if end:
+            yield block[:end]
 
 
 def read_columns(path: PathLike, problems: Optional[List[ALogProblem]] = None,
@@ -357,15 +364,23 @@ def read_columns(path: PathLike, problems: Optional[List[ALogProblem]] = None,
     found: List[ALogProblem] = []
     var_codes, src_codes = _Codes(), _Codes()
     parts: List[_Chunk] = []
+    cut: List[BaseException] = []
+    rest: List[bytes] = []
     with open_alog(path) as stream:
-        header, first = read_header_lines(stream)
+        try:
+            header, first = read_header_lines(stream)
+        except TRUNCATED as exc:
+            header, first = ALogHeader(), b""
+            cut.append(exc)
         match = line_regex(header).match
         line = header.lines + 1
-        for chunk in _chunks(stream, chunk_bytes, first):
+        for chunk in _chunks(stream, chunk_bytes, first, cut, rest):
             vectorise = not header.datatype_marking
             part = _parse_chunk(chunk, line, match, var_codes, src_codes, vectorise, found)
             parts.append(part)
             line += len(part.valid)
+    found.extend(unterminated(line, text) for text in rest)
+    found.extend(cut_short(line + len(rest), exc) for exc in cut)
     report_problems(problems, found, str(path))
     return _assemble(header, parts, var_codes, src_codes, found)
 

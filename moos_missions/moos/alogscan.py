@@ -11,7 +11,7 @@ tools see, so this reproduces its rules (moos_protocol.md §6.4-6.5), including 
 * a source joins a variable's list unless it is a *substring* of the list so far;
 * the default order is by first source then variable name (``--sort=proc``).
 """
-from typing import List, NamedTuple, Optional
+from typing import Dict, List, NamedTuple, Optional
 
 import numpy as np
 
@@ -93,7 +93,7 @@ def scan_columns(cols: ALogColumns, aux: bool = True) -> ScanReport:
     # each (variable, source) pair once, in file order: the substring rule then acts as on lines
     pair = var.astype(np.int64) * max(1, len(shown_names)) + source
     _, pair_first = np.unique(pair, return_index=True)
-    sources: dict = {}
+    sources: Dict[int, str] = {}
     for i in np.sort(pair_first).tolist():
         v, name = int(var[i]), shown_names[int(source[i])]
         listed = sources.get(v)

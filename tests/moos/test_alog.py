@@ -140,17 +140,18 @@ def test_damaged_lines_are_reported_with_line_numbers_and_good_lines_kept(tmp_pa
             + "1.2.3 BADTIME uSim 1\n"                       # 14
             + "\x00\x00\x00" + good                          # 15: NUL garbage from a crash
             + format_line(3.0, "NAV_Y", "uSim", 2.5)         # 16
-            + "4.0 NAV_Z uSim 7")                            # 17: cut short, no newline
+            + "4.0 NAV_Z uSim 7")                            # 17: cut short: no newline
     path = write(tmp_path, body)
     slow, fast, slow_problems, fast_problems, cols = both(path)
     assert slow_problems == fast_problems
-    assert [p.line for p in slow_problems] == [8, 9, 11, 14, 15]
+    assert [p.line for p in slow_problems] == [8, 9, 11, 14, 15, 17]
+    assert "no newline" in slow_problems[-1].reason  # its value may be cut: dropped, not trusted
     assert all(isinstance(p, ALogProblem) and p.reason for p in slow_problems)
     assert "line 9" in str(slow_problems[1]) and "TRUNCATED" in str(slow_problems[1])
     assert values_of(slow) == values_of(fast)
     assert [(r.var, r.value, r.line) for r in slow] == [
         ("NAV_X", 1.5, 6), ("DB_VARSUMMARY", "first part", 7), ("TABBED", 4.25, 13),
-        ("NAV_Y", 2.5, 16), ("NAV_Z", 7.0, 17)]
+        ("NAV_Y", 2.5, 16)]
     assert cols.problems == fast_problems
 
 
@@ -172,6 +173,21 @@ def test_gzip_reads_the_same_as_plain(tmp_path):
     cols = read_columns(packed)
     assert cols.header.logstart == 17971646582.96862
     assert np.array_equal(cols.double, np.arange(1000.0))
+
+
+def test_a_cut_short_gzip_keeps_what_was_read(tmp_path):
+    body = "".join(format_line(i * 0.25, "NAV_X", "uSimMarineV22", float(i)) for i in range(20000))
+    packed = tmp_path / "cut.alog.gz"
+    whole = gzip.compress((HEADER + body).encode())
+    packed.write_bytes(whole[:len(whole) * 2 // 3])  # copied while pLogger was still writing
+    slow_problems, fast_problems = [], []
+    readings = [(values_of(iter_records(packed, slow_problems)), slow_problems),
+                (values_of(read_columns(packed, fast_problems, chunk_bytes=65536).records()), fast_problems)]
+    for records, problems in readings:
+        assert 1000 < len(records) < 20000
+        assert [r[4] for r in records] == [float(i) for i in range(len(records))]
+        assert "compressed file ends early" in problems[-1].reason
+        assert problems[-1].line >= len(records) + 5
 
 
 def test_chunk_boundaries_do_not_matter():
