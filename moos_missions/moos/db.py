@@ -61,6 +61,8 @@ class _Connection(asyncio.Protocol):
         self.db._connections.add(self)
 
     def data_received(self, data: bytes) -> None:
+        if self.state == "closed":
+            return  # dropped; the transport is flushing a Poison
         if self.state == "banner":
             data = self._take_banner(data)
             if not data:

@@ -21,8 +21,7 @@ from .db_helpers import RawClient
 @pytest.fixture
 def db():
     server = MOOSDB(port=0, community="probe")
-    with server.running_in_thread() as port:
-        server.port = port
+    with server.running_in_thread():
         yield server
 
 

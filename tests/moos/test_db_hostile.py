@@ -52,7 +52,6 @@ class Bystanders:
 def _arena(**timeouts):
     server = MOOSDB(port=0, community="arena", **timeouts)
     with server.running_in_thread() as port:
-        server.port = port
         bystanders = Bystanders(port)
         yield server, bystanders
         bystanders.check(port, "after")
