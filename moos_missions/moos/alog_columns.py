@@ -244,8 +244,8 @@ def _fill_fast(out: _Chunk, buf: np.ndarray, chunk: bytes, starts: np.ndarray, e
     t_len, v_len, s_len = tok[:, 1] - tok[:, 0], tok[:, 3] - tok[:, 2], tok[:, 5] - tok[:, 4]
     ok = (tok[:, 0] == starts) & (tok[:, 5] < ends) & (t_len <= _NUM_W) & (v_len <= _VAR_W) & (s_len <= _SRC_W)
     ok[np.searchsorted(ends, control)] = False  # tabs, CRs, NULs: the regex's business
-    rows = np.flatnonzero(ok)
-    tok, line_end = tok[rows], ends[rows]
+    rows = np.arange(len(ends))
+    rows, tok, line_end = _keep(ok, rows, tok, ends)
     is_time, time = _numbers(buf, tok[:, 0], tok[:, 1], plus=False)
     is_time &= (buf[tok[:, 0]] != _MINUS) | ((buf[tok[:, 0] + 1] >= 48) & (buf[tok[:, 0] + 1] <= 57))
     value_start = np.minimum(tok[:, 6], line_end)
@@ -254,35 +254,43 @@ def _fill_fast(out: _Chunk, buf: np.ndarray, chunk: bytes, starts: np.ndarray, e
     first = buf[value_start]
     maybe = one_token & (((first >= 48) & (first <= 57)) | (first == _DOT) | (first == _MINUS) | (first == _PLUS))
     unsure = maybe & (value_end - value_start > _NUM_W)
-    keep = is_time & ~unsure
-    rows, tok, line_end, time = rows[keep], tok[keep], line_end[keep], time[keep]
-    value_start, value_end, maybe = value_start[keep], value_end[keep], maybe[keep]
+    rows, tok, line_end, time, value_start, value_end, maybe = _keep(
+        is_time & ~unsure, rows, tok, line_end, time, value_start, value_end, maybe)
+    fast = np.zeros(len(ends), dtype=bool)
     if not len(rows):
-        return np.zeros(len(ends), dtype=bool)
+        return fast
+    at = slice(None) if len(rows) == len(ends) else rows  # scatter only when some lines left
     is_double = np.zeros(len(rows), dtype=bool)
     numeric, number = _numbers(buf, value_start[maybe], value_end[maybe], plus=True)
     is_double[np.flatnonzero(maybe)[numeric]] = True
     out.double[rows[is_double]] = number[numeric]
-    out.time[rows] = time
+    out.time[at] = time
     var_w = _round8(int((tok[:, 3] - tok[:, 2]).max()))
-    out.var[rows] = var_codes.encode_windows(_windows(buf, tok[:, 2], tok[:, 3] - tok[:, 2], var_w))
+    out.var[at] = var_codes.encode_windows(_windows(buf, tok[:, 2], tok[:, 3] - tok[:, 2], var_w))
     src_w = _round8(int((tok[:, 5] - tok[:, 4]).max()))
-    out.src[rows] = src_codes.encode_windows(_windows(buf, tok[:, 4], tok[:, 5] - tok[:, 4], src_w))
-    out.is_double[rows] = is_double
-    out.chars[rows] = line_end - value_start
-    out.valid[rows] = True
+    out.src[at] = src_codes.encode_windows(_windows(buf, tok[:, 4], tok[:, 5] - tok[:, 4], src_w))
+    out.is_double[at] = is_double
+    out.chars[at] = line_end - value_start
+    out.valid[at] = True
+    fast[at] = True
     text = ~is_double
     s_from, s_to = value_start[text], line_end[text]
     s_to = s_to - ((buf[s_to - 1] == _SPACE) & (s_to > s_from))  # pLogger's trailing space
-    tag = as_strided(buf, shape=(len(buf) - len(_BINARY_TAG) + 1, len(_BINARY_TAG)), strides=(1, 1))
-    out.is_binary[rows[text]] = (tag[s_from] == _BINARY_TAG).all(axis=1)
-    s_from -= _PAD
-    s_to -= _PAD
-    pieces = list(map(chunk.__getitem__, map(slice, s_from.tolist(), s_to.tolist())))
-    string_parts.append((rows[text], pieces))
-    fast = np.zeros(len(ends), dtype=bool)
-    fast[rows] = True
+    text_rows = rows[text]
+    maybe_binary = np.flatnonzero(buf[s_from] == _BINARY_TAG[0])
+    if len(maybe_binary):
+        tag = as_strided(buf, shape=(len(buf) - len(_BINARY_TAG) + 1, len(_BINARY_TAG)), strides=(1, 1))
+        out.is_binary[text_rows[maybe_binary]] = (tag[s_from[maybe_binary]] == _BINARY_TAG).all(axis=1)
+    pieces = list(map(chunk.__getitem__, map(slice, (s_from - _PAD).tolist(), (s_to - _PAD).tolist())))
+    string_parts.append((text_rows, pieces))
     return fast
+
+
+def _keep(mask: np.ndarray, *arrays: np.ndarray) -> Tuple[np.ndarray, ...]:
+    """The rows of each array where ``mask`` holds (the arrays themselves when it always does)."""
+    if mask.all():
+        return arrays
+    return tuple(a[mask] for a in arrays)
 
 
 def _fill_slow(out: _Chunk, lines: List[bytes], rows: List[int], first_line: int, match,  # noqa: ANN001
@@ -394,11 +402,12 @@ def _assemble(header: ALogHeader, parts: List[_Chunk], var_codes: _Codes, src_co
     strings = list(itertools.chain.from_iterable(p.strings for p in parts))
     # helm sources carry the iteration (pHelmIvP:261:waypt_grab), so tokens are many:
     # split each distinct one once, then map token codes to app and aux codes
-    tokens = list(map(split_source, src_codes.names()))
-    apps = {name: i for i, name in enumerate(dict.fromkeys(app for app, _ in tokens))}
-    auxes = {name: i for i, name in enumerate(dict.fromkeys(aux for _, aux in tokens))}
-    app_of = np.fromiter((apps[app] for app, _ in tokens), dtype=np.int32, count=len(tokens))
-    aux_of = np.fromiter((auxes[aux] for _, aux in tokens), dtype=np.int32, count=len(tokens))
+    apps, auxes = zip(*map(split_source, src_codes.names())) if src_codes.index else ((), ())
+    app_names, aux_names = list(dict.fromkeys(apps)), list(dict.fromkeys(auxes))
+    app_code = {name: i for i, name in enumerate(app_names)}
+    aux_code = {name: i for i, name in enumerate(aux_names)}
+    app_of = np.fromiter(map(app_code.__getitem__, apps), dtype=np.int32, count=len(apps))
+    aux_of = np.fromiter(map(aux_code.__getitem__, auxes), dtype=np.int32, count=len(auxes))
     src = column("src", np.int32)
     is_double = column("is_double", bool)
     is_binary = column("is_binary", bool)
@@ -407,7 +416,7 @@ def _assemble(header: ALogHeader, parts: List[_Chunk], var_codes: _Codes, src_co
         rows = np.flatnonzero(is_binary)
         is_binary[rows] = [not isinstance(string_value(strings[i]), str) for i in text_index[rows].tolist()]
     return ALogColumns(header, column("time", np.float64), column("var", np.int32), var_codes.names(),
-                       app_of[src], list(apps), aux_of[src], list(auxes),
+                       app_of[src], app_names, aux_of[src], aux_names,
                        column("double", np.float64), is_double, is_binary, strings,
                        column("chars", np.int64), found)
 
