@@ -1,6 +1,7 @@
 """Our MOOSDB against the behaviour of the real core-moos DB (moos_protocol.md §1, §3, Appendix B.1-B.5),
 driven with raw sockets so that ids, types and packet boundaries are visible."""
 import socket
+import struct
 import subprocess
 import sys
 import threading
@@ -58,6 +59,30 @@ def test_welcome_bytes_are_one_packet_of_one_message(db):
     assert len(raw) == 9 + 54 + len(host) + len(community) + len(b"asynchronous")
     assert raw[4:9] == b"\x01\x00\x00\x00\x00"
     assert decode_packet(raw)[0].msg_type == "W"
+
+
+def test_forwarded_mail_and_sync_null_bytes_match_the_captures():
+    """§2.3: the 82-byte mail packet and the 63-byte NULL reply, byte for byte."""
+    server = MOOSDB(port=0, community="probecomm")
+    with server.running_in_thread() as port:
+        with RawClient(port, "sub") as sub, RawClient(port, "probe_b") as pub, \
+                RawClient(port, "poller", is_async=False) as poller:
+            sub.register("FOO")
+            sub.sync()
+            stamp = 1797166842.25
+            pub.send(MOOSMsg("N", "D", "FOO", double=3.25, time=stamp, id=0, src="probe_b"))
+            sub.sock.settimeout(2)
+            mail = sub.sock.recv(4096)
+            poller.send(MOOSMsg(".", "D", src="poller"))
+            poller.sock.settimeout(2)
+            null = poller.sock.recv(4096)
+    assert mail == (bytes.fromhex("52000000 01000000 00 49000000 00000000 4e 44")
+                    + b"\x07\0\0\0probe_b" + b"\0\0\0\0" + b"\x09\0\0\0probecomm"
+                    + b"\x03\0\0\0FOO" + struct.pack("<ddd", stamp, 3.25, -1.0) + b"\0\0\0\0")
+    assert len(null) == 63 and null[:19] == bytes.fromhex("3f000000 01000000 00 36000000 ffffffff 2e 44")
+    assert null[19:35] == b"\0" * 16 and null[35:43] == struct.pack("<d", -1.0)
+    assert abs(struct.unpack_from("<d", null, 43)[0] - time.time()) < 2  # DB local time
+    assert null[51:] == struct.pack("<d", -1.0) + b"\0\0\0\0"
 
 
 def test_name_collision_poisons_newcomer_only(db):
