@@ -109,7 +109,7 @@ class _Connection(asyncio.Protocol):
         complete_text = len(text) < len(got) or len(got) == len(BANNER)
         if (text.upper() != _BANNER_TEXT[:len(text)]
                 or (complete_text and text.upper() != _BANNER_TEXT)):
-            self.drop(f"incompatible wire protocol: banner {got!r}", poison=None)
+            self.drop(f"incompatible wire protocol: banner {got!r}")
             return b""
         if len(got) < len(BANNER):
             return b""
@@ -125,7 +125,7 @@ class _Connection(asyncio.Protocol):
                 self._handshake(msgs)
                 continue
             if self.state != "live":
-                return
+                break  # dropped meanwhile; what it published before still goes out below
             self.last_packet = time.monotonic()
             if not msgs:
                 log.info("client %s sent a packet with no messages", self.label)
@@ -135,7 +135,7 @@ class _Connection(asyncio.Protocol):
             except Exception:  # noqa: BLE001 - one client's packet must never take the DB down
                 log.exception("packet from %s could not be processed", self.label)
                 self.drop("a packet the DB could not process (see the traceback above)")
-                return
+                break
             if reply is not None:
                 out.append(reply)
             notified = notified or had_notify
@@ -155,7 +155,7 @@ class _Connection(asyncio.Protocol):
         accepted, packet = self.db.engine.connect(name, is_async, first.time)
         if not accepted:
             self.send(packet)
-            self.drop(f"name {name!r} already in use", poison=None, flush=True)
+            self.drop(f"name {name!r} already in use", flush=True)
             return
         self.name, self.state = name, "live"
         self.last_packet = time.monotonic()
