@@ -127,10 +127,10 @@ def parse_filter(spec: str) -> Tuple[str, str, float]:
 class DBEngine:
     """The variables, subscriptions and mailboxes of one MOOS community."""
 
-    def __init__(self, community: str = DEFAULT_COMMUNITY, hostname: Optional[str] = None) -> None:
+    def __init__(self, community: str = DEFAULT_COMMUNITY) -> None:
         self.community = community
         self.name = f"MOOSDB_{community}"
-        self.hostname = hostname if hostname is not None else socket.gethostname()
+        self.hostname = socket.gethostname()  # told to clients in the Welcome
         self.start_time = self.local_time()
         self._last_refresh = self.start_time
         self._vars: Dict[str, _Variable] = {}
@@ -152,9 +152,6 @@ class DBEngine:
     def client_names(self) -> List[str]:
         """Connected clients, oldest first."""
         return list(self._clients)
-
-    def is_async(self, name: str) -> bool:
-        return self._clients[name].is_async
 
     def poison(self, reason: str) -> bytes:
         """A Poison packet (§1.5) carrying ``reason``."""
@@ -315,11 +312,11 @@ class DBEngine:
     def _server_request(self, msg: MOOSMsg, now: float) -> List[bytes]:
         key = msg.key
         if key == "ALL":
-            return [encode_message(self._all_entry(var, msg.id, now)) for var in self._vars.values()]
+            return [encode_message(self._all_entry(var, msg.id)) for var in self._vars.values()]
         if "VAR_SUMMARY" in key:
             names = ",".join(sorted(self._vars))
-            return [encode_message(MOOSMsg(NOTIFY, STRING, "VAR_SUMMARY", string=_raw(names), time=now,
-                                           id=msg.id, src=self.name))]
+            return [encode_message(MOOSMsg(NOTIFY, STRING, "VAR_SUMMARY", string=_raw(names),
+                                           time=now, id=msg.id, src=self.name))]
         if "PROC_SUMMARY" in key:
             lists = self._rw_lists()
             return [encode_message(MOOSMsg(
@@ -333,7 +330,7 @@ class DBEngine:
                 client.mail = []
         return []
 
-    def _all_entry(self, var: _Variable, msg_id: int, now: float) -> MOOSMsg:
+    def _all_entry(self, var: _Variable, msg_id: int) -> MOOSMsg:
         cur = var.current
         if cur is None:
             return MOOSMsg(NOTIFY, var.data_type, var.name, time=-1.0, double2=var.rate, id=msg_id)
