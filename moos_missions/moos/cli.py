@@ -245,7 +245,7 @@ def db(mission_file, port, community, host, client_timeout, time_warp, verbose) 
 
     async def serve() -> None:
         await server.start()
-        click.echo("MOOSDB %s listening on %s:%d (time warp %g)"
+        click.echo("%s listening on %s:%d (time warp %g)"
                    % (server.engine.name, host, server.port, moostime.get_time_warp()), err=True)
         await asyncio.Event().wait()
 
