@@ -127,6 +127,18 @@ def test_strings_with_spaces_commas_and_binary(tmp_path):
     assert cols.is_double.tolist() == [isinstance(r.value, float) for r in slow]
 
 
+def test_long_and_similar_names_keep_their_identity(tmp_path):
+    names = ["V" * 40, "V" * 41, "A" * 24 + "B", "A" * 24 + "C", "X" * 8, "X" * 9, "VAR" * 20]
+    sources = ["pHelmIvP:%d:%s" % (i, "b" * 40) for i in range(3)] + ["s" * 70, "s"]
+    body = "".join(format_line(float(i), names[i % len(names)], sources[i % len(sources)], float(i))
+                   for i in range(70))
+    slow, fast, _, _, cols = both(write(tmp_path, body))
+    assert values_of(slow) == values_of(fast)
+    assert sorted(cols.var_names) == sorted(names)
+    assert [r.var for r in fast] == [names[i % len(names)] for i in range(70)]
+    assert cols.aux_names.count("1:" + "b" * 40) == 1 and "s" * 70 in cols.src_names
+
+
 def test_damaged_lines_are_reported_with_line_numbers_and_good_lines_kept(tmp_path):
     good = format_line(1.0, "NAV_X", "uSim", 1.5)
     body = (good                                              # line 6 (5 header lines)
