@@ -18,8 +18,8 @@ FORBIDDEN = {
 # what runs on a Heron backseat: Python 3.9, numpy as the only heavy dependency
 BOAT_PATHS = ["splash/ctf", "moos_missions"]
 BOAT_HEAVY_DEPS = {"torch", "pandas", "scipy", "gymnasium", "pettingzoo", "sklearn"}
-# modules inside boat paths that are allowed heavier imports because they never run on a boat
-BOAT_EXEMPT = {"splash/ctf/render.py", "splash/ctf/env.py", "splash/ctf/cli.py"}
+# modules inside boat paths that never run on a boat (plots, the RL env wrapper) and may import more
+BOAT_EXEMPT = {"splash/ctf/render.py", "splash/ctf/env.py"}
 
 
 def _imports(path: pathlib.Path):
@@ -45,7 +45,7 @@ def test_packages_import_downward_only(package):
 def _boat_files():
     for rel in BOAT_PATHS:
         for path in (ROOT / rel).rglob("*.py"):
-            if str(path.relative_to(ROOT)) not in BOAT_EXEMPT and "cli" not in path.name:
+            if str(path.relative_to(ROOT)) not in BOAT_EXEMPT:
                 yield path
 
 
