@@ -3,9 +3,9 @@
 Per-line Python (even ``re.findall``) costs about a microsecond a line, too slow for 60 MB
 vehicle logs on a Raspberry Pi. So each multi-megabyte chunk is tokenised with numpy: newline
 positions, blank/non-blank flips, ``searchsorted`` for each line's first flips, then fixed-width
-byte windows (strided views) for the numbers, which integer arithmetic parses exactly; variables
-and sources become int32 codes by hashing 8-byte words read in place. Lines this path cannot
-vouch for (damaged, comments, very long tokens, a log written with MarkDataType) go through
+byte windows (strided views): numbers are parsed from them exactly by integer arithmetic, and
+variables and sources become int32 codes by hashing them. Lines this path cannot vouch for
+(damaged, comments, very long tokens, a log written with MarkDataType) go through
 ``alog.line_regex`` one by one, so the result equals ``alog.iter_records`` record for record.
 """
 import itertools
@@ -119,52 +119,37 @@ class _Codes:
     def of(self, token: bytes) -> int:
         return self.index.setdefault(token, len(self.index))
 
-    def encode(self, buf: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-        """Codes of the tokens ``buf[start:end]``.
-
-        Each token is pinned exactly by a key of its length and up to four 8-byte words (bytes
-        0-8, 8-16, 16-24 and its last 8), read straight from the buffer; tokens longer than 32
-        bytes use NUL-padded windows instead. Keys are hashed for ``np.unique``, and the keys
-        of each group are compared with its first one, so a hash collision cannot merge two
-        tokens.
-        """
-        length = end - start
-        if int(length.max()) > 32:
-            width = (int(length.max()) + 7) // 8 * 8
-            view = as_strided(buf, shape=(len(buf) - width + 1, width), strides=(1, 1))
-            key = (view[start] * (np.arange(width) < length[:, None])).view(np.uint64)
-        else:
-            words = np.ndarray((len(buf) - 7,), dtype="<u8", buffer=buf, strides=(1,))
-            key = np.zeros((len(start), 5), dtype=np.uint64)
-            key[:, 0] = length
-            for j in range(3):
-                valid = np.clip(length - 8 * j, 0, 8).astype(np.uint64)
-                mask = np.where(valid == 8, np.uint64(0xFFFFFFFFFFFFFFFF),
-                                (np.uint64(1) << (valid * np.uint64(8))) - np.uint64(1))
-                key[:, j + 1] = words[start + 8 * j] & mask
-            long = length > 24
-            key[long, 4] = words[end[long] - 8]
-        digest = key[:, 0] * np.uint64(0x9E3779B97F4A7C15)
-        for j in range(1, key.shape[1]):
-            digest = (digest ^ key[:, j]) * np.uint64(0xBF58476D1CE4E5B9)
+    def encode_windows(self, windows: np.ndarray) -> np.ndarray:
+        """Codes of tokens held NUL-padded in the rows of a uint8 matrix (width a multiple of 8)."""
+        words = windows.view(np.uint64)
+        digest = words[:, 0] * np.uint64(0x9E3779B97F4A7C15)
+        for j in range(1, words.shape[1]):
+            digest = (digest ^ words[:, j]) * np.uint64(0xBF58476D1CE4E5B9)
         _, first, inverse = np.unique(digest, return_index=True, return_inverse=True)
-        inverse = inverse.ravel()
-        if not (key == key[first[inverse]]).all():  # a hash collision: group the keys exactly
-            rows = np.ascontiguousarray(key).view(np.dtype((np.void, key.shape[1] * 8))).ravel()
-            _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
-            inverse = inverse.ravel()
+        if not (windows == windows[first[inverse]]).all():  # a hash collision: do it exactly
+            _, first, inverse = np.unique(windows.view(f"S{windows.shape[1]}").ravel(),
+                                          return_index=True, return_inverse=True)
         order = np.argsort(first, kind="stable")  # first-seen order
-        starts, ends = start[first[order]].tolist(), end[first[order]].tolist()
-        tokens = [buf[a:b].tobytes() for a, b in zip(starts, ends)]
+        tokens = windows[first[order]].view(f"S{windows.shape[1]}").ravel().tolist()
         index = self.index
         fresh = [t for t in tokens if t not in index]
         index.update(zip(fresh, range(len(index), len(index) + len(fresh))))
         local = np.empty(len(first), dtype=np.int32)
         local[order] = np.fromiter(map(index.__getitem__, tokens), dtype=np.int32, count=len(tokens))
-        return local[inverse]
+        return local[inverse.ravel()]
 
     def names(self) -> List[str]:
         return decode(b"\n".join(self.index)).split("\n") if self.index else []
+
+
+def _windows(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, width: int) -> np.ndarray:
+    """A row of ``width`` bytes from each start, NUL past each length (for hashing tokens)."""
+    view = as_strided(buf, shape=(len(buf) - width + 1, width), strides=(1, 1))
+    return view[starts] * (np.arange(width) < lengths[:, None])
+
+
+def _round8(n: int) -> int:
+    return max(8, (n + 7) // 8 * 8)
 
 
 _NUM_W = 16  # widest number token taken here (wider ones go to the regex)
@@ -279,8 +264,10 @@ def _fill_fast(out: _Chunk, buf: np.ndarray, chunk: bytes, starts: np.ndarray, e
     is_double[np.flatnonzero(maybe)[numeric]] = True
     out.double[rows[is_double]] = number[numeric]
     out.time[at] = time
-    out.var[at] = var_codes.encode(buf, tok[:, 2], tok[:, 3])
-    out.src[at] = src_codes.encode(buf, tok[:, 4], tok[:, 5])
+    var_w = _round8(int((tok[:, 3] - tok[:, 2]).max()))
+    out.var[at] = var_codes.encode_windows(_windows(buf, tok[:, 2], tok[:, 3] - tok[:, 2], var_w))
+    src_w = _round8(int((tok[:, 5] - tok[:, 4]).max()))
+    out.src[at] = src_codes.encode_windows(_windows(buf, tok[:, 4], tok[:, 5] - tok[:, 4], src_w))
     out.is_double[at] = is_double
     out.chars[at] = line_end - value_start
     out.valid[at] = True
