@@ -15,8 +15,8 @@ import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
 from .alog import (BINARY_OPEN, TRUNCATED, ALogHeader, ALogProblem, ALogRecord, PathLike, cut_short, decode,
-                   diagnose, line_regex, open_alog, read_header_lines, report_problems, split_source,
-                   string_value, unterminated)
+                   diagnose, line_regex, open_alog, read_header_lines, report_problems, string_value,
+                   unterminated)
 
 CHUNK_BYTES = 8 << 20
 # widest variable and source the vectorised path takes (others go line by line)
@@ -152,38 +152,60 @@ def _round8(n: int) -> int:
     return max(8, (n + 7) // 8 * 8)
 
 
-_NUM_W = 16  # widest number token taken here (wider ones go to the regex)
-_DIGIT_WEIGHT = 10 ** np.arange(_NUM_W - 1, -1, -1, dtype=np.int64)
-_DOT_WEIGHT = np.arange(_NUM_W - 1, -1, -1, dtype=np.int64)
+_NUM_W = 16  # widest number token taken here (wider ones go to the regex): two 8-byte words
 _POW10_INT = 10 ** np.arange(_NUM_W + 1, dtype=np.int64)
 _POW10 = 10.0 ** np.arange(_NUM_W + 1)
 _EXACT = 2 ** 53
+_U64 = np.uint64
+_BYTE_SUM = _U64(0x0101010101010101)  # w * this >> 56: the sum of w's bytes (if it fits a byte)
+
+
+def _place_weights(first_column: int) -> np.uint64:
+    """A multiplier whose top product byte is the decimals after a single 1-byte in a word.
+
+    Byte j of a little-endian word holds column first_column + j; a '.' there leaves
+    _NUM_W - 1 - column decimals, and ``(1 << 8j) * weights >> 56`` is byte 7 - j of weights.
+    """
+    return _U64(sum((_NUM_W - 1 - first_column - j) << (8 * (7 - j)) for j in range(8)))
+
+
+_DECIMALS_LO, _DECIMALS_HI = _place_weights(0), _place_weights(8)
+
+
+def _eight_digits(word: np.ndarray) -> np.ndarray:
+    """The value of 8 digit bytes (0-9, the first byte most significant) in little-endian words."""
+    word = ((word & _U64(0x0F0F0F0F0F0F0F0F)) * _U64(2561)) >> _U64(8)
+    word = ((word & _U64(0x00FF00FF00FF00FF)) * _U64(6553601)) >> _U64(16)
+    return ((word & _U64(0x0000FFFF0000FFFF)) * _U64(42949672960001)) >> _U64(32)
 
 
 def _numbers(buf: np.ndarray, start: np.ndarray, end: np.ndarray, plus: bool) -> Tuple[np.ndarray, np.ndarray]:
     """Which tokens ``buf[start:end]`` (at most _NUM_W long) are MI numbers, and their values.
 
     A token is a number if it is an optional sign, then digits with at most one '.', and at
-    least one digit. Values are exactly what ``float()`` gives: the digits make an int64
-    mantissa (one matrix product over right-aligned windows) that is divided by a power of ten;
-    both are exact below 2**53, so the one IEEE division is correctly rounded (Clinger's fast
-    path). Larger mantissas go through numpy's own parser.
+    least one digit. Values are exactly what ``float()`` gives: the digits, right-aligned in two
+    8-byte words, make an integer mantissa (SWAR: three multiplies per word) that is divided by a
+    power of ten; both are exact below 2**53, so the one IEEE division is correctly rounded
+    (Clinger's fast path). Larger mantissas go through numpy's own parser.
     """
     first = buf[start]
     negative = first == _MINUS
     signed = negative | (first == _PLUS) if plus else negative
     view = as_strided(buf, shape=(len(buf) - _NUM_W + 1, _NUM_W), strides=(1, 1))
     rows = view[end - _NUM_W]  # right-aligned: the token ends at the last column
-    lead = _NUM_W - (end - start) + signed  # columns before the digits: other bytes and the sign
-    inside = np.arange(_NUM_W, dtype=np.int64) >= lead[:, None]
+    lead = (_NUM_W - (end - start) + signed).astype(np.int8)  # columns before the digits
+    inside = np.arange(_NUM_W, dtype=np.int8) >= lead[:, None]
     digit = rows - np.uint8(48)  # wraps for anything below '0'
-    dot = (rows == _DOT) & inside
-    bad = ((digit > 9) & ~dot & inside).view(np.uint64)
-    dots = np.einsum("ij->i", dot.view(np.uint8), dtype=np.int64)
-    ok = ((bad[:, 0] | bad[:, 1]) == 0) & (dots <= 1) & (end - start - signed - dots >= 1)
-    digit *= inside & ~dot
-    merged = np.einsum("ij,j->i", digit, _DIGIT_WEIGHT)
-    decimals = np.einsum("ij,j->i", dot.view(np.uint8), _DOT_WEIGHT)
+    is_dot = rows == _DOT
+    dot = (is_dot & inside).view(np.uint64)
+    bad = ((digit > 9) & ~is_dot & inside).view(np.uint64)
+    dots = ((dot[:, 0] * _BYTE_SUM) >> _U64(56)) + ((dot[:, 1] * _BYTE_SUM) >> _U64(56))
+    ok = ((bad[:, 0] | bad[:, 1]) == 0) & (dots <= 1) & (end - start - signed - dots.astype(np.int64) >= 1)
+    decimals = (((dot[:, 0] * _DECIMALS_LO) >> _U64(56)) + ((dot[:, 1] * _DECIMALS_HI) >> _U64(56))).astype(np.int64)
+    decimals *= dots == 1
+    digit *= inside & ~is_dot
+    words = digit.view(np.uint64)
+    merged = (_eight_digits(words[:, 0]) * _U64(100000000) + _eight_digits(words[:, 1])).astype(np.int64)
     fraction = merged % _POW10_INT[decimals]
     mantissa = np.where(dots == 1, (merged - fraction) // 10 + fraction, merged)
     values = mantissa / _POW10[decimals]
@@ -393,14 +415,19 @@ def read_columns(path: PathLike, problems: Optional[List[ALogProblem]] = None,
 
 def _assemble(header: ALogHeader, parts: List[_Chunk], var_codes: _Codes, src_codes: _Codes,
               found: List[ALogProblem]) -> ALogColumns:
+    whole = [bool(p.valid.all()) for p in parts]
+
     def column(name: str, dtype: type) -> np.ndarray:
-        arrays = [getattr(p, name)[p.valid] for p in parts]
+        arrays = [getattr(p, name) if all_valid else getattr(p, name)[p.valid]
+                  for p, all_valid in zip(parts, whole)]
         return np.concatenate(arrays) if arrays else np.zeros(0, dtype=dtype)
 
     strings = list(itertools.chain.from_iterable(p.strings for p in parts))
-    # helm sources carry the iteration (pHelmIvP:261:waypt_grab), so tokens are many:
-    # split each distinct one once, then map token codes to app and aux codes
-    apps, auxes = zip(*map(split_source, src_codes.names())) if src_codes.index else ((), ())
+    # helm sources carry the iteration (pHelmIvP:261:waypt_grab), so tokens are many: split
+    # each distinct one once (split_source's rule, str.partition at C speed), then map token
+    # codes to app and aux codes
+    names = src_codes.names()
+    apps, _, auxes = zip(*map(str.partition, names, itertools.repeat(":"))) if names else ((), (), ())
     app_names, aux_names = list(dict.fromkeys(apps)), list(dict.fromkeys(auxes))
     app_code = {name: i for i, name in enumerate(app_names)}
     aux_code = {name: i for i, name in enumerate(aux_names)}
