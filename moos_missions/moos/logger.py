@@ -4,10 +4,11 @@ What it writes follows moos_protocol.md §6.1-6.3 so that alogscan, aloggrep, al
 readers take the files as pLogger's: a ``<File>_<D>_<M>_<YYYY>_____<hh>_<mm>_<ss>/`` directory
 holding ``<root>.alog`` (every message of a logged variable, TIME relative to the logger's start
 MOOSTime with 5 decimals), ``<root>.blog`` (binary payloads), ``<root>._moos`` (the mission, with
-the banner) and, with WildCardExclusionLog, ``<root>.xlog`` (what the omit patterns dropped).
-Variables come from ``Log = VAR @ period`` lines and/or wildcard logging with omit patterns.
+the banner), ``<root>.ylog`` (MOOS_DEBUG and MOOS_SYSTEM, minus skewed mail) and, with
+WildCardExclusionLog, ``<root>.xlog`` (what the omit patterns dropped). Variables come from
+``Log = VAR @ period`` lines and/or wildcard logging with omit patterns.
 
-Not done (config warnings say so): the synchronous ``.slog`` table (SyncLog) and the ``.ylog``.
+Not done (a config warning says so): the synchronous ``.slog`` table (SyncLog).
 """
 import gzip
 import os
@@ -20,6 +21,8 @@ from .app import MOOSApp, Setting, Var
 from .wildcard import wildcard_match
 
 DIRECTORY_PERIOD = 10.0  # MOOS seconds between LOGGER_DIRECTORY posts
+SYSTEM_VARS = ("MOOS_DEBUG", "MOOS_SYSTEM")  # what the .ylog holds
+SKEW_TOLERANCE = 5.0  # seconds; the .ylog drops mail stamped further from now (CMOOSMsg::IsSkewed)
 ALWAYS_OMITTED = "MISSION_FILE"
 SUMMARY_FILE = ".LastOpenedMOOSLogDirectory"
 
@@ -31,6 +34,11 @@ def session_name(stem: str, when: float, utc: bool = False, stamp: bool = True) 
     t = time.gmtime(when) if utc else time.localtime(when)
     return "%s_%d_%d_%d_____%02d_%02d_%02d" % (stem, t.tm_mday, t.tm_mon, t.tm_year, t.tm_hour,
                                                t.tm_min, t.tm_sec)
+
+
+def system_line(time: float, var: str, source: str, text: str) -> str:
+    """One .ylog line: time to 7 significant digits in 10 columns, var and source in 20 (§6.3)."""
+    return "%-10.7g %-20s %-20s %s \n" % (time, var, source, text)
 
 
 def parse_log_line(spec: str) -> Tuple[str, float, List[str]]:
@@ -75,6 +83,8 @@ class Logger(MOOSApp):
         Var("*", "everything the wildcard patterns match, with WildCardLogging"),
         Var("LOGGER_RESTART", "close this session and start a new log directory"),
         Var("PLOGGER_CMD", "COPY_FILE_REQUEST=<path> copies a file in; LOG_REQUEST=<var>@<period>"),
+        Var("MOOS_DEBUG", "debug text for the .ylog"),
+        Var("MOOS_SYSTEM", "system text for the .ylog"),
     )
     publishes = (Var("LOGGER_DIRECTORY", "the open log directory, at start and every 10 s"),)
 
@@ -115,8 +125,8 @@ class Logger(MOOSApp):
         return True
 
     def on_connect(self) -> None:
-        self.register("LOGGER_RESTART")
-        self.register("PLOGGER_CMD")
+        for name in ("LOGGER_RESTART", "PLOGGER_CMD") + SYSTEM_VARS:
+            self.register(name)
         for var, period in getattr(self, "logged", {}).items():
             self.register(var, period)
         if getattr(self, "wildcard", False):
@@ -148,6 +158,10 @@ class Logger(MOOSApp):
             self._files.append(self.alog)
         self.blog = open(os.path.join(self.directory, root + ".blog"), "wb")
         self._files.append(self.blog)
+        self.ylog = open(os.path.join(self.directory, root + ".ylog"), "w", encoding="utf-8",
+                         errors="surrogateescape")
+        self.ylog.write(format_header(label + ".ylog", self.start_time))
+        self._files.append(self.ylog)
         self.xlog: Optional[IO[Any]] = None
         if self.mission is not None:
             with open(os.path.join(self.directory, root + "._moos"), "w", encoding="utf-8") as copy:
@@ -190,6 +204,8 @@ class Logger(MOOSApp):
                 self._open_session()
             elif key == "PLOGGER_CMD":
                 self._command(msg.string())
+            elif key in SYSTEM_VARS and abs(self.curr_time - msg.time()) <= SKEW_TOLERANCE:
+                self.ylog.write(system_line(msg.time() - self.start_time, key, msg.source(), msg.string()))
             if self.wants(key):
                 if self.alog is not None:
                     self._write(self.alog, msg)

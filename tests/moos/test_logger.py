@@ -11,7 +11,7 @@ from moos_missions.moos.alog import BinaryRef, iter_records, read_header
 from moos_missions.moos.alog_columns import read_columns
 from moos_missions.moos.alogscan import scan
 from moos_missions.moos.db import MOOSDB
-from moos_missions.moos.logger import Logger, parse_log_line, session_name
+from moos_missions.moos.logger import Logger, parse_log_line, session_name, system_line
 from moos_missions.moos.mission import MissionFile
 
 DIR_NAME = re.compile(r"^T1_\d{1,2}_\d{1,2}_\d{4}_____\d{2}_\d{2}_\d{2}$")
@@ -81,7 +81,9 @@ def test_wildcard_logging_with_omits_aux_and_binary(db_port, tmp_path, monkeypat
         pub.comms.notify("SPEED_STATUS", "omitted", -1)
         pub.comms.notify_binary("BIN", b"\x00\x01payload\xff", -1)
         pub.comms.notify("NAV_X", 123457.0, -1)
-        _wait_logged(app, {"NAV_X": 2, "MSG_TXT": 1, "BIN": 1})
+        pub.comms.notify("MOOS_DEBUG", "pypub AllStop: clear", -1)
+        pub.comms.notify("MOOS_DEBUG", "skewed", time.time() - 60)
+        _wait_logged(app, {"NAV_X": 2, "MSG_TXT": 1, "BIN": 1, "MOOS_DEBUG": 2})
     finally:
         pub.close()
         _stop(app, thread)
@@ -100,7 +102,8 @@ def test_wildcard_logging_with_omits_aux_and_binary(db_port, tmp_path, monkeypat
     assert (msg.src, msg.src_aux, msg.value) == ("pypub", "myaux", "hello world, a=1,b=2  end")
     assert "SPEED_STATUS" not in by_var and not any(v.startswith("DB_") for v in by_var)
     assert "LOGGER_DIRECTORY" in by_var  # its own post, as pLogger logs it
-    assert all(0 <= r.time < 30 for r in records)
+    assert all(0 <= r.time < 30 for r in records if r.value != "skewed")
+    assert sorted(r.time < -50 for r in by_var["MOOS_DEBUG"]) == [False, True]  # the alog keeps skewed mail
     text = alog.read_text()
     assert re.search(r"\n\d+\.\d{5} {7,}NAV_X {16}pypub {11}123457\.00000 \n", text)
     ref = by_var["BIN"][0].value
@@ -108,6 +111,10 @@ def test_wildcard_logging_with_omits_aux_and_binary(db_port, tmp_path, monkeypat
     blog = (tmp_path / "logs" / root / (root + ".blog")).read_bytes()
     assert blog[ref.offset:ref.offset + ref.nbytes] == b"\x00\x01payload\xff"
     assert blog[:ref.offset].decode().split()[1:] == ["BIN", "pypub"]
+    ylog = tmp_path / "logs" / root / (root + ".ylog")
+    system = list(iter_records(ylog))
+    assert [(r.var, r.src, r.value) for r in system] == [("MOOS_DEBUG", "pypub", "pypub AllStop: clear")]
+    assert re.search(r"\n\d\.\d{6} {3}MOOS_DEBUG {11}pypub {16}pypub AllStop: clear \n", ylog.read_text())
     excluded = [r.var for r in iter_records(tmp_path / "logs" / root / (root + ".xlog"))]
     assert "SPEED_STATUS" in excluded
     moos_copy = (tmp_path / "logs" / root / (root + "._moos")).read_text()
@@ -184,6 +191,12 @@ def test_session_name_and_log_lines():
     assert parse_log_line("DEPLOY") == ("DEPLOY", 0.0, [])
     with pytest.raises(ValueError, match="expected VAR @ period"):
         parse_log_line(" @ 3")
+
+
+def test_system_line_matches_pLogger():
+    assert system_line(6.947968, "MOOS_DEBUG", "pHelmIvP", "pHelmIvP AllStop: ManualOverride") == \
+        "6.947968   MOOS_DEBUG           pHelmIvP             pHelmIvP AllStop: ManualOverride \n"
+    assert system_line(151.98400, "MOOS_DEBUG", "pHelmIvP", "x").startswith("151.984    MOOS_DEBUG")
 
 
 def test_command_line_help_example_interface():
