@@ -114,7 +114,9 @@ def test_wildcard_logging_with_omits_aux_and_binary(db_port, tmp_path, monkeypat
     ylog = tmp_path / "logs" / root / (root + ".ylog")
     system = list(iter_records(ylog))
     assert [(r.var, r.src, r.value) for r in system] == [("MOOS_DEBUG", "pypub", "pypub AllStop: clear")]
-    assert re.search(r"\n\d\.\d{6} {3}MOOS_DEBUG {11}pypub {16}pypub AllStop: clear \n", ylog.read_text())
+    line = ylog.read_text().split("\n")[-2]
+    assert line == system_line(system[0].time, "MOOS_DEBUG", "pypub", "pypub AllStop: clear")[:-1]
+    assert line[10:] == " MOOS_DEBUG           pypub                pypub AllStop: clear "
     excluded = [r.var for r in iter_records(tmp_path / "logs" / root / (root + ".xlog"))]
     assert "SPEED_STATUS" in excluded
     moos_copy = (tmp_path / "logs" / root / (root + "._moos")).read_text()
