@@ -14,6 +14,7 @@ reader, which agrees with this one record for record.
 """
 import gzip
 import itertools
+import math
 import os
 import re
 import warnings
@@ -78,7 +79,10 @@ class ALogProblem(NamedTuple):
 
 
 class ALogHeader(NamedTuple):
-    """The ``%%`` block pLogger writes first (§6.2). ``logstart`` is 0.0 when absent."""
+    """The ``%%`` block pLogger writes first (§6.2), and how many lines it took.
+
+    ``logstart`` is 0.0 when the header has none, NaN when it is not a number.
+    """
 
     log_file: str = ""
     opened_on: str = ""
@@ -106,14 +110,19 @@ def open_alog(path: PathLike) -> IO[bytes]:
     """Open an alog for binary reading, un-gzipping ``.alog.gz`` (or any gzip stream) on the fly."""
     raw = open(path, "rb")
     if raw.peek(2)[:2] == b"\x1f\x8b":
-        return gzip.GzipFile(fileobj=raw, mode="rb")  # type: ignore[return-value]
+        raw.close()
+        return gzip.open(path, "rb")  # type: ignore[return-value]
     return raw
 
 
-def parse_header(lines: List[bytes]) -> ALogHeader:
-    """Read the header fields from the leading ``%`` lines (LOGSTART is never taken from the date)."""
+def parse_header(lines: List[bytes]) -> Tuple[ALogHeader, List[ALogProblem]]:
+    """The header fields of the leading ``%`` lines (LOGSTART is never taken from the date).
+
+    A LOGSTART that is not a number gives NaN and a problem naming its line.
+    """
     log_file, opened_on, logstart, marking = "", "", 0.0, False
-    for raw in lines:
+    problems = []
+    for number, raw in enumerate(lines, 1):
         text = raw.decode(_ENCODING, _ERRORS).rstrip("\r\n")
         body = text.lstrip("%").strip()
         if body.startswith("LOG FILE:"):
@@ -121,23 +130,24 @@ def parse_header(lines: List[bytes]) -> ALogHeader:
         elif body.startswith("FILE OPENED ON"):
             opened_on = body[len("FILE OPENED ON"):].strip()
         elif body.startswith("LOGSTART"):
-            fields = body.split()
             try:
-                logstart = float(fields[1])
+                logstart = float(body.split()[1])
             except (IndexError, ValueError):
-                raise ValueError(f"header line {text!r}: LOGSTART is not a number") from None
+                logstart = math.nan
+                problems.append(ALogProblem(number, "header: LOGSTART is not a number", text[:80]))
         elif body.startswith("DATATYPE MARKING ON"):
             marking = True
-    return ALogHeader(log_file, opened_on, logstart, marking, len(lines))
+    return ALogHeader(log_file, opened_on, logstart, marking, len(lines)), problems
 
 
-def read_header_lines(stream: IO[bytes]) -> Tuple[ALogHeader, bytes]:
-    """Consume the leading ``%`` lines; return the header and the bytes read past it."""
+def read_header_lines(stream: IO[bytes]) -> Tuple[ALogHeader, bytes, List[ALogProblem]]:
+    """Consume the leading ``%`` lines: the header, the bytes read past it, and its problems."""
     lines: List[bytes] = []
     while True:
         line = stream.readline()
         if not line.startswith(b"%"):
-            return parse_header(lines), line
+            header, problems = parse_header(lines)
+            return header, line, problems
         lines.append(line)
 
 
@@ -197,7 +207,8 @@ def iter_records(path: PathLike, problems: Optional[List[ALogProblem]] = None) -
     lineno = 0
     with open_alog(path) as stream:
         try:
-            header, first = read_header_lines(stream)
+            header, first, header_problems = read_header_lines(stream)
+            found.extend(header_problems)
             match = line_regex(header).match
             lineno = header.lines
             for raw in itertools.chain((first,), stream) if first else ():

@@ -396,7 +396,8 @@ def read_columns(path: PathLike, problems: Optional[List[ALogProblem]] = None,
     rest: List[bytes] = []
     with open_alog(path) as stream:
         try:
-            header, first = read_header_lines(stream)
+            header, first, header_problems = read_header_lines(stream)
+            found.extend(header_problems)
         except TRUNCATED as exc:
             header, first = ALogHeader(), b""
             cut.append(exc)

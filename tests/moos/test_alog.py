@@ -176,6 +176,16 @@ def test_damage_without_a_list_is_one_warning(tmp_path):
         assert len(read_columns(path)) == 2
 
 
+def test_a_bad_logstart_is_a_problem_not_a_crash(tmp_path):
+    header = HEADER.replace("17971646582.96862", "soon")
+    path = write(tmp_path, format_line(1.0, "NAV_X", "uSim", 2.0), header=header)
+    slow, fast, slow_problems, fast_problems, cols = both(path)
+    assert slow_problems == fast_problems and len(slow_problems) == 1
+    assert slow_problems[0].line == 4 and "LOGSTART is not a number" in slow_problems[0].reason
+    assert math.isnan(cols.header.logstart) and math.isnan(read_header(path).logstart)
+    assert [r.value for r in slow] == [r.value for r in fast] == [2.0]
+
+
 def test_gzip_reads_the_same_as_plain(tmp_path):
     body = "".join(format_line(i * 0.25, "NAV_X", "uSimMarineV22", float(i)) for i in range(1000))
     plain = write(tmp_path, body)
