@@ -55,6 +55,11 @@ class ALogColumns:
         return int(self.time.shape[0])
 
     @property
+    def moos_time(self) -> np.ndarray:
+        """LOGSTART + time: the posting MOOSTime, the common clock to line up several logs on."""
+        return self.time + self.header.logstart
+
+    @property
     def string_rows(self) -> np.ndarray:
         """Row index of each entry of ``strings``."""
         return np.flatnonzero(~self.is_double)

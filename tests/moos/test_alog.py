@@ -49,6 +49,7 @@ def test_real_logs_read_record_for_record(path):
     assert len(slow) == data_lines(path) > 40000
     assert values_of(slow) == values_of(fast)
     assert cols.header.logstart > 1.7e10  # warp 10: Unix time x 10
+    assert np.allclose(cols.moos_time - cols.header.logstart, cols.time, rtol=0, atol=1e-5)
     assert len(cols.var_names) > 30
 
 
