@@ -131,6 +131,16 @@ class DynamicsMemory:
         return [self.thrust] + [a for p in loops for a in (p.prev_error, p.integral, p.primed)]
 
 
+def turn_loss(params: USVParams, rudder: np.ndarray) -> np.ndarray:
+    """Speed lost to the rudder, (|δ|/100)·turn_loss, in the original's order of operations.
+
+    The order matters: at full rudder |δ|·(0.85/100) is 0.8500000000000001, one ulp above 0.85,
+    which pushes a speed change of exactly 0.1 m/s per 0.1 s over the 2024 accel-clamp threshold
+    (a bounced boat restarting at full rudder then backs off twice as far and can bounce again).
+    """
+    return np.abs(rudder) / 100.0 * params.turn_loss
+
+
 def _turn(params: USVParams, rudder: np.ndarray, thrust: np.ndarray, dt: float) -> np.ndarray:
     # Δψ = δ·(turn_rate/100)·dt·(1 + (|T|−50)/50), sign flipped for reverse thrust
     #    = δ·(turn_rate/100)·dt·T/50
@@ -154,7 +164,7 @@ def step_2024(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired
     else:
         np.copyto(mem.thrust, thrust, where=moving)
     raw = params.thrust_to_speed(thrust)
-    loss = np.abs(rudder) * (params.turn_loss / 100.0)
+    loss = turn_loss(params, rudder)
     if fixed:
         new = np.minimum(raw * (1.0 - loss), params.max_speed)
         new = np.clip(new, speed - params.max_dec * dt, speed + params.max_acc * dt)
@@ -181,7 +191,7 @@ def step_heron(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desire
         mem.thrust[...] = thrust
     else:
         np.copyto(mem.thrust, thrust, where=moving)
-    new = params.thrust_to_speed(thrust) * (1.0 - np.abs(rudder) * (params.turn_loss / 100.0))
+    new = params.thrust_to_speed(thrust) * (1.0 - turn_loss(params, rudder))
     if params.max_acc > 0:
         np.minimum(new, speed + params.max_acc * dt, out=new)
     if params.max_dec > 0:

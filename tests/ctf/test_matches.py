@@ -1,0 +1,295 @@
+"""The heuristic matches of ctf.md §6.4, and the audit that pins the engine behind them.
+
+The easy heuristics are deterministic, so an easy match is one fixed trajectory. Rather than pin
+scores taken from our own runs, the engine is checked step by step against `ScalarGame`: a plain,
+one-agent-at-a-time reading of the 2024 rules (ctf.md §1.4-§1.10, §2.1) and of the easy
+heuristics (§6.1-§6.4), written independently of the vectorized code on purpose. Where the spec's
+measured scores are not reached, the test says so with a strict xfail (see the audit note there).
+"""
+import math
+from typing import Dict, List, Tuple
+
+import numpy as np
+import pytest
+
+from splash.ctf.config import CTFConfig
+from splash.ctf.dynamics import DynamicsMemory, params_2024, step_2024
+from splash.ctf.match import run_match
+
+MATCH = CTFConfig(max_time=600.0, max_score=10)
+STEPS = 6000                       # 600 s at 10 Hz
+
+# ---- an independent scalar oracle ---------------------------------------------------------------
+
+_THRUST = [-100.0, 0.0, 20.0, 40.0, 60.0, 80.0, 100.0]
+_SPEED = [-2.0, 0.0, 1.0, 2.0, 3.0, 5.0, 5.0]
+_TABLE = [(s, float(h)) for s in (1.5, 0.75) for h in (180, 135, 90, 45, 0, -45, -90, -135)] + [(0.0, 0.0)]
+
+
+def _wrap(deg: float) -> float:
+    while deg > 180.0:
+        deg -= 360.0
+    while deg < -180.0:
+        deg += 360.0
+    return deg
+
+
+def _range_bearing(frm, to, heading: float) -> Tuple[float, float]:
+    dx, dy = to[0] - frm[0], to[1] - frm[1]
+    return math.hypot(dx, dy), _wrap(math.degrees(math.atan2(dx, dy)) - heading)
+
+
+class _Boat:
+    def __init__(self, ident: int, team: int, pos: List[float], heading: float):
+        self.id, self.team, self.pos, self.prev, self.heading = ident, team, pos, list(pos), heading
+        self.speed = self.thrust = self.prev_heading_error = 0.0
+        self.tagged = self.has_flag = False
+        self.on_side, self.cooldown = True, 30.0
+
+
+class ScalarGame:
+    """2v2, 2024 rules, no obstacles; every agent handled in id order as ctf.md describes."""
+
+    W, H, R, CATCH, KEEPOUT, COOL, VMAX, DT = 160.0, 80.0, 2.0, 10.0, 5.0, 30.0, 1.5, 0.1
+    HOME = ((140.0, 40.0), (20.0, 40.0))
+
+    def __init__(self):
+        self.boats = [_Boat(i, i // 2, [120.0 if i < 2 else 40.0, 80.0 / 3 * (i % 2 + 1)],
+                            -90.0 if i < 2 else 90.0) for i in range(4)]
+        self.flag = [list(self.HOME[0]), list(self.HOME[1])]
+        self.taken = [False, False]
+        self.captures, self.grabs, self.tags = [0, 0], [0, 0], [0, 0]
+
+    def step(self, actions: List[int]) -> None:
+        for b in self.boats:
+            b.cooldown = min(b.cooldown + self.DT, self.COOL)
+        for b in self.boats:
+            self._move(b, actions[b.id])
+        self._events()
+
+    def _move(self, b: _Boat, action: int) -> None:
+        x, y = b.pos
+        b.on_side = x >= 80.0 if b.team == 0 else x <= 80.0
+        if b.tagged:
+            want, error = self.VMAX, _range_bearing(b.pos, self.HOME[b.team], b.heading)[1]
+        else:
+            want, error = _TABLE[action]
+        # §2.1 steps 1-5; the PIDs run before the out-of-bounds check
+        rudder = max(-100.0, min(100.0, 0.35 * error + 0.07 * (error - b.prev_heading_error) / self.DT))
+        b.prev_heading_error = error
+        thrust = max(-70.0, min(70.0, b.thrust + 20.0 * (want - b.speed)))
+        s = min(float(np.interp(thrust, _THRUST, _SPEED)) - abs(rudder) / 100.0 * 0.85, self.VMAX)
+        if (s - b.speed) / self.DT > 1.0:
+            s += 0.1
+        elif (b.speed - s) / self.DT > 1.0:
+            s -= 0.1
+        turn = rudder * 0.7 * self.DT * (1.0 + (abs(thrust) - 50.0) / 50.0)
+        turn = -turn if thrust < 0 else turn
+        if (s + b.speed) / 2.0 < 0.5:
+            turn = 0.0
+        heading = _wrap(b.heading + turn)
+        if not (self.R <= x <= self.W - self.R and self.R <= y <= self.H - self.R):   # §1.9 bounce
+            self.tags[1 - b.team] += 1
+            if b.has_flag:
+                self._flag_home(1 - b.team)
+            b.pos, b.prev = list(b.prev), list(b.prev)
+            b.heading, b.speed, b.thrust, b.has_flag = _wrap(b.heading + 180.0), 0.0, 0.0, False
+            return
+        vx, vy = s * math.sin(math.radians(heading)), s * math.cos(math.radians(heading))
+        hx, hy = self.HOME[b.team]
+        if math.hypot(x - hx, y - hy) < self.KEEPOUT and not self.taken[b.team]:   # §1.10
+            x, y, vx, vy = self._keep_out(b, hx, hy, vx, vy)
+            if s > 0.1:
+                s, heading = math.hypot(vx, vy), math.degrees(math.atan2(vx, vy))
+        h0, h1 = math.radians(b.heading), math.radians(heading)
+        mean = math.atan2(math.sin(h0) + math.sin(h1), math.cos(h0) + math.cos(h1))
+        travel = self.DT * (s + b.speed) / 2.0
+        b.prev, b.pos = [x, y], [x + travel * math.sin(mean), y + travel * math.cos(mean)]
+        if b.has_flag:
+            self.flag[1 - b.team] = list(b.pos)
+        b.speed, b.heading, b.thrust = min(max(s, 0.0), self.VMAX), heading, thrust
+
+    def _keep_out(self, b: _Boat, hx: float, hy: float, vx: float, vy: float):
+        """Back along the last path to the circle of radius keep-out + 0.1; radial velocity removed."""
+        (x, y), (px, py) = b.pos, b.prev
+        ux, uy = px - x, py - y
+        norm = math.hypot(ux, uy)
+        if norm == 0.0:
+            ux, uy, norm = x - hx, y - hy, math.hypot(x - hx, y - hy)
+        ux, uy = ux / norm, uy / norm
+        fx, fy = x - hx, y - hy
+        proj = fx * ux + fy * uy
+        t = -proj + math.sqrt(proj * proj - (fx * fx + fy * fy - (self.KEEPOUT + 0.1) ** 2))
+        x, y = x + t * ux, y + t * uy
+        rx, ry = (x - hx) / (self.KEEPOUT + 0.1), (y - hy) / (self.KEEPOUT + 0.1)
+        radial = vx * rx + vy * ry
+        return x, y, vx - radial * rx, vy - radial * ry
+
+    def _flag_home(self, team: int) -> None:
+        self.flag[team], self.taken[team] = list(self.HOME[team]), False
+
+    def _events(self) -> None:
+        near = lambda p, q: math.hypot(p[0] - q[0], p[1] - q[1])   # noqa: E731
+        for b in self.boats:                                         # grabs
+            if not (b.has_flag or self.taken[1 - b.team] or b.tagged) and near(b.pos, self.flag[1 - b.team]) < self.CATCH:
+                b.has_flag, self.taken[1 - b.team] = True, True
+                self.grabs[b.team] += 1
+        for b in self.boats:                                         # tags
+            if b.on_side and b.cooldown == self.COOL and not b.tagged:
+                for o in self.boats:
+                    if o.team != b.team and not o.tagged and not o.on_side and 0.0 < near(b.pos, o.pos) < self.CATCH:
+                        o.tagged, b.cooldown = True, 0.0
+                        self.tags[b.team] += 1
+                        if o.has_flag:
+                            o.has_flag = False
+                            self._flag_home(b.team)
+                        break
+        for b in self.boats:                                         # first capture only
+            if b.on_side and b.has_flag:
+                b.has_flag = False
+                self._flag_home(1 - b.team)
+                self.captures[b.team] += 1
+                break
+        for b in self.boats:                                         # untags
+            if b.tagged and near(b.pos, self.HOME[b.team]) < self.CATCH:
+                b.tagged = False
+
+    # ---- the easy heuristics, from an agent's own view (§6.1) ----------------------------------
+    def view(self, me: int) -> Dict[str, object]:
+        b = self.boats[me]
+        v = {"my_flag": _range_bearing(b.pos, self.HOME[b.team], b.heading),
+             "their_flag": _range_bearing(b.pos, self.HOME[1 - b.team], b.heading),
+             "home_bearing": _range_bearing(b.pos, self.HOME[b.team], b.heading)[1],
+             "has_flag": b.has_flag, "mate_has_flag": False, "opponents": [], "opp_tagged": []}
+        for o in self.boats:
+            if o.id == me:
+                continue
+            seen = _range_bearing(b.pos, o.pos, b.heading)
+            if o.team == b.team and o.has_flag:
+                v["mate_has_flag"], v["their_flag"] = True, seen
+            if o.team != b.team:
+                v["opponents"].append(seen)
+                v["opp_tagged"].append(o.tagged)
+                if o.has_flag:
+                    v["my_flag"] = seen
+        if b.has_flag:
+            v["their_flag"] = (0.0, 0.0)
+        return v
+
+
+def _half_speed(bearing: float) -> int:
+    return 12 if -1.0 <= bearing <= 1.0 else (14 if bearing < -1.0 else 10)
+
+
+def scalar_attacker(v) -> int:
+    return _half_speed(v["home_bearing"] if v["has_flag"] or v["mate_has_flag"] else v["their_flag"][1])
+
+
+def scalar_defender(v) -> int:
+    d, b = v["my_flag"]
+    if d > 21.0:
+        return _half_speed(b)
+    return _half_speed(math.degrees(math.atan2(-math.sin(math.radians(b)), -math.cos(math.radians(b)))))
+
+
+def scalar_heuristic(v) -> int:
+    d, b = v["my_flag"]
+    fx, fy = d * math.cos(math.radians(b)), d * math.sin(math.radians(b))
+    cx = np.mean([r * math.cos(math.radians(a)) for r, a in v["opponents"]])
+    cy = np.mean([r * math.sin(math.radians(a)) for r, a in v["opponents"]])
+    close = math.hypot(cx - fx, cy - fy) < 30.0
+    return scalar_defender(v) if close and not all(v["opp_tagged"]) else scalar_attacker(v)
+
+
+SCALAR = {"attacker:easy": scalar_attacker, "defender:easy": scalar_defender, "heuristic:easy": scalar_heuristic}
+
+
+def scalar_match(specs: List[str], steps: int = STEPS):
+    game = ScalarGame()
+    track = [[list(b.pos) for b in game.boats]]
+    for _ in range(steps):
+        game.step([SCALAR[s](game.view(i)) for i, s in enumerate(specs)])
+        track.append([list(b.pos) for b in game.boats])
+    return game, np.array(track)
+
+
+# ---- unit: the order-of-operations detail the audit found ------------------------------------
+
+
+def test_full_rudder_restart_loses_exactly_the_turn_loss():
+    """A boat at rest (as after a bounce) told to turn 180° at half speed.
+
+    Fresh heading PID: δ = 0.35·180 + 0.07·180/0.1 = 189 -> 100; T = 0 + 20·0.75 = 15 -> 0.75 m/s;
+    s = 0.75 − (100/100)·0.85 = −0.1. The decel clamp needs (v − s)/dt > 1, and 0.1/0.1 is not, so
+    s stays −0.1 (a computed loss of 0.8500000000000001 used to tip it to −0.2).
+    """
+    params = params_2024()
+    mem = DynamicsMemory(params, (1,))
+    new, turn = step_2024(params, mem, np.zeros(1), np.array([0.75]), np.array([180.0]), 0.1)
+    assert new[0] == pytest.approx(-0.1, abs=1e-12)
+    assert turn[0] == 0.0                               # mean speed −0.05 < 0.5: no turn
+    assert mem.thrust[0] == pytest.approx(15.0)
+
+
+# ---- the §6.4 matches --------------------------------------------------------------------------
+
+
+def _engine_match(blue: List[str], red: List[str]):
+    return run_match(MATCH, blue, red, n_games=1, seed=0, trace_game=0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("blue, red", [
+    (["attacker:easy"] * 2, ["defender:easy"] * 2),
+    (["heuristic:easy"] * 2, ["attacker:easy", "defender:easy"]),
+])
+def test_easy_matches_follow_the_scalar_rules_step_by_step(blue, red):
+    result = _engine_match(blue, red)
+    game, track = scalar_match(blue + red)
+    engine_track = result.trace.arrays["pos"][:, 0]          # float32 in the trace: ~1e-5 m
+    assert engine_track.shape == track.shape == (STEPS + 1, 4, 2)
+    gap = np.abs(engine_track - track).max(axis=(1, 2))
+    assert gap.max() < 1e-3, f"engine leaves the scalar rules at step {int(np.argmax(gap >= 1e-3))}"
+    np.testing.assert_array_equal(result.captures[0], game.captures)
+    np.testing.assert_array_equal(result.grabs[0], game.grabs)
+    np.testing.assert_array_equal(result.tags[0], game.tags)
+    assert result.grabs[0, 0] >= 1 and result.end_time[0] == pytest.approx(600.0)
+
+
+@pytest.mark.slow
+def test_easy_mirror_is_a_deadlock_with_no_grabs_or_tags():
+    result = run_match(MATCH, ["heuristic:easy"] * 2, ["heuristic:easy"] * 2, n_games=2, seed=3)
+    assert result.captures.sum() == result.grabs.sum() == result.tags.sum() == 0     # §6.4: 0:0
+    np.testing.assert_allclose(result.end_time, 600.0)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "§6.4 measured 2:1 and 3:0; we play 1:1 and 2:0. Audited: the engine equals the scalar reading "
+    "of ctf.md step by step (test above), so the gap is a rule of the 2024-IRL original that the "
+    "spec does not state; this turns into a failure (strict) once the engine reaches the numbers."))
+@pytest.mark.parametrize("blue, red, expected", [
+    (["heuristic:easy"] * 2, ["attacker:easy", "defender:easy"], [2, 1]),
+    (["attacker:easy"] * 2, ["defender:easy"] * 2, [3, 0]),
+])
+def test_easy_scores_measured_on_the_original(blue, red, expected):
+    result = run_match(MATCH, blue, red, n_games=1, seed=0)
+    assert result.captures[0].tolist() == expected
+
+
+@pytest.mark.slow
+def test_hard_mirror_ends_without_captures():
+    result = run_match(MATCH, ["heuristic:hard"] * 2, ["heuristic:hard"] * 2, n_games=2, seed=0)
+    assert result.captures.sum() == 0                    # §6.4: 0:0
+    assert (result.tags > 0).all()
+    # hard draws no random numbers: both games of the batch are the same game
+    np.testing.assert_array_equal(result.tags[0], result.tags[1])
+
+
+@pytest.mark.slow
+def test_medium_mirror_is_a_low_scoring_tagging_game():
+    """§6.4 measured one seed-0 game: 0:0 with 5:5 tags. Our random streams are not the original's,
+    so per game: both sides tag, and captures stay rare (at most one per game)."""
+    result = run_match(MATCH, ["heuristic:medium"] * 2, ["heuristic:medium"] * 2, n_games=2, seed=0)
+    assert (result.tags > 0).all()
+    assert (result.captures.sum(axis=1) <= 1).all()
