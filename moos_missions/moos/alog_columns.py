@@ -131,7 +131,7 @@ class _Codes:
         for j in range(1, words.shape[1]):
             digest = (digest ^ words[:, j]) * np.uint64(0xBF58476D1CE4E5B9)
         _, first, inverse = np.unique(digest, return_index=True, return_inverse=True)
-        if not (windows == windows[first[inverse]]).all():  # a hash collision: do it exactly
+        if not (words == words[first[inverse]]).all():  # a hash collision: do it exactly
             _, first, inverse = np.unique(windows.view(f"S{windows.shape[1]}").ravel(),
                                           return_index=True, return_inverse=True)
         order = np.argsort(first, kind="stable")  # first-seen order
