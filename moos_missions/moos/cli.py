@@ -12,8 +12,22 @@ def alog() -> None:
     """Read pLogger .alog files (plain or .alog.gz)."""
 
 
+def _alog_path(path: str) -> str:
+    """PATH itself, or the one .alog/.alog.gz in PATH when it is a pLogger log directory."""
+    import glob
+    import os
+
+    if not os.path.isdir(path):
+        return path
+    found = sorted(glob.glob(os.path.join(path, "*.alog")) + glob.glob(os.path.join(path, "*.alog.gz")))
+    if len(found) != 1:
+        raise click.ClickException("%s: expected one .alog or .alog.gz in the directory, found %d"
+                                   % (path, len(found)))
+    return found[0]
+
+
 @alog.command("scan")
-@click.argument("path", type=click.Path(exists=True, dir_okay=False))
+@click.argument("path", type=click.Path(exists=True))
 @click.option("--sort", "sort_key", type=click.Choice(["proc", "vars", "start", "stop", "chars", "lines"]),
               default="proc", show_default=True, help="Row order, as alogscan's --sort.")
 @click.option("-r", "--reverse", is_flag=True, help="Reverse the order.")
@@ -21,7 +35,7 @@ def alog() -> None:
 @click.option("--rate-only", "--rate_only", is_flag=True, help="Print only the data rate.")
 @click.option("--noaux", is_flag=True, help="Show sources without pHelmIvP's behaviour names.")
 def alog_scan(path, sort_key, reverse, loglist, rate_only, noaux) -> None:
-    """Summarise PATH per variable exactly as MOOS-IvP's alogscan prints it.
+    """Summarise PATH (an alog, or a log directory) per variable exactly as MOOS-IvP's alogscan.
 
     Lines, characters, first and last time and the publishing apps of every variable, then the
     totals and the data rate. Damaged lines are skipped with a warning on standard error.
@@ -31,6 +45,7 @@ def alog_scan(path, sort_key, reverse, loglist, rate_only, noaux) -> None:
     from .alog_columns import read_columns
     from .alogscan import format_report, scan_columns
 
+    path = _alog_path(path)
     cols = read_columns(path, problems=[])
     _echo_problems(cols.problems[:20], strict=False)
     if len(cols.problems) > 20:
@@ -40,12 +55,14 @@ def alog_scan(path, sort_key, reverse, loglist, rate_only, noaux) -> None:
 
 
 @alog.command("grep")
-@click.argument("path", type=click.Path(exists=True, dir_okay=False))
+@click.argument("path", type=click.Path(exists=True))
 @click.argument("keys", nargs=-1, required=True)
 @click.option("-s", "--sort", "sort_time", is_flag=True, help="Sort the lines by time.")
 @click.option("-d", "--dedupe", is_flag=True, help="Drop repeated (time, var, source, value) lines.")
 def alog_grep(path, keys, sort_time, dedupe) -> None:
-    """Print the lines of PATH whose variable or source is one of KEYS (``KEY*``: contains KEY).
+    """Print the lines of PATH (an alog, or a log directory) whose variable or source is one of KEYS.
+
+    ``KEY*`` matches every name that contains KEY, as aloggrep's trailing star does.
 
     The output is an alog (header included) as pLogger writes it, like aloggrep's.
 
@@ -54,7 +71,7 @@ def alog_grep(path, keys, sort_time, dedupe) -> None:
     from .alog import format_header, format_line
     from .alog_columns import read_columns
 
-    cols = read_columns(path, problems=[])
+    cols = read_columns(_alog_path(path), problems=[])
     _echo_problems(cols.problems[:20], strict=False)
     if sort_time:
         cols = cols.sorted_by_time()

@@ -86,6 +86,23 @@ def test_alogscan_rules_on_a_crafted_log(tmp_path):
     assert report.start == 1.0 and report.stop == 5.0  # the minimum of the variables' first times
 
 
+def test_cli_takes_a_log_directory_and_greps(tmp_path):
+    directory = SHORESIDE.parent
+    scanned = CliRunner().invoke(moos, ["alog", "scan", "--rate-only", str(directory)])
+    assert scanned.exit_code == 0 and scanned.output.startswith("Scanning " + str(SHORESIDE))
+    grep = CliRunner().invoke(moos, ["alog", "grep", str(directory), "CTF_GOAL", "FLAG_GRAB*", "-sd"])
+    assert grep.exit_code == 0
+    lines = [row for row in grep.output.split("\n") if row and not row.startswith("%")]
+    assert sum(" CTF_GOAL " in row for row in lines) == 2  # the two captures
+    assert any(" FLAG_GRAB_REQUEST " in row for row in lines) and any(" FLAG_GRAB_REPORT " in row for row in lines)
+    times = [float(row.split()[0]) for row in lines]
+    assert times == sorted(times)
+    empty = tmp_path / "empty_dir"
+    empty.mkdir()
+    failed = CliRunner().invoke(moos, ["alog", "scan", str(empty)])
+    assert failed.exit_code == 1 and "expected one .alog or .alog.gz" in failed.output
+
+
 def test_helm_source_display():
     assert helm_source("pHelmIvP", "261:waypt_grab_medium") == "pHelmIvP:waypt_grab_medium"
     assert helm_source("pHelmIvP", "1") == "pHelmIvP:1"
