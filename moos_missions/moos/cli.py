@@ -40,7 +40,9 @@ def alog_scan(path, sort_key, reverse, loglist, rate_only, noaux) -> None:
     Lines, characters, first and last time and the publishing apps of every variable, then the
     totals and the data rate. Damaged lines are skipped with a warning on standard error.
 
-    Example: splash moos alog scan LOG_ABE_14_6_2025_____13_05_22.alog --sort=chars -r
+    \b
+    Example:
+      splash moos alog scan LOG_ABE_14_6_2025_____13_05_22.alog --sort=chars -r
     """
     from .alog_columns import read_columns
     from .alogscan import format_report, scan_columns
@@ -66,7 +68,9 @@ def alog_grep(path, keys, sort_time, dedupe) -> None:
 
     The output is an alog (header included) as pLogger writes it, like aloggrep's.
 
-    Example: splash moos alog grep shoreside.alog.gz 'TAG_RESULT*' FLAG_SUMMARY -sd
+    \b
+    Example:
+      splash moos alog grep shoreside.alog.gz 'TAG_RESULT*' FLAG_SUMMARY -sd
     """
     from .alog import format_header, format_line
     from .alog_columns import read_columns
