@@ -7,9 +7,10 @@ from click.testing import CliRunner
 from moos_missions.moos.alog import format_header, format_line
 from moos_missions.moos.alogscan import format_report, helm_source, scan, scan_text, sorted_variables
 from moos_missions.moos.cli import moos
+from tests.data import REAL_CTF_GAME, REAL_MOOS
 
-REAL = sorted(pathlib.Path("/work/shared/data/real_moos").glob("*/alogscan.txt"))
-SHORESIDE = next(pathlib.Path("/work/shared/data/real_ctf_game").glob("C001_LOG_SHORESIDE*/*.alog.gz"))
+REAL = sorted(REAL_MOOS.glob("*/alogscan.txt"))
+SHORESIDE = next(REAL_CTF_GAME.glob("C001_LOG_SHORESIDE*/*.alog.gz"))
 
 
 def _alog_of(reference: pathlib.Path) -> pathlib.Path:

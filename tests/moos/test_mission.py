@@ -5,7 +5,7 @@ import pytest
 
 from moos_missions.moos.mission import MissionError, MissionFile, compact, moos_bool
 
-DATA = pathlib.Path("/work/shared/data")
+from tests.data import LOGS as DATA
 REAL_MISSIONS = sorted(DATA.glob("*/*/*._moos"))
 
 M1_TEXT = """\
