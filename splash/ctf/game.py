@@ -53,7 +53,8 @@ class CTFGame:
         self._opp_team = 1 - self._team                        # whose flag each agent attacks
         self._table = action_map(cfg)
         self._params = params_for(cfg)
-        self._dynamics = step_heron if cfg.profile == "heron" else partial(step_2024, fixed=cfg.fixed)
+        self._heron = cfg.profile == "heron"
+        self._dynamics = step_heron if self._heron else partial(step_2024, fixed=cfg.fixed)
         self._mem = DynamicsMemory(self._params, (G, A))
         w, h = cfg.world_size
         r = cfg.agent_radius
@@ -236,6 +237,8 @@ class CTFGame:
         pos[..., 1] = start[..., 1] + travel * np.cos(mean)
         self.prev_pos[...] = start
         self.heading[...] = wrap180(self.heading + turn)
+        if self._heron:  # the 2025 model keeps the size of the averaged velocity as its speed (§2.3)
+            new_speed = 0.5 * (new_speed + speed)
         np.clip(new_speed, 0.0, cfg.max_speed, out=self.speed)
         if any_oob:
             self._bounce(oob, back, back_heading)

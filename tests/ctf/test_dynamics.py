@@ -93,6 +93,8 @@ def test_heron_first_call_has_no_derivative_kick_and_rudder_needs_thrust():
 
 
 def test_heron_brakes_at_most_half_a_metre_per_second_squared():
+    """The decel limit caps the mapped speed at 0.05 m/s below the stored one per update; the
+    stored speed is the mean of the two (the averaged velocity), so it falls 0.025 per update."""
     game = CTFGame(CTFConfig(team_size=1, profile="heron"), n_games=1)
     game.reset(pos=[[(20.0, 10.0), (30.0, 60.0)]], heading=[[0.0, 90.0]])
     for _ in range(100):
@@ -101,7 +103,7 @@ def test_heron_brakes_at_most_half_a_metre_per_second_squared():
     for _ in range(5):  # a 180° command: rudder 100 -> the map speed drops by 85 %, braking caps it
         game.step(np.array([[0, 16]]))
         speeds.append(game.speed[0, 0])
-    np.testing.assert_allclose(np.diff(speeds), -0.05, atol=1e-9)
+    np.testing.assert_allclose(np.diff(speeds), -0.5 * 0.5 * 0.1, atol=1e-9)
 
 
 def test_memory_advances_only_for_moving_agents():

@@ -92,13 +92,19 @@ def test_noop_stops_in_one_step_after_a_short_coast():
 def test_heron_spin_up_is_slow():
     trace = run(lone_blue(profile="heron", pos=(20.0, 10.0)), 4, 100)
     speeds = np.array([t[1] for t in trace])
-    # below T = 40: T_n = T_{n-1} + (2 − T_{n-1}/40) -> T_n = 80·(1 − (39/40)^n), v_n = T_n / 40
-    n = np.arange(1, 28)  # T_28 = 40.6 leaves the first map segment
-    np.testing.assert_allclose(speeds[:27], 2.0 * (1 - (39 / 40) ** n), atol=1e-9)
-    # the spec's rounded measurements (≈0.41 after 1 s, 1.04 after 3 s, 1.71 after 10 s)
-    assert speeds[9] == pytest.approx(0.41, abs=0.05)
-    assert speeds[29] == pytest.approx(1.04, abs=0.01)
-    assert speeds[99] == pytest.approx(1.71, abs=0.01)
+    # below T = 40 the thrust map is v = T/40; the speed PID adds (2 − v) to the thrust each update,
+    # and the stored speed is the mean of the old speed and the mapped one (the averaged velocity)
+    thrust, v, expected = 0.0, 0.0, []
+    while thrust + 2.0 - v <= 40.0:  # while T stays on the first map segment
+        thrust += 2.0 - v
+        v = 0.5 * (v + thrust / 40.0)
+        expected.append(v)
+    assert len(expected) > 20
+    np.testing.assert_allclose(speeds[:len(expected)], expected, atol=1e-9)
+    # the spec's measurements on the original (≈0.41 after 1 s, 1.04 after 3 s, 1.71 after 10 s)
+    assert speeds[9] == pytest.approx(0.41, abs=0.005)
+    assert speeds[29] == pytest.approx(1.04, abs=0.005)
+    assert speeds[99] == pytest.approx(1.71, abs=0.005)
     assert np.all(np.diff(speeds) > 0) and speeds[-1] < 2.0
 
 
