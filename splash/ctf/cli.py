@@ -67,6 +67,9 @@ def _picture_path(ctx: click.Context, param: click.Parameter, value: Optional[st
 @click.option("--max-score", type=click.IntRange(min=1), default=None,
               help="Captures that end a game  [default: 10].")
 @click.option("--fixed", is_flag=True, help="Turn off the 2024 bugs that change trajectories.")
+@click.option("--rendered-physics", is_flag=True,
+              help="Step as the original does with its render mode on: 3 motion updates of 1/30 s "
+                   "per 0.1 s step (how ctf.md §6.4's match scores were measured). Default: headless.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               callback=_picture_path, help="Save a Fig. 2-style picture of game 0 (.png, .pdf, .svg).")
 @click.option("--animate", "animate_path", type=click.Path(dir_okay=False), default=None,
@@ -78,7 +81,8 @@ def _picture_path(ctx: click.Context, param: click.Parameter, value: Optional[st
 @click.option("--progress/--no-progress", default=True, show_default=True,
               help="Progress bar on stderr.")
 def play(blue: str, red: str, n_games: int, seed: int, profile: str, team_size: int,
-         max_time: Optional[float], max_score: Optional[int], fixed: bool, plot_path: Optional[str],
+         max_time: Optional[float], max_score: Optional[int], fixed: bool, rendered_physics: bool,
+         plot_path: Optional[str],
          animate_path: Optional[str], trace_path: Optional[str], as_json: bool, progress: bool) -> None:
     """Play a match and print wins, losses and draws (blue's side) and mean captures, grabs, tags.
 
@@ -87,12 +91,15 @@ def play(blue: str, red: str, n_games: int, seed: int, profile: str, team_size: 
     from the policies' randomness (medium heuristics, random) and the seed.
 
     \b
-    Example:
+    Examples:
       splash sim play --blue heuristic:hard --red attacker:easy,defender:easy --games 100
+      splash sim play --blue attacker:easy --red defender:easy --max-time 600 --rendered-physics
     """
     from splash.ctf.match import format_result, run_match, team_policies
 
     overrides = {k: v for k, v in (("max_time", max_time), ("max_score", max_score)) if v is not None}
+    if rendered_physics:
+        overrides.update(tau=1.0 / 30.0, sim_speedup=3)
     cfg = CTFConfig(profile=profile, team_size=team_size, fixed=fixed, **overrides)
     blue_specs, red_specs = _side(blue, team_size, "--blue"), _side(red, team_size, "--red")
     for team, (option, specs) in enumerate((("--blue", blue_specs), ("--red", red_specs))):

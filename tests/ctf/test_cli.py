@@ -98,3 +98,14 @@ def test_installed_program_prints_one_json_object_and_progress_on_stderr(tmp_pat
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["games"] == 2
     assert len(proc.stdout.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_rendered_physics_reproduces_the_section_6_4_attacker_defender_score():
+    """ctf.md §6.4: 2x attacker-easy vs 2x defender-easy, 600 s, seed 0, scored 3:0 on the original."""
+    res = _play("--blue", "attacker:easy", "--red", "defender:easy", "--max-time", "600",
+                "--max-score", "100", "--seed", "0", "--rendered-physics", "--json", "--no-progress")
+    assert res.exit_code == 0, res.output
+    got = json.loads(res.stdout)
+    assert (got["blue"]["captures"], got["red"]["captures"]) == (3, 0)
+    assert got["wins"] == 1
