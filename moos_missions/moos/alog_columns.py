@@ -2,17 +2,17 @@
 
 Per-line Python (even ``re.findall``) costs about a microsecond a line, too slow for 60 MB
 vehicle logs on a Raspberry Pi. So each multi-megabyte chunk is tokenised with numpy: newline
-positions, blank/non-blank flips, ``searchsorted`` for each line's first flips, then fixed-width
-byte windows (strided views): numbers are parsed from them exactly by integer arithmetic, and
-variables and sources become int32 codes by hashing them. Lines this path cannot vouch for
-(damaged, comments, very long tokens, a log written with MarkDataType) go through
-``alog.line_regex`` one by one, so the result equals ``alog.iter_records`` record for record.
+positions, blank/non-blank flips, ``searchsorted`` for each line's first flips, then 8-byte
+words read in place: numbers are parsed from them exactly by integer arithmetic (SWAR), and
+variables, apps and auxes become int32 codes through a small direct-mapped table of the words
+(only tokens not in it reach ``np.unique`` and a dict). String values stay byte ranges of the
+chunk until asked for (``StringColumn``). Lines this path cannot vouch for (damaged, comments,
+very long tokens, a log written with MarkDataType) go through ``alog.line_regex`` one by one,
+so the result equals ``alog.iter_records`` record for record.
 """
-import itertools
-from typing import Dict, Iterator, List, Optional, Tuple
+from typing import Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
-from numpy.lib.stride_tricks import as_strided
 
 from .alog import (BINARY_OPEN, TRUNCATED, ALogHeader, ALogProblem, ALogRecord, PathLike, cut_short, decode,
                    diagnose, line_regex, open_alog, read_header_lines, report_problems, string_value,
@@ -21,9 +21,57 @@ from .alog import (BINARY_OPEN, TRUNCATED, ALogHeader, ALogProblem, ALogRecord, 
 CHUNK_BYTES = 8 << 20
 # widest variable and source the vectorised path takes (others go line by line)
 _VAR_W, _SRC_W = 48, 64
-_PAD = 64  # spare bytes after a chunk so that every window stays inside the buffer
-_SPACE, _DOT, _MINUS, _PLUS = 32, 46, 45, 43
-_BINARY_TAG = np.frombuffer(BINARY_OPEN.encode(), dtype=np.uint8)
+_PAD = 64  # spaces around a chunk so that every 8-byte word read stays inside the buffer
+_SPACE, _DOT, _MINUS, _PLUS, _COLON = 32, 46, 45, 43, 58
+_BINARY_TAG = BINARY_OPEN.encode()
+_U64 = np.uint64
+
+
+class StringColumn(Sequence[str]):
+    """The string values of an alog, in row order, decoded only when asked for.
+
+    Each value is a byte range of the chunk it was read from: analysis such as alogscan never
+    looks at most strings, and building a str per line cost a quarter of the whole read.
+    Indexing with an int gives a str; with a slice or an index array, another StringColumn;
+    iterating decodes in batches (one join, decode and split each). The chunks stay in memory
+    as long as any column made from them does.
+    """
+
+    _BATCH = 1 << 16
+
+    def __init__(self, buffers: Sequence[Union[bytes, bytearray]], chunk: np.ndarray, start: np.ndarray,
+                 stop: np.ndarray) -> None:
+        self._buffers = buffers
+        self._chunk, self._start, self._stop = chunk, start, stop
+
+    def __len__(self) -> int:
+        return int(self._chunk.shape[0])
+
+    def __getitem__(self, index):  # type: ignore[override]  # noqa: ANN001, ANN204
+        if isinstance(index, (int, np.integer)):
+            i = int(index)
+            return decode(bytes(self._buffers[int(self._chunk[i])][int(self._start[i]):int(self._stop[i])]))
+        return StringColumn(self._buffers, self._chunk[index], self._start[index], self._stop[index])
+
+    def __iter__(self) -> Iterator[str]:
+        for lo in range(0, len(self), self._BATCH):
+            yield from self._decode(slice(lo, lo + self._BATCH))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Sequence) or isinstance(other, (str, bytes)):
+            return NotImplemented
+        return len(self) == len(other) and list(self) == list(other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"StringColumn({len(self)} strings)"
+
+    def _decode(self, rows: slice) -> List[str]:
+        buffers = self._buffers
+        pieces = [buffers[c][s:e] for c, s, e in zip(self._chunk[rows].tolist(), self._start[rows].tolist(),
+                                                      self._stop[rows].tolist())]
+        return decode(b"\n".join(pieces)).split("\n") if pieces else []
 
 
 class ALogColumns:
@@ -32,14 +80,14 @@ class ALogColumns:
     ``var``/``src``/``aux`` are int32 codes into ``var_names``/``src_names``/``aux_names``
     (first-seen order; ``src`` is the app, ``aux`` what followed its first ':'). ``double`` holds
     double rows' values and NaN elsewhere; ``is_double`` and ``is_binary`` say which rows are
-    which. ``strings`` has one str per non-double row, in row order. ``value_chars`` counts each
-    value's characters as written (padding and pLogger's trailing space included): the basis of
-    MOOS-IvP alogscan's character totals.
+    which. ``strings`` has one str per non-double row, in row order (a ``StringColumn``: decoded
+    on access). ``value_chars`` counts each value's characters as written (padding and
+    pLogger's trailing space included): the basis of MOOS-IvP alogscan's character totals.
     """
 
     def __init__(self, header: ALogHeader, time: np.ndarray, var: np.ndarray, var_names: List[str],
                  src: np.ndarray, src_names: List[str], aux: np.ndarray, aux_names: List[str],
-                 double: np.ndarray, is_double: np.ndarray, is_binary: np.ndarray, strings: List[str],
+                 double: np.ndarray, is_double: np.ndarray, is_binary: np.ndarray, strings: StringColumn,
                  value_chars: np.ndarray, problems: List[ALogProblem]) -> None:
         self.header = header
         self.time = time
@@ -80,7 +128,7 @@ class ALogColumns:
         """A new ALogColumns holding ``rows`` (an index array), in that order."""
         rows = np.asarray(rows, dtype=np.int64)
         text_index = np.cumsum(~self.is_double) - 1
-        strings = [self.strings[i] for i in text_index[rows[~self.is_double[rows]]].tolist()]
+        strings = self.strings[text_index[rows[~self.is_double[rows]]]]
         return ALogColumns(self.header, self.time[rows], self.var[rows], self.var_names,
                            self.src[rows], self.src_names, self.aux[rows], self.aux_names,
                            self.double[rows], self.is_double[rows], self.is_binary[rows], strings,
@@ -95,10 +143,10 @@ class ALogColumns:
 
         pLogger's wildcard re-registration writes such repeats (moos_protocol.md §6.3).
         """
+        texts = list(self.strings)
+        lookup = {s: i for i, s in enumerate(dict.fromkeys(texts))}
         text_codes = np.zeros(len(self), dtype=np.int64)
-        lookup = {s: i for i, s in enumerate(dict.fromkeys(self.strings))}
-        text_codes[self.string_rows] = np.fromiter(map(lookup.__getitem__, self.strings),
-                                                   dtype=np.int64, count=len(self.strings))
+        text_codes[self.string_rows] = np.fromiter(map(lookup.__getitem__, texts), dtype=np.int64, count=len(texts))
         keys = np.stack([self.time.view(np.int64), self.var, self.src, self.aux,
                          np.where(self.is_double, self.double, 0.0).view(np.int64),
                          text_codes, self.is_double], axis=1)
@@ -115,54 +163,97 @@ class ALogColumns:
             yield ALogRecord(t, self.var_names[v], self.src_names[s], self.aux_names[a], value, i)
 
 
+def _words_of(buf: Union[bytes, bytearray]) -> np.ndarray:
+    """Every 8-byte little-endian word of ``buf``, one per starting byte (an in-place view)."""
+    return np.ndarray((len(buf) - 7,), dtype=np.uint64, buffer=buf, strides=(1,))
+
+
+# _KEEP[k]: a mask of a word's first k bytes
+_KEEP = np.array([(1 << (8 * k)) - 1 for k in range(9)], dtype=np.uint64)
+_WORD_KEYS = np.array([0x9E3779B97F4A7C15, 0xBF58476D1CE4E5B9, 0x94D049BB133111EB, 0xD6E8FEB86659FD93,
+                       0xA0761D6478BD642F, 0xE7037ED1A0B428DB, 0x8EBC6AF09C88C6E3, 0x589965CC75374CC3],
+                      dtype=np.uint64)
+_SLOT_BITS = 14
+
+
+def _token_words(words: np.ndarray, start: np.ndarray, length: np.ndarray) -> List[np.ndarray]:
+    """Each token's bytes as NUL-padded 8-byte words: a list of columns, as many as the longest needs."""
+    count = max(1, (int(length.max()) + 7) // 8) if len(length) else 1
+    return [words[start + 8 * j] & _KEEP[np.clip(length - 8 * j, 0, 8)] for j in range(count)]
+
+
 class _Codes:
-    """Dense int32 codes for byte tokens, in first-seen order, shared by all chunks."""
+    """Dense int32 codes for byte tokens, in first-seen order, shared by all chunks.
+
+    ``index`` is the authority. In front of it sits a direct-mapped table of recent tokens'
+    words, looked up by a hash of the words and checked exactly; a variable or app name is
+    nearly always there, so a chunk's codes cost a few gathers. Only misses (new tokens, such as
+    the helm's ``<iteration>:<behaviour>`` auxes) go through ``np.unique`` and the dict.
+    """
 
     def __init__(self) -> None:
         self.index: Dict[bytes, int] = {}
+        slots = 1 << _SLOT_BITS
+        self._code = np.full(slots, -1, dtype=np.int32)
+        self._length = np.full(slots, -1, dtype=np.int64)
+        self._words = np.zeros((len(_WORD_KEYS), slots), dtype=np.uint64)
 
     def of(self, token: bytes) -> int:
         return self.index.setdefault(token, len(self.index))
 
-    def encode_windows(self, windows: np.ndarray) -> np.ndarray:
-        """Codes of tokens held NUL-padded in the rows of a uint8 matrix (width a multiple of 8)."""
-        words = windows.view(np.uint64)
-        digest = words[:, 0] * np.uint64(0x9E3779B97F4A7C15)
-        for j in range(1, words.shape[1]):
-            digest = (digest ^ words[:, j]) * np.uint64(0xBF58476D1CE4E5B9)
+    def encode(self, words: np.ndarray, start: np.ndarray, length: np.ndarray) -> np.ndarray:
+        """Codes of the tokens ``buf[start:start + length]`` (at most 64 bytes, no NULs)."""
+        columns = _token_words(words, start, length)
+        digest = columns[0] * _WORD_KEYS[0]
+        for j in range(1, len(columns)):
+            digest += columns[j] * _WORD_KEYS[j]
+        slot = (digest >> _U64(64 - _SLOT_BITS)).astype(np.intp)
+        code = self._code[slot]
+        hit = self._length[slot] == length
+        for j, column in enumerate(columns):
+            hit &= self._words[j][slot] == column
+        miss = np.flatnonzero(~hit)
+        if len(miss):
+            code[miss] = self._encode_misses([c[miss] for c in columns], digest[miss], slot[miss], length[miss])
+        return code
+
+    def _encode_misses(self, columns: List[np.ndarray], digest: np.ndarray, slot: np.ndarray,
+                       length: np.ndarray) -> np.ndarray:
+        """Codes of tokens the table did not hold, which then take their slots."""
         _, first, inverse = np.unique(digest, return_index=True, return_inverse=True)
-        if not (words == words[first[inverse]]).all():  # a hash collision: do it exactly
-            _, first, inverse = np.unique(windows.view(f"S{windows.shape[1]}").ravel(),
-                                          return_index=True, return_inverse=True)
+        inverse = inverse.ravel()
+        if not all((c == c[first][inverse]).all() for c in columns):  # a hash collision: token by token
+            return np.array(list(map(self.of, _tokens(columns))), dtype=np.int32)
         order = np.argsort(first, kind="stable")  # first-seen order
-        tokens = windows[first[order]].view(f"S{windows.shape[1]}").ravel().tolist()
-        index = self.index
-        fresh = [t for t in tokens if t not in index]
-        index.update(zip(fresh, range(len(index), len(index) + len(fresh))))
         local = np.empty(len(first), dtype=np.int32)
-        local[order] = np.fromiter(map(index.__getitem__, tokens), dtype=np.int32, count=len(tokens))
-        return local[inverse.ravel()]
+        local[order] = np.array(list(map(self.of, _tokens([c[first[order]] for c in columns]))), dtype=np.int32)
+        taken, at = np.unique(slot[first], return_index=True)  # one token per slot
+        self._code[taken] = local[at]
+        self._length[taken] = length[first[at]]
+        for j in range(len(_WORD_KEYS)):
+            self._words[j][taken] = columns[j][first[at]] if j < len(columns) else 0
+        return local[inverse]
 
     def names(self) -> List[str]:
         return decode(b"\n".join(self.index)).split("\n") if self.index else []
 
 
-def _windows(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, width: int) -> np.ndarray:
-    """A row of ``width`` bytes from each start, NUL past each length (for hashing tokens)."""
-    view = as_strided(buf, shape=(len(buf) - width + 1, width), strides=(1, 1))
-    return view[starts] * (np.arange(width) < lengths[:, None])
-
-
-def _round8(n: int) -> int:
-    return max(8, (n + 7) // 8 * 8)
+def _tokens(columns: List[np.ndarray]) -> List[bytes]:
+    """The NUL-padded words back as bytes (NULs dropped)."""
+    return np.stack(columns, axis=1).view(f"S{8 * len(columns)}").ravel().tolist()
 
 
 _NUM_W = 16  # widest number token taken here (wider ones go to the regex): two 8-byte words
 _POW10_INT = 10 ** np.arange(_NUM_W + 1, dtype=np.int64)
 _POW10 = 10.0 ** np.arange(_NUM_W + 1)
 _EXACT = 2 ** 53
-_U64 = np.uint64
 _BYTE_SUM = _U64(0x0101010101010101)  # w * this >> 56: the sum of w's bytes (if it fits a byte)
+_LOW7, _HIGH1 = _U64(0x7F7F7F7F7F7F7F7F), _U64(0x8080808080808080)
+_ZEROS, _DOTS, _SPACES = _U64(0x3030303030303030), _U64(0x1E1E1E1E1E1E1E1E), _U64(0x2020202020202020)
+_ABOVE_9 = _U64(0x7676767676767676)
+# _INSIDE[lead]: 0xFF in each of a token's 16 columns from ``lead`` on, as two words
+_INSIDE = (np.arange(_NUM_W)[None, :] >= np.arange(_NUM_W + 1)[:, None]).astype(np.uint8) * np.uint8(255)
+_INSIDE_LO, _INSIDE_HI = _INSIDE.view(np.uint64)[:, 0].copy(), _INSIDE.view(np.uint64)[:, 1].copy()
 
 
 def _place_weights(first_column: int) -> np.uint64:
@@ -184,7 +275,20 @@ def _eight_digits(word: np.ndarray) -> np.ndarray:
     return ((word & _U64(0x0000FFFF0000FFFF)) * _U64(42949672960001)) >> _U64(32)
 
 
-def _numbers(buf: np.ndarray, start: np.ndarray, end: np.ndarray, plus: bool) -> Tuple[np.ndarray, np.ndarray]:
+def _digit_word(word: np.ndarray, inside: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For 8 token bytes: the bytes that are neither digit nor '.', the '.' bytes (as 0x01) and
+    the digits (0-9, '.' as 0), all within ``inside``; each byte tested without carries."""
+    x = word ^ _ZEROS  # digits become 0-9
+    above_9 = (((x & _LOW7) + _ABOVE_9) | x) & _HIGH1
+    y = x ^ _DOTS  # '.' becomes 0
+    dot = ~(((y & _LOW7) + _LOW7) | y) & _HIGH1 & inside
+    bad = above_9 & ~dot & inside
+    dot >>= _U64(7)
+    return bad, dot, x & inside & ~(dot * _U64(255))
+
+
+def _numbers(words: np.ndarray, buf: np.ndarray, start: np.ndarray, end: np.ndarray,
+             plus: bool) -> Tuple[np.ndarray, np.ndarray]:
     """Which tokens ``buf[start:end]`` (at most _NUM_W long) are MI numbers, and their values.
 
     A token is a number if it is an optional sign, then digits with at most one '.', and at
@@ -196,28 +300,23 @@ def _numbers(buf: np.ndarray, start: np.ndarray, end: np.ndarray, plus: bool) ->
     first = buf[start]
     negative = first == _MINUS
     signed = negative | (first == _PLUS) if plus else negative
-    view = as_strided(buf, shape=(len(buf) - _NUM_W + 1, _NUM_W), strides=(1, 1))
-    rows = view[end - _NUM_W]  # right-aligned: the token ends at the last column
-    lead = (_NUM_W - (end - start) + signed).astype(np.int8)  # columns before the digits
-    inside = np.arange(_NUM_W, dtype=np.int8) >= lead[:, None]
-    digit = rows - np.uint8(48)  # wraps for anything below '0'
-    is_dot = rows == _DOT
-    dot = (is_dot & inside).view(np.uint64)
-    bad = ((digit > 9) & ~is_dot & inside).view(np.uint64)
-    dots = ((dot[:, 0] * _BYTE_SUM) >> _U64(56)) + ((dot[:, 1] * _BYTE_SUM) >> _U64(56))
-    ok = ((bad[:, 0] | bad[:, 1]) == 0) & (dots <= 1) & (end - start - signed - dots.astype(np.int64) >= 1)
-    decimals = (((dot[:, 0] * _DECIMALS_LO) >> _U64(56)) + ((dot[:, 1] * _DECIMALS_HI) >> _U64(56))).astype(np.int64)
+    lead = _NUM_W - (end - start) + signed  # columns before the digits
+    inside_lo, inside_hi = _INSIDE_LO[lead], _INSIDE_HI[lead]
+    word_lo, word_hi = words[end - _NUM_W], words[end - 8]  # right-aligned: the token ends the second word
+    bad_lo, dot_lo, digit_lo = _digit_word(word_lo, inside_lo)
+    bad_hi, dot_hi, digit_hi = _digit_word(word_hi, inside_hi)
+    dots = ((dot_lo * _BYTE_SUM) >> _U64(56)) + ((dot_hi * _BYTE_SUM) >> _U64(56))
+    ok = ((bad_lo | bad_hi) == 0) & (dots <= 1) & (end - start - signed - dots.astype(np.int64) >= 1)
+    decimals = (((dot_lo * _DECIMALS_LO) >> _U64(56)) + ((dot_hi * _DECIMALS_HI) >> _U64(56))).astype(np.intp)
     decimals *= dots == 1
-    digit *= inside & ~is_dot
-    words = digit.view(np.uint64)
-    merged = (_eight_digits(words[:, 0]) * _U64(100000000) + _eight_digits(words[:, 1])).astype(np.int64)
+    merged = (_eight_digits(digit_lo) * _U64(100000000) + _eight_digits(digit_hi)).astype(np.int64)
     fraction = merged % _POW10_INT[decimals]
     mantissa = np.where(dots == 1, (merged - fraction) // 10 + fraction, merged)
     values = mantissa / _POW10[decimals]
     wide = ok & (mantissa >= _EXACT)
     if wide.any():  # rebuild those tokens without the sign and let numpy parse them
-        text = np.where(inside[wide], rows[wide], np.uint8(_SPACE))
-        values[wide] = text.view(f"S{_NUM_W}").ravel().astype(np.float64)
+        text = [(w[wide] & m[wide]) | (_SPACES & ~m[wide]) for w, m in ((word_lo, inside_lo), (word_hi, inside_hi))]
+        values[wide] = np.stack(text, axis=1).view(f"S{_NUM_W}").ravel().astype(np.float64)
     return ok, np.where(negative, -values, values)
 
 
@@ -228,38 +327,54 @@ class _Chunk:
         self.time = np.zeros(n)
         self.var = np.zeros(n, dtype=np.int32)
         self.src = np.zeros(n, dtype=np.int32)
+        self.aux = np.zeros(n, dtype=np.int32)
         self.double = np.full(n, np.nan)
         self.is_double = np.zeros(n, dtype=bool)
         self.is_binary = np.zeros(n, dtype=bool)  # candidates; confirmed once decoded
         self.chars = np.zeros(n, dtype=np.int64)
         self.valid = np.zeros(n, dtype=bool)
-        self.strings: List[str] = []
+        # string values: their rows and byte ranges in the chunk's buffer, in row order
+        self.text_start = np.zeros(0, dtype=np.int64)
+        self.text_stop = np.zeros(0, dtype=np.int64)
 
 
-def _parse_chunk(chunk: bytes, first_line: int, match, var_codes: _Codes, src_codes: _Codes,  # noqa: ANN001
+class _Coders:
+    """The codes of variables, apps and auxes, shared by all chunks of one read."""
+
+    def __init__(self) -> None:
+        self.var, self.src, self.aux = _Codes(), _Codes(), _Codes()
+
+
+def _parse_chunk(chunk: bytearray, first_line: int, match, codes: _Coders,  # noqa: ANN001
                  vectorise: bool, found: List[ALogProblem]) -> _Chunk:
-    """Parse whole lines (``chunk`` ends with a newline); append damaged lines to ``found``."""
-    buf = np.frombuffer(b" " * _PAD + chunk + b" " * _PAD, dtype=np.uint8)
+    """Parse the whole lines of ``chunk`` (padded with _PAD spaces each side); append damaged
+    lines to ``found``."""
+    buf = np.frombuffer(chunk, dtype=np.uint8)
     low = np.flatnonzero(buf < _SPACE)  # newlines, and the rare tab, CR or NUL
     newline = buf[low] == 10
     ends = low[newline]
     starts = np.concatenate(([_PAD], ends[:-1] + 1))
     out = _Chunk(len(ends))
     fast = np.zeros(len(ends), dtype=bool)
-    string_parts: List[Tuple[np.ndarray, List[bytes]]] = []
+    texts: List[Tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     if vectorise and len(ends):
-        fast = _fill_fast(out, buf, chunk, starts, ends, low[~newline], var_codes, src_codes, string_parts)
+        fast = _fill_fast(out, buf, _words_of(chunk), starts, ends, low[~newline], codes, texts)
     slow = np.flatnonzero(~fast)
     if len(slow):
-        lines = list(map(chunk.__getitem__, map(slice, (starts[slow] - _PAD).tolist(), (ends[slow] - _PAD).tolist())))
-        string_parts.append(_fill_slow(out, lines, slow.tolist(), first_line, match, var_codes, src_codes, found))
-    out.strings = _merge_strings(string_parts)
+        texts.append(_fill_slow(out, chunk, starts[slow].tolist(), ends[slow].tolist(), slow.tolist(),
+                                first_line, match, codes, found))
+    if len(texts) == 1:
+        _, out.text_start, out.text_stop = texts[0]
+    elif texts:
+        order = np.argsort(np.concatenate([t[0] for t in texts]), kind="stable")
+        out.text_start = np.concatenate([t[1] for t in texts])[order]
+        out.text_stop = np.concatenate([t[2] for t in texts])[order]
     return out
 
 
-def _fill_fast(out: _Chunk, buf: np.ndarray, chunk: bytes, starts: np.ndarray, ends: np.ndarray,
-               control: np.ndarray, var_codes: _Codes, src_codes: _Codes,
-               string_parts: List[Tuple[np.ndarray, List[bytes]]]) -> np.ndarray:
+def _fill_fast(out: _Chunk, buf: np.ndarray, words: np.ndarray, starts: np.ndarray, ends: np.ndarray,
+               control: np.ndarray, codes: _Coders,
+               texts: List[Tuple[np.ndarray, np.ndarray, np.ndarray]]) -> np.ndarray:
     """Fill every line numpy can vouch for; return the mask of those lines."""
     blank = buf <= _SPACE
     flips = np.flatnonzero(blank[1:] != blank[:-1]) + 1
@@ -272,7 +387,7 @@ def _fill_fast(out: _Chunk, buf: np.ndarray, chunk: bytes, starts: np.ndarray, e
     ok[np.searchsorted(ends, control)] = False  # tabs, CRs, NULs: the regex's business
     rows = np.arange(len(ends))
     rows, tok, line_end = _keep(ok, rows, tok, ends)
-    is_time, time = _numbers(buf, tok[:, 0], tok[:, 1], plus=False)
+    is_time, time = _numbers(words, buf, tok[:, 0], tok[:, 1], plus=False)
     is_time &= (buf[tok[:, 0]] != _MINUS) | ((buf[tok[:, 0] + 1] >= 48) & (buf[tok[:, 0] + 1] <= 57))
     value_start = np.minimum(tok[:, 6], line_end)
     value_end = np.minimum(tok[:, 7], line_end)
@@ -287,14 +402,12 @@ def _fill_fast(out: _Chunk, buf: np.ndarray, chunk: bytes, starts: np.ndarray, e
         return fast
     at = slice(None) if len(rows) == len(ends) else rows  # scatter only when some lines left
     is_double = np.zeros(len(rows), dtype=bool)
-    numeric, number = _numbers(buf, value_start[maybe], value_end[maybe], plus=True)
+    numeric, number = _numbers(words, buf, value_start[maybe], value_end[maybe], plus=True)
     is_double[np.flatnonzero(maybe)[numeric]] = True
     out.double[rows[is_double]] = number[numeric]
     out.time[at] = time
-    var_w = _round8(int((tok[:, 3] - tok[:, 2]).max()))
-    out.var[at] = var_codes.encode_windows(_windows(buf, tok[:, 2], tok[:, 3] - tok[:, 2], var_w))
-    src_w = _round8(int((tok[:, 5] - tok[:, 4]).max()))
-    out.src[at] = src_codes.encode_windows(_windows(buf, tok[:, 4], tok[:, 5] - tok[:, 4], src_w))
+    out.var[at] = codes.var.encode(words, tok[:, 2], tok[:, 3] - tok[:, 2])
+    out.src[at], out.aux[at] = _source_codes(buf, words, tok[:, 4], tok[:, 5], codes)
     out.is_double[at] = is_double
     out.chars[at] = line_end - value_start
     out.valid[at] = True
@@ -305,11 +418,36 @@ def _fill_fast(out: _Chunk, buf: np.ndarray, chunk: bytes, starts: np.ndarray, e
     text_rows = rows[text]
     maybe_binary = np.flatnonzero(buf[s_from] == _BINARY_TAG[0])
     if len(maybe_binary):
-        tag = as_strided(buf, shape=(len(buf) - len(_BINARY_TAG) + 1, len(_BINARY_TAG)), strides=(1, 1))
-        out.is_binary[text_rows[maybe_binary]] = (tag[s_from[maybe_binary]] == _BINARY_TAG).all(axis=1)
-    pieces = list(map(chunk.__getitem__, map(slice, (s_from - _PAD).tolist(), (s_to - _PAD).tolist())))
-    string_parts.append((text_rows, pieces))
+        tag = np.frombuffer(_BINARY_TAG, dtype=np.uint8)
+        at_tag = s_from[maybe_binary, None] + np.arange(len(tag))
+        out.is_binary[text_rows[maybe_binary]] = (buf[np.minimum(at_tag, len(buf) - 1)] == tag).all(axis=1)
+    texts.append((text_rows, s_from, s_to))
     return fast
+
+
+def _source_codes(buf: np.ndarray, words: np.ndarray, start: np.ndarray, end: np.ndarray,
+                  codes: _Coders) -> Tuple[np.ndarray, np.ndarray]:
+    """App and aux codes of ``app[:aux]`` source tokens, split at the first ':' (split_source's rule).
+
+    Apps are few; auxes are rarer but nearly all distinct (the helm's iteration number), so
+    only the rows that have one are coded, plus the chunk's first row without one, which
+    gives "" its code in first-seen order.
+    """
+    colons = np.concatenate((np.flatnonzero(buf == _COLON), [len(buf)]))
+    colon = colons[np.searchsorted(colons, start)]
+    has_aux = colon < end
+    app = codes.src.encode(words, start, np.where(has_aux, colon, end) - start)
+    aux = np.zeros(len(start), dtype=np.int32)
+    coded = np.flatnonzero(has_aux)
+    if len(coded) < len(start):
+        bare = int(np.argmin(has_aux))
+        coded = np.insert(coded, np.searchsorted(coded, bare), bare)
+    real = has_aux[coded]
+    aux_start = np.where(real, colon[coded] + 1, start[coded])
+    aux[coded] = codes.aux.encode(words, aux_start, np.where(real, end[coded] - aux_start, 0))
+    if len(coded) < len(start):
+        aux[~has_aux] = codes.aux.index[b""]
+    return app, aux
 
 
 def _keep(mask: np.ndarray, *arrays: np.ndarray) -> Tuple[np.ndarray, ...]:
@@ -319,21 +457,26 @@ def _keep(mask: np.ndarray, *arrays: np.ndarray) -> Tuple[np.ndarray, ...]:
     return tuple(a[mask] for a in arrays)
 
 
-def _fill_slow(out: _Chunk, lines: List[bytes], rows: List[int], first_line: int, match,  # noqa: ANN001
-               var_codes: _Codes, src_codes: _Codes, found: List[ALogProblem]) -> Tuple[np.ndarray, List[bytes]]:
+def _fill_slow(out: _Chunk, chunk: bytearray, starts: List[int], ends: List[int], rows: List[int],
+               first_line: int, match, codes: _Coders,  # noqa: ANN001
+               found: List[ALogProblem]) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Lines the vectorised path left (or all, for MarkDataType logs): the regex, one by one."""
     text_rows: List[int] = []
-    pieces: List[bytes] = []
-    for i, line in zip(rows, lines):
+    text_start: List[int] = []
+    text_stop: List[int] = []
+    for i, start, end in zip(rows, starts, ends):
+        line = bytes(chunk[start:end])
         m = match(line)
         if m is None:
             if line.strip() and not line.startswith(b"%"):
                 found.append(ALogProblem(first_line + i, diagnose(line), decode(line[:80])))
             continue
         time, var, src, double_raw, text = m.groups()
+        app, _, aux = src.partition(b":")
         out.time[i] = float(time)
-        out.var[i] = var_codes.of(var)
-        out.src[i] = src_codes.of(src)
+        out.var[i] = codes.var.of(var)
+        out.src[i] = codes.src.of(app)
+        out.aux[i] = codes.aux.of(aux)
         out.valid[i] = True
         if double_raw is not None:
             out.double[i] = float(double_raw)
@@ -341,50 +484,59 @@ def _fill_slow(out: _Chunk, lines: List[bytes], rows: List[int], first_line: int
             out.chars[i] = len(double_raw)
         else:
             out.chars[i] = len(text)
-            out.is_binary[i] = text.startswith(_BINARY_TAG.tobytes())
+            out.is_binary[i] = text.startswith(_BINARY_TAG)
             text_rows.append(i)
-            pieces.append(text[:-1] if text.endswith(b" ") else text)
-    return np.array(text_rows, dtype=np.int64), pieces
+            text_start.append(start + m.start(5))
+            text_stop.append(start + m.end(5) - text.endswith(b" "))
+    return (np.array(text_rows, dtype=np.int64), np.array(text_start, dtype=np.int64),
+            np.array(text_stop, dtype=np.int64))
 
 
-def _merge_strings(parts: List[Tuple[np.ndarray, List[bytes]]]) -> List[str]:
-    """Decode the string pieces of a chunk (one join, one decode, one split) in row order."""
-    if not parts:
-        return []
-    if len(parts) == 1:
-        pieces = parts[0][1]
-    else:
-        rows = np.concatenate([p[0] for p in parts])
-        flat = list(itertools.chain.from_iterable(p[1] for p in parts))
-        pieces = [flat[i] for i in np.argsort(rows, kind="stable").tolist()]
-    if not pieces:
-        return []
-    return decode(b"\n".join(pieces)).split("\n")
+def _read_into(stream, view: memoryview, cut: List[BaseException]) -> int:  # noqa: ANN001
+    """Fill ``view`` from the stream as far as it goes; a compressed stream that ends early
+    stops the filling, its error going to ``cut``."""
+    filled = 0
+    while filled < len(view):
+        try:
+            got = stream.readinto(view[filled:])
+        except TRUNCATED as exc:
+            cut.append(exc)
+            return filled
+        if not got:
+            break
+        filled += got
+    return filled
 
 
-def _chunks(stream, size: int, tail: bytes, cut: List[BaseException], rest: List[bytes]) -> Iterator[bytes]:  # noqa: ANN001
-    """Whole-line chunks of about ``size`` bytes starting with ``tail``.
+def _chunks(stream, size: int, tail: bytes, cut: List[BaseException], rest: List[bytes]) -> Iterator[bytearray]:  # noqa: ANN001
+    """Whole-line chunks of about ``size`` bytes starting with ``tail``, each read straight into
+    a buffer with _PAD spaces before and after it.
 
     A last line without its newline (cut short while pLogger wrote it) goes to ``rest``; a
     compressed stream that ends early ends the chunks, its error going to ``cut``.
     """
+    spaces = b" " * _PAD
     while True:
-        try:
-            block = stream.read(size)
-        except TRUNCATED as exc:
-            cut.append(exc)
-            block = b""
-        if not block:
+        chunk = bytearray(_PAD + len(tail) + size + _PAD)
+        chunk[:_PAD] = spaces
+        chunk[_PAD:_PAD + len(tail)] = tail
+        with memoryview(chunk) as view:
+            got = 0 if cut else _read_into(stream, view[_PAD + len(tail):_PAD + len(tail) + size], cut)
+        data_end = _PAD + len(tail) + got
+        if not got:
             if tail.endswith(b"\n"):
-                yield tail
+                del chunk[data_end:]
+                chunk += spaces
+                yield chunk
             elif tail:
                 rest.append(tail)
             return
-        block = tail + block
-        end = block.rfind(b"\n") + 1
-        tail = block[end:]
+        end = chunk.rfind(b"\n", _PAD, data_end) + 1
+        tail = bytes(chunk[max(end, _PAD):data_end])
         if end:
-            yield block[:end]
+            del chunk[end:]
+            chunk += spaces
+            yield chunk
 
 
 def read_columns(path: PathLike, problems: Optional[List[ALogProblem]] = None,
@@ -395,8 +547,9 @@ def read_columns(path: PathLike, problems: Optional[List[ALogProblem]] = None,
     ``problems`` if given; without a list they are summarised in one warning).
     """
     found: List[ALogProblem] = []
-    var_codes, src_codes = _Codes(), _Codes()
+    codes = _Coders()
     parts: List[_Chunk] = []
+    buffers: List[bytearray] = []
     cut: List[BaseException] = []
     rest: List[bytes] = []
     with open_alog(path) as stream:
@@ -410,44 +563,39 @@ def read_columns(path: PathLike, problems: Optional[List[ALogProblem]] = None,
         line = header.lines + 1
         for chunk in _chunks(stream, chunk_bytes, first, cut, rest):
             vectorise = not header.datatype_marking
-            part = _parse_chunk(chunk, line, match, var_codes, src_codes, vectorise, found)
+            part = _parse_chunk(chunk, line, match, codes, vectorise, found)
             parts.append(part)
+            buffers.append(chunk)
             line += len(part.valid)
     found.extend(unterminated(line, text) for text in rest)
     found.extend(cut_short(line + len(rest), exc) for exc in cut)
     report_problems(problems, found, str(path))
-    return _assemble(header, parts, var_codes, src_codes, found)
+    return _assemble(header, parts, buffers, codes, found)
 
 
-def _assemble(header: ALogHeader, parts: List[_Chunk], var_codes: _Codes, src_codes: _Codes,
+def _joined(arrays: List[np.ndarray], dtype: type) -> np.ndarray:
+    return np.concatenate(arrays) if arrays else np.zeros(0, dtype=dtype)
+
+
+def _assemble(header: ALogHeader, parts: List[_Chunk], buffers: List[bytearray], codes: _Coders,
               found: List[ALogProblem]) -> ALogColumns:
     whole = [bool(p.valid.all()) for p in parts]
 
     def column(name: str, dtype: type) -> np.ndarray:
-        arrays = [getattr(p, name) if all_valid else getattr(p, name)[p.valid]
-                  for p, all_valid in zip(parts, whole)]
-        return np.concatenate(arrays) if arrays else np.zeros(0, dtype=dtype)
+        return _joined([getattr(p, name) if all_valid else getattr(p, name)[p.valid]
+                        for p, all_valid in zip(parts, whole)], dtype)
 
-    strings = list(itertools.chain.from_iterable(p.strings for p in parts))
-    # helm sources carry the iteration (pHelmIvP:261:waypt_grab), so tokens are many: split
-    # each distinct one once (split_source's rule, str.partition at C speed), then map token
-    # codes to app and aux codes
-    names = src_codes.names()
-    apps, _, auxes = zip(*map(str.partition, names, itertools.repeat(":"))) if names else ((), (), ())
-    app_names, aux_names = list(dict.fromkeys(apps)), list(dict.fromkeys(auxes))
-    app_code = {name: i for i, name in enumerate(app_names)}
-    aux_code = {name: i for i, name in enumerate(aux_names)}
-    app_of = np.fromiter(map(app_code.__getitem__, apps), dtype=np.int32, count=len(apps))
-    aux_of = np.fromiter(map(aux_code.__getitem__, auxes), dtype=np.int32, count=len(auxes))
-    src = column("src", np.int32)
+    strings = StringColumn(buffers, _joined([np.full(len(p.text_start), i, dtype=np.int32)
+                                             for i, p in enumerate(parts)], np.int32),
+                           _joined([p.text_start for p in parts], np.int64),
+                           _joined([p.text_stop for p in parts], np.int64))
     is_double = column("is_double", bool)
     is_binary = column("is_binary", bool)
-    if is_binary.any():  # a window starting <MOOS_BINARY>: keep those whose placeholder parses
+    if is_binary.any():  # a value starting <MOOS_BINARY>: keep those whose placeholder parses
         text_index = np.cumsum(~is_double) - 1
         rows = np.flatnonzero(is_binary)
         is_binary[rows] = [not isinstance(string_value(strings[i]), str) for i in text_index[rows].tolist()]
-    return ALogColumns(header, column("time", np.float64), column("var", np.int32), var_codes.names(),
-                       app_of[src], app_names, aux_of[src], aux_names,
+    return ALogColumns(header, column("time", np.float64), column("var", np.int32), codes.var.names(),
+                       column("src", np.int32), codes.src.names(), column("aux", np.int32), codes.aux.names(),
                        column("double", np.float64), is_double, is_binary, strings,
                        column("chars", np.int64), found)
-
