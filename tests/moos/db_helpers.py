@@ -1,10 +1,13 @@
 """A raw-socket MOOS client for DB tests: it sends exactly the bytes a test asks for and shows every
 packet the DB sends back, ids and types included, which a pymoos-style client would hide."""
+import contextlib
 import socket
 import time
-from typing import List, Optional
+from typing import Iterator, List, Optional
 
 from moos_missions.moos.codec import BANNER, MOOSMsg, PacketReader, encode_packet
+from moos_missions.moos.db import MOOSDB
+from moos_missions.moos.moostime import set_time_warp
 
 
 class RawClient:
@@ -129,3 +132,12 @@ def round_trip(port: int, tag: str) -> float:
         got = [m for m in sub.sync() if m.key == f"RT_{tag}"]
         assert got, "the DB did not deliver a fresh round trip"
         return got[-1].double
+
+
+@contextlib.contextmanager
+def running_db(community: str) -> Iterator[int]:
+    """A real MOOSDB on a free 127.0.0.1 port for one test; the time warp is reset afterwards."""
+    db = MOOSDB(port=0, community=community)
+    with db.running_in_thread() as port:
+        yield port
+    set_time_warp(1.0)

@@ -13,8 +13,8 @@ from click.testing import CliRunner
 from moos_missions.moos import ktm, pymoos
 from moos_missions.moos.app import MOOSApp, Setting, Var
 from moos_missions.moos.appcast import AppCast, AppCastRequests, parse_request
-from moos_missions.moos.db import MOOSDB
 from moos_missions.moos.mission import MissionFile
+from tests.moos.db_helpers import running_db
 
 KTM_GROUP = "239.255.42.98"
 
@@ -86,10 +86,8 @@ class Probe:
 
 @pytest.fixture
 def db_port():
-    db = MOOSDB(port=0, community="testcomm")
-    with db.running_in_thread() as port:
+    with running_db("testcomm") as port:
         yield port
-    pymoos.set_moos_timewarp(1.0)
 
 
 def _mission(port, warp=1, extra=""):

@@ -10,19 +10,17 @@ from moos_missions.moos import pymoos
 from moos_missions.moos.alog import BinaryRef, iter_records, read_header
 from moos_missions.moos.alog_columns import read_columns
 from moos_missions.moos.alogscan import scan
-from moos_missions.moos.db import MOOSDB
 from moos_missions.moos.logger import Logger, parse_log_line, session_name, system_line
 from moos_missions.moos.mission import MissionFile
+from tests.moos.db_helpers import running_db
 
 DIR_NAME = re.compile(r"^T1_\d{1,2}_\d{1,2}_\d{4}_____\d{2}_\d{2}_\d{2}$")
 
 
 @pytest.fixture
 def db_port():
-    db = MOOSDB(port=0, community="alpha")
-    with db.running_in_thread() as port:
+    with running_db("alpha") as port:
         yield port
-    pymoos.set_moos_timewarp(1.0)
 
 
 def _mission(port, tmp_path, block):

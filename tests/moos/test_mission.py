@@ -1,5 +1,4 @@
 """The .moos reader: MOOS's own rules, the real mission copies, and broken files."""
-import pathlib
 
 import pytest
 
