@@ -1,6 +1,5 @@
 """The pymoos 2021.1 surface against a real MOOSDB (ours). Every test runs against our drop-in and,
 where the real ``pymoos`` is importable, against it too (skipped here: it cannot be installed)."""
-import contextlib
 import threading
 import time
 
