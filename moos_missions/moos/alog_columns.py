@@ -168,8 +168,9 @@ def _words_of(buf: Union[bytes, bytearray]) -> np.ndarray:
     return np.ndarray((len(buf) - 7,), dtype=np.uint64, buffer=buf, strides=(1,))
 
 
-# _KEEP[k]: a mask of a word's first k bytes
-_KEEP = np.array([(1 << (8 * k)) - 1 for k in range(9)], dtype=np.uint64)
+# _KEEP[j][n]: the mask of word j's bytes inside a token of n bytes
+_KEEP = np.array([[(1 << (8 * min(max(n - 8 * j, 0), 8))) - 1 for n in range(_SRC_W + 1)] for j in range(8)],
+                 dtype=np.uint64)
 _WORD_KEYS = np.array([0x9E3779B97F4A7C15, 0xBF58476D1CE4E5B9, 0x94D049BB133111EB, 0xD6E8FEB86659FD93,
                        0xA0761D6478BD642F, 0xE7037ED1A0B428DB, 0x8EBC6AF09C88C6E3, 0x589965CC75374CC3],
                       dtype=np.uint64)
@@ -179,7 +180,7 @@ _SLOT_BITS = 14
 def _token_words(words: np.ndarray, start: np.ndarray, length: np.ndarray) -> List[np.ndarray]:
     """Each token's bytes as NUL-padded 8-byte words: a list of columns, as many as the longest needs."""
     count = max(1, (int(length.max()) + 7) // 8) if len(length) else 1
-    return [words[start + 8 * j] & _KEEP[np.clip(length - 8 * j, 0, 8)] for j in range(count)]
+    return [words[start + 8 * j] & _KEEP[j][length] for j in range(count)]
 
 
 class _Codes:
@@ -226,13 +227,45 @@ class _Codes:
             return np.array(list(map(self.of, _tokens(columns))), dtype=np.int32)
         order = np.argsort(first, kind="stable")  # first-seen order
         local = np.empty(len(first), dtype=np.int32)
-        local[order] = np.array(list(map(self.of, _tokens([c[first[order]] for c in columns]))), dtype=np.int32)
+        local[order] = self._of_distinct(_tokens([c[first[order]] for c in columns]))
         taken, at = np.unique(slot[first], return_index=True)  # one token per slot
         self._code[taken] = local[at]
         self._length[taken] = length[first[at]]
         for j in range(len(_WORD_KEYS)):
             self._words[j][taken] = columns[j][first[at]] if j < len(columns) else 0
         return local[inverse]
+
+    def _of_distinct(self, tokens: List[bytes]) -> np.ndarray:
+        """Codes of distinct tokens, new ones numbered in the order given (one dict pass each)."""
+        index = self.index
+        fresh = [t for t in tokens if t not in index]
+        index.update(zip(fresh, range(len(index), len(index) + len(fresh))))
+        if len(fresh) == len(tokens):
+            return np.arange(len(index) - len(fresh), len(index), dtype=np.int32)
+        return np.fromiter(map(index.__getitem__, tokens), dtype=np.int32, count=len(tokens))
+
+    def first_seen(self, before: int, column: np.ndarray, valid: np.ndarray) -> None:
+        """Renumber the codes a chunk added (from ``before`` on) in the order its rows show them.
+
+        Needed when a chunk's regex lines met names its vectorised lines had not: those were
+        coded afterwards. ``column`` (the chunk's codes, ``valid`` rows meaningful) is updated.
+        """
+        added = len(self.index) - before
+        if added < 2:
+            return
+        shown = column[valid]
+        _, first = np.unique(shown[shown >= before], return_index=True)
+        order = np.argsort(first)
+        if (order == np.arange(added)).all():
+            return
+        remap = np.arange(len(self.index), dtype=np.int32)
+        remap[before + order] = np.arange(before, before + added, dtype=np.int32)
+        column[valid] = remap[shown]
+        self._code = np.where(self._code >= 0, remap[self._code], -1).astype(np.int32)
+        keys = list(self.index)[before:]
+        for key in keys:
+            del self.index[key]
+        self.index.update((keys[k], before + i) for i, k in enumerate(order.tolist()))
 
     def names(self) -> List[str]:
         return decode(b"\n".join(self.index)).split("\n") if self.index else []
@@ -357,12 +390,17 @@ def _parse_chunk(chunk: bytearray, first_line: int, match, codes: _Coders,  # no
     out = _Chunk(len(ends))
     fast = np.zeros(len(ends), dtype=bool)
     texts: List[Tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    coders = ((codes.var, out.var), (codes.src, out.src), (codes.aux, out.aux))
+    before = [len(coder.index) for coder, _ in coders]
     if vectorise and len(ends):
         fast = _fill_fast(out, buf, _words_of(chunk), starts, ends, low[~newline], codes, texts)
     slow = np.flatnonzero(~fast)
     if len(slow):
         texts.append(_fill_slow(out, chunk, starts[slow].tolist(), ends[slow].tolist(), slow.tolist(),
                                 first_line, match, codes, found))
+        if fast.any():  # the regex lines were coded last
+            for (coder, column), count in zip(coders, before):
+                coder.first_seen(count, column, out.valid)
     if len(texts) == 1:
         _, out.text_start, out.text_stop = texts[0]
     elif texts:

@@ -293,3 +293,52 @@ def test_written_logs_read_back_typed(tmp_path_factory, generated, chunk):
     assert [type(x[4]) for x in fast] == [type(x[4]) for x in expected]
     assert [math.copysign(1, x[4]) for x in fast if isinstance(x[4], float)] == \
         [math.copysign(1, x[4]) for x in expected if isinstance(x[4], float)]
+
+
+def test_strings_decode_on_access_and_follow_take():
+    path = REAL_MOOS[0]
+    texts = [r.value for r in iter_records(path) if isinstance(r.value, str)]
+    cols = read_columns(path)
+    strings = cols.strings
+    assert len(strings) == len(texts) > 1000 and list(strings) == texts and strings == texts
+    assert (strings[0], strings[-1], strings[np.int64(7)]) == (texts[0], texts[-1], texts[7])
+    part = strings[5:12]
+    assert list(part) == texts[5:12] and part != texts[5:13]
+    assert list(strings[np.array([9, 2, 2])]) == [texts[9], texts[2], texts[2]]
+    ordered = cols.sorted_by_time()
+    by_row = dict(zip(cols.string_rows.tolist(), texts))
+    order = np.argsort(cols.time, kind="stable")
+    assert list(ordered.strings) == [by_row[i] for i in order.tolist() if i in by_row]
+
+
+def test_names_are_numbered_in_first_seen_order():
+    path = REAL_MOOS[0]
+    records = list(iter_records(path))
+    for chunk in (4096, 1 << 20):
+        cols = read_columns(path, chunk_bytes=chunk)
+        assert cols.var_names == list(dict.fromkeys(r.var for r in records))
+        assert cols.src_names == list(dict.fromkeys(r.src for r in records))
+        assert cols.aux_names == list(dict.fromkeys(r.src_aux for r in records))
+        assert "" in cols.aux_names and any(":" in a for a in cols.aux_names)  # helm <iteration>:<behaviour>
+
+
+def test_many_names_evicting_each_other_keep_their_codes(tmp_path):
+    # more distinct names than the reader's lookup table holds, seen twice, far apart
+    names = ["V%05d_%s" % (i, "x" * (i % 30)) for i in range(20000)]
+    body = "".join(format_line(float(i), names[i % len(names)], "app:%d" % (i % 997), float(i % 13))
+                   for i in range(2 * len(names)))
+    slow, fast, _, _, cols = both(write(tmp_path, body), chunk_bytes=1 << 16)
+    assert values_of(slow) == values_of(fast)
+    assert len(cols.var_names) == len(names) and len(cols.aux_names) == 997
+
+
+@pytest.mark.parametrize("token", ["5.", ".5", "-.5", "+.5", ".", "-", "+", "-.", "+-1", "1-", "0.0.",
+                                   "1234567890123456", "9007199254740993", "123456789012345.6",
+                                   "0000000000000001", "-999999999999999", "12345678901234567"])
+def test_number_like_tokens_follow_MI_rule(tmp_path, token):
+    body = "".join(format_line(1.0 + i, "X", "app", text) for i, text in enumerate((token, token + " tail")))
+    slow, fast, _, _, cols = both(write(tmp_path, body))
+    assert values_of(slow) == values_of(fast)
+    assert isinstance(slow[1].value, str)
+    if isinstance(slow[0].value, float):
+        assert slow[0].value == float(token) and cols.is_double.tolist() == [True, False]
