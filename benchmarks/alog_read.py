@@ -3,17 +3,20 @@
 Writes a synthetic pLogger alog (default 200 MB) in a temp dir with the mix a vehicle log has:
 NAV_* doubles from uSimMarineV22, DESIRED_* from the helm with ``pHelmIvP:<iter>:<bhv>``
 sources, NODE_REPORT_LOCAL strings with commas, helm BHV_IPF blobs, APPCAST with spaces, and
-some duplicated, out-of-order lines as wildcard logging makes them. Then it reads it three ways
+some duplicated, out-of-order lines as wildcard logging makes them. Then it reads it these ways
 and prints MB/s and lines/s for each, with ratios against the baseline measured in this run:
 
 * baseline: a naive per-line Python loop into the same typed columns;
 * iter_records: our streaming record reader (one ALogRecord per line);
-* read_columns: our chunked findall + numpy reader.
+* read_columns: our numpy chunk reader (string values left as byte ranges until asked for);
+* + all strings: read_columns, then every string value decoded (what the baseline builds);
+* --compare FILE: another version of ``alog_columns.py`` (e.g. a copy of the previous one).
 
 Goal: read_columns >= 80 MB/s, the speed of MOOS-IvP's C++ alogscan on this machine.
-Run: ``.venv/bin/python benchmarks/alog_read.py [--mb 200]``.
+Run: ``.venv/bin/python benchmarks/alog_read.py [--mb 200] [--compare OLD_alog_columns.py]``.
 """
 import argparse
+import importlib.util
 import os
 import random
 import tempfile
@@ -107,6 +110,18 @@ def count_records(path: str) -> int:
     return sum(1 for _ in iter_records(path))
 
 
+def with_strings(path: str) -> int:
+    return len(list(read_columns(path).strings))
+
+
+def other_reader(module_file: str) -> Callable[[str], object]:
+    """``read_columns`` of another copy of alog_columns.py (imported inside our package)."""
+    spec = importlib.util.spec_from_file_location("moos_missions.moos._compared_alog_columns", module_file)
+    module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+    spec.loader.exec_module(module)  # type: ignore[union-attr]
+    return module.read_columns
+
+
 def measure(label: str, fn: Callable[[str], object], path: str, size: int, lines: int,
             base: float) -> float:
     """Run once; print wall-clock MB/s and lines/s, and CPU MB/s (the machine is shared)."""
@@ -123,6 +138,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mb", type=float, default=200.0, help="size of the generated alog (MB)")
     parser.add_argument("--alog", help="measure this (plain) alog instead of a generated one")
+    parser.add_argument("--compare", metavar="FILE", help="also measure this copy of alog_columns.py")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         path = args.alog or os.path.join(tmp, "bench.alog")
@@ -131,7 +147,10 @@ def main() -> None:
         print(f"alog: {size / 1e6:.0f} MB, {lines:,} lines, {size / lines:.0f} bytes/line")
         base = measure("baseline", naive_columns, path, size, lines, 0.0)
         measure("iter_records", count_records, path, size, lines, base)
+        if args.compare:
+            measure("compared", other_reader(args.compare), path, size, lines, base)
         fast = measure("read_columns", read_columns, path, size, lines, base)
+        measure("+ all strings", with_strings, path, size, lines, base)
         goal = size / 80e6
         print(f"goal 80 MB/s: {'met' if fast <= goal else 'NOT met'} ({size / fast / 1e6:.0f} MB/s)")
 

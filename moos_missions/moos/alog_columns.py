@@ -175,12 +175,22 @@ _WORD_KEYS = np.array([0x9E3779B97F4A7C15, 0xBF58476D1CE4E5B9, 0x94D049BB133111E
                        0xA0761D6478BD642F, 0xE7037ED1A0B428DB, 0x8EBC6AF09C88C6E3, 0x589965CC75374CC3],
                       dtype=np.uint64)
 _SLOT_BITS = 14
+_WARM_UP = 1024  # rows whose tokens fill a cold table before the rest is looked up again
 
 
 def _token_words(words: np.ndarray, start: np.ndarray, length: np.ndarray) -> List[np.ndarray]:
     """Each token's bytes as NUL-padded 8-byte words: a list of columns, as many as the longest needs."""
     count = max(1, (int(length.max()) + 7) // 8) if len(length) else 1
-    return [words[start + 8 * j] & _KEEP[j][length] for j in range(count)]
+    columns = [words[start] & _KEEP[0][length]]
+    for j in range(1, count):
+        longer = np.flatnonzero(length > 8 * j)
+        if 2 * len(longer) > len(length):
+            columns.append(words[start + 8 * j] & _KEEP[j][length])
+        else:  # a few long names: gather only their words
+            column = np.zeros(len(length), dtype=np.uint64)
+            column[longer] = words[start[longer] + 8 * j] & _KEEP[j][length[longer]]
+            columns.append(column)
+    return columns
 
 
 class _Codes:
@@ -209,14 +219,23 @@ class _Codes:
         for j in range(1, len(columns)):
             digest += columns[j] * _WORD_KEYS[j]
         slot = (digest >> _U64(64 - _SLOT_BITS)).astype(np.intp)
+        code, miss = self._lookup(columns, slot, length)
+        if len(miss) > _WARM_UP:  # a cold table (the first chunk): fill it from a few rows, look again
+            head, miss = miss[:_WARM_UP], miss[_WARM_UP:]
+            code[head] = self._encode_misses([c[head] for c in columns], digest[head], slot[head], length[head])
+            code[miss], still = self._lookup([c[miss] for c in columns], slot[miss], length[miss])
+            miss = miss[still]
+        if len(miss):
+            code[miss] = self._encode_misses([c[miss] for c in columns], digest[miss], slot[miss], length[miss])
+        return code
+
+    def _lookup(self, columns: List[np.ndarray], slot: np.ndarray, length: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """The codes the table holds for these tokens, and the rows it does not hold."""
         code = self._code[slot]
         hit = self._length[slot] == length
         for j, column in enumerate(columns):
             hit &= self._words[j][slot] == column
-        miss = np.flatnonzero(~hit)
-        if len(miss):
-            code[miss] = self._encode_misses([c[miss] for c in columns], digest[miss], slot[miss], length[miss])
-        return code
+        return code, np.flatnonzero(~hit)
 
     def _encode_misses(self, columns: List[np.ndarray], digest: np.ndarray, slot: np.ndarray,
                        length: np.ndarray) -> np.ndarray:
@@ -396,10 +415,11 @@ def _parse_chunk(chunk: bytearray, first_line: int, match, codes: _Coders,  # no
         fast = _fill_fast(out, buf, _words_of(chunk), starts, ends, low[~newline], codes, texts)
     slow = np.flatnonzero(~fast)
     if len(slow):
+        after_fast = [len(coder.index) for coder, _ in coders]
         texts.append(_fill_slow(out, chunk, starts[slow].tolist(), ends[slow].tolist(), slow.tolist(),
                                 first_line, match, codes, found))
-        if fast.any():  # the regex lines were coded last
-            for (coder, column), count in zip(coders, before):
+        for (coder, column), count, fast_count in zip(coders, before, after_fast):
+            if fast_count < len(coder.index) and fast.any():  # the regex lines brought names, coded last
                 coder.first_seen(count, column, out.valid)
     if len(texts) == 1:
         _, out.text_start, out.text_stop = texts[0]
