@@ -101,8 +101,10 @@ class AsyncClient:
         self.dropped_inbox = 0  # oldest unread mail discarded because the inbox overflowed
         self.dropped_outbox = 0  # queued mail that never left because the link went down
         self._lock = threading.Lock()
-        self._work = threading.Condition(self._lock)  # outbox has work / room / link went down
-        self._outbox: Deque[MOOSMsg] = collections.deque()
+        # outbox became non-empty / has room / link went down; posters take the bare lock and
+        # signal only the empty -> non-empty step, so a burst of posts wakes the writer once
+        self._work = threading.Condition(self._lock)
+        self._outbox: Deque[bytes] = collections.deque()  # encoded messages, in posting order
         self._inbox: Deque[MOOSMsg] = collections.deque()
         self._routes: Dict[str, Set[str]] = {}
         self._queues: Dict[str, ActiveQueue] = {}
@@ -201,29 +203,35 @@ class AsyncClient:
     # ---- posting ---------------------------------------------------------------------------
 
     def post(self, msg: MOOSMsg, count_id: bool = True) -> bool:
-        """Stamp and queue a message for the writer (the client's Post).
+        """Stamp, encode and queue a message for the writer (the client's Post).
 
         Sets ``src`` to our name, the next id (unless ``count_id`` is False, as for server
         requests) and MOOSTime when ``time`` is -1. False while not connected, and when the outbox
         stays full: at once under the "reject" policy, after ``outbox_block_timeout`` s under
         "block". A message is either queued or the caller is told; it is never dropped silently.
+        Encoding here, on the caller's thread, leaves the writer only a join per packet; a
+        message that cannot be encoded raises here, before anything is queued.
         """
-        with self._work:
+        outbox = self._outbox
+        with self._lock:
             if not self._connected.is_set():
                 return False
-            if len(self._outbox) >= self.outbox_limit:
+            if len(outbox) >= self.outbox_limit:
                 if self.outbox_policy == "block" and threading.current_thread() is not self._writer:
                     self._work.wait_for(self._outbox_has_room, self.outbox_block_timeout)
-                if len(self._outbox) >= self.outbox_limit or not self._connected.is_set():
+                if len(outbox) >= self.outbox_limit or not self._connected.is_set():
                     return False
             msg.src = self.name
-            if count_id:
-                msg.id = self._next_id
-                self._next_id += 1
             if msg.time == -1.0:
                 msg.time = moostime.moos_time()
-            self._outbox.append(msg)
-            self._work.notify_all()
+            if count_id:
+                msg.id = self._next_id
+            data = codec.encode_message(msg)
+            if count_id:
+                self._next_id += 1
+            outbox.append(data)
+            if len(outbox) == 1:
+                self._work.notify()  # only the writer waits for work
         return True
 
     def _outbox_has_room(self) -> bool:
@@ -405,23 +413,27 @@ class AsyncClient:
 
     def _write_loop(self, sock: socket.socket) -> None:
         last_timing = -float("inf")
+        outbox = self._outbox
         while True:
             with self._work:
-                if not self._outbox and not self._stop.is_set() and not self._link_down.is_set():
+                if not outbox and not self._stop.is_set() and not self._link_down.is_set():
                     self._work.wait(WRITER_IDLE_WAIT)
                 if self._link_down.is_set() or (self._stop.is_set() and not self._nice_close):
                     return
-                batch = list(self._outbox)
-                self._outbox.clear()
-                self._work.notify_all()  # room for blocked posters
+                full = len(outbox) >= self.outbox_limit
+                batch = list(outbox)
+                outbox.clear()
+                if full:
+                    self._work.notify_all()  # room for blocked posters
             stopping = self._stop.is_set()
             now = _time.monotonic()
             if now - last_timing > TIMING_PERIOD and not stopping:
-                batch.insert(0, MOOSMsg(codec.TIMING, codec.DOUBLE, key=codec.TIMING_KEY,
-                                        double=0.0, time=moostime.local_time()))
+                batch.insert(0, codec.encode_message(MOOSMsg(
+                    codec.TIMING, codec.DOUBLE, key=codec.TIMING_KEY, double=0.0,
+                    time=moostime.local_time())))
                 last_timing = now
             if batch:
-                packet = codec.encode_packet(batch)
+                packet = codec.encode_packet_from_encoded(batch)
                 sock.sendall(packet)
                 self.bytes_sent += len(packet)
                 self.messages_sent += len(batch)
@@ -501,11 +513,12 @@ class AsyncClient:
         mail = [m for m in msgs if m.msg_type not in (codec.TIMING, codec.NULL)]
         if not mail:
             return
-        replies = [m for m in mail if m.id == codec.SERVER_REQUEST_ID]
         waiting = self._request_replies
-        if replies and waiting is not None:
-            waiting.put(replies)
-            mail = [m for m in mail if m.id != codec.SERVER_REQUEST_ID]
+        if waiting is not None:
+            replies = [m for m in mail if m.id == codec.SERVER_REQUEST_ID]
+            if replies:
+                waiting.put(replies)
+                mail = [m for m in mail if m.id != codec.SERVER_REQUEST_ID]
         with self._lock:
             unread = len(self._inbox)
             if not self._routes:

@@ -8,7 +8,7 @@ allocation or a crash. The error keeps whatever was decoded before the fault, so
 lost with the bad.
 """
 import struct
-from typing import List, Optional, Sequence, Union
+from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 BANNER = b"ELKS CAN'T DANCE 2/8/10".ljust(32, b"\0")
 HEADER_SIZE = 9
@@ -116,6 +116,15 @@ class MOOSMsg:
 
 _CHAR_BYTES = {chr(i): bytes([i]) for i in range(256)}
 
+# Encoded and decoded heads (type chars and the four strings) are cached: a stream repeats the same
+# few (source, aux, community, key) over and over. Bounded in entries and in head size, so that
+# hostile names cannot grow the caches past ~2 MB.
+_HEAD_CACHE_ENTRIES = 4096
+_HEAD_CACHE_BYTES = 256
+_SIZE_ID = struct.Struct("<ii")
+_encode_heads: Dict[tuple, tuple] = {}
+_decode_heads: Dict[bytes, tuple] = {}
+
 
 def _char(value: str, field: str) -> bytes:
     raw = _CHAR_BYTES.get(value) if isinstance(value, str) else None
@@ -124,36 +133,48 @@ def _char(value: str, field: str) -> bytes:
     return raw
 
 
+def _encode_head(ident: tuple) -> tuple:
+    """(Struct packing size, id, head, 3 doubles and the value length; head; fixed size) for
+    ``ident`` = (msg_type, data_type, src, src_aux, community, key), checked and cached."""
+    msg_type, data_type, *names = ident
+    parts = [_char(msg_type, "msg_type"), _char(data_type, "data_type")]
+    for name in names:
+        raw = name.encode("utf-8", "surrogateescape")
+        parts += (_INT.pack(len(raw)), raw)
+    head = b"".join(parts)
+    entry = (struct.Struct(f"<ii{len(head)}sdddi"), head, MESSAGE_OVERHEAD - 18 + len(head))
+    if len(head) <= _HEAD_CACHE_BYTES:
+        if len(_encode_heads) >= _HEAD_CACHE_ENTRIES:
+            _encode_heads.clear()
+        _encode_heads[ident] = entry
+    return entry
+
+
 def encode_message(msg: MOOSMsg) -> bytes:
     """Serialise one message exactly as CMOOSMsg::Serialize does."""
-    src = msg.src.encode("utf-8", "surrogateescape")
-    aux = msg.src_aux.encode("utf-8", "surrogateescape")
-    com = msg.community.encode("utf-8", "surrogateescape")
-    key = msg.key.encode("utf-8", "surrogateescape")
+    ident = (msg.msg_type, msg.data_type, msg.src, msg.src_aux, msg.community, msg.key)
+    packer, head, fixed = _encode_heads.get(ident) or _encode_head(ident)
     value = msg.string
-    size = MESSAGE_OVERHEAD + len(src) + len(aux) + len(com) + len(key) + len(value)
-    mt = _CHAR_BYTES.get(msg.msg_type) or _char(msg.msg_type, "msg_type")
-    dt = _CHAR_BYTES.get(msg.data_type) or _char(msg.data_type, "data_type")
-    return b"".join((
-        _MSG_HEAD.pack(size, msg.id, mt, dt, len(src)),
-        src, _INT.pack(len(aux)), aux, _INT.pack(len(com)), com, _INT.pack(len(key)), key,
-        _TAIL.pack(msg.time, msg.double, msg.double2, len(value)), value,
-    ))
+    n = len(value)
+    return packer.pack(fixed + n, msg.id, head, msg.time, msg.double, msg.double2, n) + value
+
+
+def encode_packet_from_encoded(parts: Sequence[bytes]) -> bytes:
+    """Frame already-encoded messages into one packet; none is refused (no peer may send one)."""
+    if not parts:
+        raise ProtocolError("refusing to encode an empty packet")
+    body = b"".join(parts)
+    return _PKT_HEADER.pack(HEADER_SIZE + len(body), len(parts), 0) + body
 
 
 def encode_packet(msgs: Sequence[MOOSMsg]) -> bytes:
     """Frame messages into one packet. An empty packet is refused: no MOOS peer may send one (§2.2)."""
-    if not msgs:
-        raise ProtocolError("refusing to encode an empty packet")
-    body = b"".join(encode_message(m) for m in msgs)
-    return _PKT_HEADER.pack(HEADER_SIZE + len(body), len(msgs), 0) + body
+    return encode_packet_from_encoded([encode_message(m) for m in msgs])
 
 
 def _decode_message(buf: bytes, pos: int, end: int) -> tuple:
-    """Decode the message at ``pos`` of ``buf`` (bytes); return it and the offset after it.
-
-    Written out flat, without helper calls: this is the hot path of every reader.
-    """
+    """Decode the message at ``pos`` of ``buf`` (bytes), checking every length; return it, the
+    offset after it and the length of its head, whose fields are cached for the fast path."""
     if pos + MESSAGE_OVERHEAD > end:
         raise ProtocolError(f"message at byte {pos} truncated: {end - pos} bytes left, need at least "
                             f"{MESSAGE_OVERHEAD}")
@@ -189,41 +210,72 @@ def _decode_message(buf: bytes, pos: int, end: int) -> tuple:
     if p + 28 > stop:
         raise ProtocolError(f"message at byte {pos} truncated in its doubles")
     t, d, d2, n = _TAIL.unpack_from(buf, p)
-    p += 28
-    if n < 0 or p + n != stop:
+    if n < 0 or p + 28 + n != stop:
         raise ProtocolError(f"string value length {n} does not fit the declared message length "
                             f"{size} at byte {pos}")
+    fields = (chr(msg_type[0]), chr(data_type[0]), src.decode("utf-8", "surrogateescape"),
+              aux.decode("utf-8", "surrogateescape"), com.decode("utf-8", "surrogateescape"),
+              key.decode("utf-8", "surrogateescape"))
+    head_len = p - pos - 8
+    if head_len <= _HEAD_CACHE_BYTES:
+        if len(_decode_heads) >= _HEAD_CACHE_ENTRIES:
+            _decode_heads.clear()
+        _decode_heads[buf[pos + 8:p]] = fields
     msg = _new_msg(MOOSMsg)
-    msg.msg_type = chr(msg_type[0])
-    msg.data_type = chr(data_type[0])
+    msg.msg_type, msg.data_type, msg.src, msg.src_aux, msg.community, msg.key = fields
     msg.id = msg_id
-    msg.src = src.decode("utf-8", "surrogateescape")
-    msg.src_aux = aux.decode("utf-8", "surrogateescape")
-    msg.community = com.decode("utf-8", "surrogateescape")
-    msg.key = key.decode("utf-8", "surrogateescape")
     msg.time = t
     msg.double = d
     msg.double2 = d2
-    msg.string = buf[p:stop]
-    return msg, stop
+    msg.string = buf[p + 28:stop]
+    return msg, stop, head_len
 
 
-def _decode_body(buf: bytes, start: int, end: int) -> List[MOOSMsg]:
-    """Decode the packet occupying ``buf[start:end]`` whose header length was already checked."""
+def _decode_body(buf: bytes, start: int, end: int,
+                 head_len: int = -1) -> Tuple[List[MOOSMsg], int]:
+    """Decode the packet occupying ``buf[start:end]`` whose header length was already checked;
+    return its messages and the head length of the last one, the hint for the next packet.
+
+    The hot path of every reader. Fast path: when the ``head_len`` bytes where a head would stand
+    (the previous message's length) are a head already decoded, only size, id and the tail are
+    unpacked. Those bytes parse exactly as they did the first time, so every check of the strict
+    path still holds as long as the tail fits; anything else goes the strict way.
+    """
     _, count, _ = _PKT_HEADER.unpack_from(buf, start)
     if count < 0:
         raise ProtocolError(f"packet declares {count} messages")
     msgs: List[MOOSMsg] = []
+    append = msgs.append
+    heads = _decode_heads
     pos = start + HEADER_SIZE
     try:
         for _ in range(count):
-            msg, pos = _decode_message(buf, pos, end)
-            msgs.append(msg)
+            if head_len >= 0 and pos + MESSAGE_OVERHEAD <= end:
+                size, msg_id = _SIZE_ID.unpack_from(buf, pos)
+                stop = pos + size
+                p = pos + 8 + head_len
+                fields = heads.get(buf[pos + 8:p]) if p + 28 <= stop <= end else None
+                if fields is not None:
+                    t, d, d2, n = _TAIL.unpack_from(buf, p)
+                    if n >= 0 and p + 28 + n == stop:
+                        msg = _new_msg(MOOSMsg)
+                        msg.msg_type, msg.data_type, msg.src, msg.src_aux, msg.community, \
+                            msg.key = fields
+                        msg.id = msg_id
+                        msg.time = t
+                        msg.double = d
+                        msg.double2 = d2
+                        msg.string = buf[p + 28:stop]
+                        append(msg)
+                        pos = stop
+                        continue
+            msg, pos, head_len = _decode_message(buf, pos, end)
+            append(msg)
     except ProtocolError as exc:
         raise ProtocolError(f"message {len(msgs) + 1} of {count}: {exc.reason}", msgs) from None
     if pos != end:
         raise ProtocolError(f"{end - pos} stray bytes after the {count} messages of the packet", msgs)
-    return msgs
+    return msgs, head_len
 
 
 def _check_length(length: int, max_packet: int) -> None:
@@ -237,11 +289,12 @@ def decode_packet(buf: bytes, max_packet: int = DEFAULT_MAX_PACKET) -> List[MOOS
     """Decode exactly one whole packet; every length must agree with the bytes present."""
     if len(buf) < HEADER_SIZE:
         raise ProtocolError(f"packet truncated: {len(buf)} bytes, header needs {HEADER_SIZE}")
+    buf = bytes(buf)  # a bytearray would give bytearray values and unhashable head keys
     (length,) = _INT.unpack_from(buf, 0)
     _check_length(length, max_packet)
     if length != len(buf):
         raise ProtocolError(f"packet declares {length} bytes but {len(buf)} were given")
-    return _decode_body(buf, 0, length)
+    return _decode_body(buf, 0, length)[0]
 
 
 class PacketReader:
@@ -256,6 +309,7 @@ class PacketReader:
         self.max_packet = max_packet
         self._buf = bytearray()
         self._broken: Optional[str] = None
+        self._head_len = -1  # a stream repeats its heads: the last one's length is the hint
 
     @property
     def broken(self) -> Optional[str]:
@@ -286,7 +340,9 @@ class PacketReader:
                 if len(buf) - pos < length:
                     break
                 start, pos = pos, pos + length
-                packets.append(_decode_body(bytes(buf[start:pos]), 0, length))
+                msgs, self._head_len = _decode_body(bytes(buf[start:pos]), 0, length,
+                                                    self._head_len)
+                packets.append(msgs)
         except ProtocolError as exc:
             exc.packets = packets
             raise

@@ -7,14 +7,13 @@ message bytes: a NOTIFY is encoded once however many clients receive it, and a d
 """
 import logging
 import socket
-import struct
 import time
-from typing import Dict, List, Optional, Sequence, Tuple, Union
+from typing import Dict, List, Optional, Tuple, Union
 
 from . import db_vars, moostime
 from .codec import (ASYNC_KEY, DOUBLE, NOTIFY, NULL, POISON, REGISTER, SERVER_REQUEST, STRING,
                     TIMING, UNREGISTER, WELCOME, WILDCARD_REGISTER, WILDCARD_UNREGISTER, MOOSMsg,
-                    encode_message)
+                    encode_message, encode_packet, encode_packet_from_encoded)
 from .wildcard import wildcard_match
 
 log = logging.getLogger(__name__)
@@ -23,41 +22,6 @@ NOT_SET = "~"  # data type of a variable registered for but never written
 REFRESH_PERIOD = 2.0  # DB_* variables are re-posted at most this often (DB seconds)
 DEFAULT_COMMUNITY = "#1"
 PUSH_PACKET_MAX = 1024  # messages per pushed packet
-_PACKET_HEADER = struct.Struct("<iiB")
-
-
-def frame(parts: Sequence[bytes]) -> bytes:
-    """Frame already-encoded messages into one packet (never called with none: §2.2)."""
-    return _PACKET_HEADER.pack(9 + sum(map(len, parts)), len(parts), 0) + b"".join(parts)
-
-
-class _ForwardEncoder:
-    """Encodes mail for delivery from a cached head per (type, source, aux, community, key).
-
-    A variable is usually written by one source with one aux text, so everything but the size,
-    id, three doubles and the value is the same from one write to the next; only those are packed.
-    The head is cut from the codec's own encoding, so the layout stays the codec's.
-    """
-
-    _SIZE_ID = struct.Struct("<ii")
-    _TAIL = struct.Struct("<dddi")  # time, double, double2, len(string): the last fixed fields
-    _MAX_HEADS = 4096
-
-    def __init__(self) -> None:
-        self._heads: Dict[tuple, Tuple[bytes, int]] = {}
-
-    def encode(self, msg: MOOSMsg) -> bytes:
-        ident = (msg.msg_type, msg.data_type, msg.src, msg.src_aux, msg.community, msg.key)
-        head = self._heads.get(ident)
-        if head is None:
-            if len(self._heads) >= self._MAX_HEADS:
-                self._heads.clear()
-            empty = encode_message(MOOSMsg(msg.msg_type, msg.data_type, msg.key, src=msg.src,
-                                           src_aux=msg.src_aux, community=msg.community))
-            head = self._heads[ident] = (empty[8:-self._TAIL.size], len(empty))
-        value = msg.string
-        return b"".join((self._SIZE_ID.pack(head[1] + len(value), msg.id), head[0],
-                         self._TAIL.pack(msg.time, msg.double, msg.double2, len(value)), value))
 
 
 class _Variable:
@@ -136,7 +100,6 @@ class DBEngine:
         self._vars: Dict[str, _Variable] = {}
         self._clients: Dict[str, _Client] = {}  # in connection order
         self._filters: Dict[str, Dict[Tuple[str, str], float]] = {}  # src -> (app, var) -> interval
-        self._encoder = _ForwardEncoder()
         wall = time.time()
         for key in db_vars.DOUBLE_VARIABLES + db_vars.STRING_VARIABLES:
             self._vars[key] = _Variable(key, wall, DOUBLE if key in db_vars.DOUBLE_VARIABLES
@@ -155,8 +118,8 @@ class DBEngine:
 
     def poison(self, reason: str) -> bytes:
         """A Poison packet (§1.5) carrying ``reason``."""
-        return frame([encode_message(MOOSMsg(POISON, STRING, "", string=_raw(reason),
-                                             time=self.local_time()))])
+        return encode_packet([MOOSMsg(POISON, STRING, "", string=_raw(reason),
+                                      time=self.local_time())])
 
     def connect(self, name: str, is_async: bool, client_time: float) -> Tuple[bool, bytes]:
         """Admit a handshaken client: (True, Welcome packet), or (False, Poison) on a name clash."""
@@ -167,7 +130,7 @@ class DBEngine:
                           time=now, src_aux=f"hostname={self.hostname}", community=self.community)
         self._clients[name] = _Client(name, is_async)
         self._post_self(db_vars.DB_EVENT, f"connected={name}", now)
-        return True, frame([encode_message(welcome)])
+        return True, encode_packet([welcome])
 
     def disconnect(self, name: str) -> None:
         """Forget a client's subscriptions, wildcard filters and held mail (§1.8)."""
@@ -221,7 +184,7 @@ class DBEngine:
             reply.extend(client.mail)
             client.mail = []
         reply.extend(answers)
-        return (frame(reply) if reply else None), notified
+        return (encode_packet_from_encoded(reply) if reply else None), notified
 
     def take_async_mail(self) -> List[Tuple[str, bytes]]:
         """Every async client's held mail as packets: what a NOTIFY anywhere triggers.
@@ -235,7 +198,8 @@ class DBEngine:
                 mail = client.mail
                 client.mail = []
                 for start in range(0, len(mail), PUSH_PACKET_MAX):
-                    pushes.append((client.name, frame(mail[start:start + PUSH_PACKET_MAX])))
+                    pushes.append((client.name, encode_packet_from_encoded(
+                        mail[start:start + PUSH_PACKET_MAX])))
         return pushes
 
     # ---- message kinds -----------------------------------------------------------------------
@@ -256,7 +220,7 @@ class DBEngine:
             return
         if not msg.community:
             msg.community = self.community
-        data = self._encoder.encode(msg)
+        data = encode_message(msg)  # once, for every subscriber
         var.current = msg
         var.writes += 1
         var.writers.add(msg.src)

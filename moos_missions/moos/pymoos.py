@@ -221,7 +221,7 @@ class comms:  # noqa: N801 - pymoos' name
     # ---- mail ------------------------------------------------------------------------------
 
     def fetch(self) -> moos_msg_list:
-        return moos_msg_list(moos_msg(m) for m in self._client.fetch())
+        return moos_msg_list(map(moos_msg, self._client.fetch()))
 
     def notify(self, name: str, value: object, aux_src: object = _UNSET,
                time: object = _UNSET) -> bool:
@@ -237,30 +237,29 @@ class comms:  # noqa: N801 - pymoos' name
             aux_src, stamp = _UNSET, aux_src
         else:
             raise TypeError("notify(): aux_src must be a str")
-        if not _is_number(stamp):
+        if type(stamp) is not float and not _is_number(stamp):  # the ABC check is slow
             raise TypeError(f"notify(): time must be a number, not {type(stamp).__name__}")
-        aux_src = "" if aux_src is _UNSET else aux_src
+        aux = "" if aux_src is _UNSET else str(aux_src)
         if value is None:
             raise RuntimeError("basic_string: construction from null is not valid")
+        # positional: the hot path of every publisher
         if isinstance(value, (str, bytes, bytearray)):
-            msg = MOOSMsg(codec.NOTIFY, codec.STRING, key=name, string=value)
+            msg = MOOSMsg(codec.NOTIFY, codec.STRING, name, -1.0, value, float(stamp), -1.0, -1,
+                          "", aux)
         elif isinstance(value, (float, int)) or _is_number(value):
-            msg = MOOSMsg(codec.NOTIFY, codec.DOUBLE, key=name, double=float(value))
+            msg = MOOSMsg(codec.NOTIFY, codec.DOUBLE, name, float(value), b"", float(stamp), -1.0,
+                          -1, "", aux)
         else:
             raise TypeError(f"notify(): value must be str, bytes or a number, not "
                             f"{type(value).__name__}")
-        return self._post_notify(msg, str(aux_src), stamp)
+        self._client.published.add(name)
+        return self._client.post(msg)
 
     def notify_binary(self, name: str, binary_data: object, time: float = -1) -> bool:
         """Publish bytes as type B; every byte is kept."""
-        msg = MOOSMsg(codec.NOTIFY, codec.BINARY, key=name, string=binary_data)
-        return self._post_notify(msg, "", time)
-
-    def _post_notify(self, msg: MOOSMsg, aux_src: str, time: object) -> bool:
-        msg.src_aux = aux_src
-        msg.time = float(time)
-        self._client.published.add(msg.key)
-        return self._client.post(msg)
+        self._client.published.add(name)
+        return self._client.post(MOOSMsg(codec.NOTIFY, codec.BINARY, key=name,
+                                         string=binary_data, time=float(time)))
 
     def register(self, *args: object, **kwargs: object) -> bool:
         """``register(name, interval=0)`` or ``register(var_pattern, app_pattern, interval)``."""

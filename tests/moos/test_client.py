@@ -325,3 +325,37 @@ def test_mail_survives_a_lost_link_and_the_client_reconnects(db):
     finally:
         sub.close()
         pub.close()
+
+
+def test_a_message_that_cannot_be_encoded_is_refused_at_post(peer_client):
+    peer, client = peer_client()
+    assert client.wait_until_connected(2.0)
+    with pytest.raises(codec.ProtocolError, match="msg_type"):
+        client.post(MOOSMsg("NN", "D", key="BAD"))
+    assert client.unsent == 0
+    assert client.post(MOOSMsg("N", "D", key="GOOD", double=1.0))  # the writer lives on
+    packets = peer.read_until(lambda p: any(m.key == "GOOD" for m in p))
+    assert [m.id for p in packets for m in p if m.key == "GOOD"] == [0]
+
+
+def test_posts_from_many_threads_all_arrive_in_id_order(peer_client):
+    peer, client = peer_client()
+    assert client.wait_until_connected(2.0)
+    client.outbox_policy, client.outbox_block_timeout = "block", 5.0
+
+    def publish(thread: int) -> None:
+        for i in range(500):
+            assert client.post(MOOSMsg("N", "D", key=f"T{thread}", double=float(i)))
+
+    threads = [threading.Thread(target=publish, args=(t,)) for t in range(4)]
+    for t in threads:
+        t.start()
+    packets = peer.read_until(lambda _: sum(m.key.startswith("T") for q in peer.packets
+                                            for m in q) >= 2000, timeout=10.0)
+    for t in threads:
+        t.join()
+    sent = [m for p in packets for m in p if m.key.startswith("T")]
+    assert [m.id for m in sent] == list(range(2000))
+    for thread in range(4):
+        assert [m.double for m in sent if m.key == f"T{thread}"] == [float(i) for i in range(500)]
+    assert client.unsent == 0

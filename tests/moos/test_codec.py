@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 
 from moos_missions.moos.codec import (
     BANNER, MOOSMsg, PacketReader, ProtocolError, decode_packet, encode_message, encode_packet,
+    encode_packet_from_encoded,
 )
 
 
@@ -208,3 +209,69 @@ def test_empty_packet_and_bad_type_chars_are_refused():
         encode_message(MOOSMsg("N", "€"))
     # a zero-message packet is well formed on read (the DB decides what to do with it)
     assert decode_packet(struct.pack("<iiB", 9, 0, 0)) == []
+
+
+def _strict_decode(pkt: bytes):
+    """Reference decode: every message through the strict parser, no cached heads."""
+    from moos_missions.moos import codec
+    (length, count, _), pos, msgs = struct.unpack_from("<iiB", pkt), 9, []
+    try:
+        for _ in range(count):
+            msg, pos, _ = codec._decode_message(pkt, pos, length)
+            msgs.append(msg)
+    except ProtocolError as exc:
+        return msgs, f"message {len(msgs) + 1} of {count}: {exc.reason}"
+    if pos != length:
+        return msgs, f"{length - pos} stray bytes after the {count} messages of the packet"
+    return msgs, None
+
+
+def _outcome(pkt: bytes):
+    try:
+        return decode_packet(pkt), None
+    except ProtocolError as exc:
+        return exc.messages, exc.reason
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(messages, min_size=1, max_size=3), st.integers(2, 6), st.data())
+def test_cached_heads_decode_as_the_strict_parser(distinct, repeats, data):
+    """A packet repeating a few heads (the fast path), then one byte changed anywhere: messages,
+    and errors with what was kept, are those of decoding every message the strict way."""
+    msgs = [distinct[i % len(distinct)] for i in range(repeats * len(distinct))]
+    pkt = bytearray(encode_packet(msgs))
+    assert _outcome(bytes(pkt)) == (msgs, None)
+    offset = data.draw(st.integers(9, len(pkt) - 1))
+    pkt[offset] = data.draw(st.integers(0, 255))
+    got, reason = _outcome(bytes(pkt))
+    want, want_reason = _strict_decode(bytes(pkt))
+    # compared as bytes: a changed byte in a double may make it a NaN, which equals nothing
+    assert ([encode_message(m) for m in got], reason) == ([encode_message(m) for m in want],
+                                                           want_reason)
+
+
+def test_a_wrong_tail_behind_a_cached_head_gives_the_strict_error():
+    msg = MOOSMsg("N", "S", key="NAV_X", string="abc", src="pub", community="c")
+    pkt = bytearray(encode_packet([msg, msg]))
+    struct.pack_into("<i", pkt, len(pkt) - 3 - 4, 2)  # the second value claims 2 bytes, not 3
+    with pytest.raises(ProtocolError, match="message 2 of 2: string value length 2") as info:
+        decode_packet(bytes(pkt))
+    assert info.value.messages == [msg]
+
+
+def test_framing_encoded_messages_is_encode_packet():
+    msgs = [MOOSMsg("N", "D", key="A", double=1.0), MOOSMsg("N", "S", key="B", string="x")]
+    assert encode_packet_from_encoded([encode_message(m) for m in msgs]) == encode_packet(msgs)
+    with pytest.raises(ProtocolError, match="empty"):
+        encode_packet_from_encoded([])
+
+
+def test_long_names_are_decoded_but_never_cached():
+    from moos_missions.moos import codec
+    before = len(codec._decode_heads)
+    long_key = "K" * 300
+    msgs = [MOOSMsg("N", "D", key=long_key + str(i), double=float(i)) for i in range(50)]
+    assert decode_packet(encode_packet(msgs)) == msgs
+    assert len(codec._decode_heads) <= before
+    assert all(len(head) <= 256 for head in codec._decode_heads)
+    assert len(codec._encode_heads) <= 4096 and len(codec._decode_heads) <= 4096
