@@ -22,7 +22,7 @@ CHUNK_BYTES = 8 << 20
 # widest variable and source the vectorised path takes (others go line by line)
 _VAR_W, _SRC_W = 48, 64
 _PAD = 64  # spaces around a chunk so that every 8-byte word read stays inside the buffer
-_SPACE, _DOT, _MINUS, _PLUS, _COLON = 32, 46, 45, 43, 58
+_SPACE, _DOT, _MINUS, _PLUS = 32, 46, 45, 43
 _BINARY_TAG = BINARY_OPEN.encode()
 _U64 = np.uint64
 
@@ -214,7 +214,10 @@ class _Codes:
 
     def encode(self, words: np.ndarray, start: np.ndarray, length: np.ndarray) -> np.ndarray:
         """Codes of the tokens ``buf[start:start + length]`` (at most 64 bytes, no NULs)."""
-        columns = _token_words(words, start, length)
+        return self.encode_columns(_token_words(words, start, length), length)
+
+    def encode_columns(self, columns: List[np.ndarray], length: np.ndarray) -> np.ndarray:
+        """Codes of tokens given as ``_token_words`` columns."""
         digest = columns[0] * _WORD_KEYS[0]
         for j in range(1, len(columns)):
             digest += columns[j] * _WORD_KEYS[j]
@@ -303,6 +306,8 @@ _BYTE_SUM = _U64(0x0101010101010101)  # w * this >> 56: the sum of w's bytes (if
 _LOW7, _HIGH1 = _U64(0x7F7F7F7F7F7F7F7F), _U64(0x8080808080808080)
 _ZEROS, _DOTS, _SPACES = _U64(0x3030303030303030), _U64(0x1E1E1E1E1E1E1E1E), _U64(0x2020202020202020)
 _ABOVE_9 = _U64(0x7676767676767676)
+_COLONS = _U64(0x3A3A3A3A3A3A3A3A)
+_BYTE_INDEX = _U64(0x0001020304050607)  # (1 << 8b) * this >> 56 == b
 # _INSIDE[lead]: 0xFF in each of a token's 16 columns from ``lead`` on, as two words
 _INSIDE = (np.arange(_NUM_W)[None, :] >= np.arange(_NUM_W + 1)[:, None]).astype(np.uint8) * np.uint8(255)
 _INSIDE_LO, _INSIDE_HI = _INSIDE.view(np.uint64)[:, 0].copy(), _INSIDE.view(np.uint64)[:, 1].copy()
@@ -465,7 +470,7 @@ def _fill_fast(out: _Chunk, buf: np.ndarray, words: np.ndarray, starts: np.ndarr
     out.double[rows[is_double]] = number[numeric]
     out.time[at] = time
     out.var[at] = codes.var.encode(words, tok[:, 2], tok[:, 3] - tok[:, 2])
-    out.src[at], out.aux[at] = _source_codes(buf, words, tok[:, 4], tok[:, 5], codes)
+    out.src[at], out.aux[at] = _source_codes(words, tok[:, 4], tok[:, 5], codes)
     out.is_double[at] = is_double
     out.chars[at] = line_end - value_start
     out.valid[at] = True
@@ -483,25 +488,34 @@ def _fill_fast(out: _Chunk, buf: np.ndarray, words: np.ndarray, starts: np.ndarr
     return fast
 
 
-def _source_codes(buf: np.ndarray, words: np.ndarray, start: np.ndarray, end: np.ndarray,
-                  codes: _Coders) -> Tuple[np.ndarray, np.ndarray]:
+def _source_codes(words: np.ndarray, start: np.ndarray, end: np.ndarray, codes: _Coders) -> Tuple[np.ndarray, np.ndarray]:
     """App and aux codes of ``app[:aux]`` source tokens, split at the first ':' (split_source's rule).
 
+    The first ':' is found in the token's words (SWAR), and the app is those words cut there.
     Apps are few; auxes are rarer but nearly all distinct (the helm's iteration number), so
     only the rows that have one are coded, plus the chunk's first row without one, which
     gives "" its code in first-seen order.
     """
-    colons = np.concatenate((np.flatnonzero(buf == _COLON), [len(buf)]))
-    colon = colons[np.searchsorted(colons, start)]
-    has_aux = colon < end
-    app = codes.src.encode(words, start, np.where(has_aux, colon, end) - start)
+    length = end - start
+    columns = _token_words(words, start, length)
+    app_length = length.copy()
+    for j in reversed(range(len(columns))):  # the first word with a ':' decides
+        z = columns[j] ^ _COLONS
+        colon = ~(((z & _LOW7) + _LOW7) | z) & _HIGH1
+        at = np.flatnonzero(colon)
+        if len(at):
+            lowest = colon[at] & (~colon[at] + _U64(1))
+            app_length[at] = 8 * j + (((lowest >> _U64(7)) * _BYTE_INDEX) >> _U64(56)).astype(np.int64)
+    has_aux = app_length < length
+    app_columns = [c & _KEEP[j][app_length] for j, c in enumerate(columns[:(int(app_length.max()) + 7) // 8 or 1])]
+    app = codes.src.encode_columns(app_columns, app_length)
     aux = np.zeros(len(start), dtype=np.int32)
     coded = np.flatnonzero(has_aux)
     if len(coded) < len(start):
         bare = int(np.argmin(has_aux))
         coded = np.insert(coded, np.searchsorted(coded, bare), bare)
     real = has_aux[coded]
-    aux_start = np.where(real, colon[coded] + 1, start[coded])
+    aux_start = np.where(real, start[coded] + app_length[coded] + 1, start[coded])
     aux[coded] = codes.aux.encode(words, aux_start, np.where(real, end[coded] - aux_start, 0))
     if len(coded) < len(start):
         aux[~has_aux] = codes.aux.index[b""]
