@@ -442,24 +442,24 @@ def _fill_fast(out: _Chunk, buf: np.ndarray, words: np.ndarray, starts: np.ndarr
     blank = buf <= _SPACE
     flips = np.flatnonzero(blank[1:] != blank[:-1]) + 1
     flips = np.concatenate((flips, np.full(9, len(buf))))
-    # tok: time start/end, var start/end, source start/end, value start, first value token end,
-    # the start of anything after it
-    tok = flips[np.searchsorted(flips, starts)[:, None] + np.arange(9)]
-    t_len, v_len, s_len = tok[:, 1] - tok[:, 0], tok[:, 3] - tok[:, 2], tok[:, 5] - tok[:, 4]
-    ok = (tok[:, 0] == starts) & (tok[:, 5] < ends) & (t_len <= _NUM_W) & (v_len <= _VAR_W) & (s_len <= _SRC_W)
+    # each line's first flips: time start/end, var start/end, source start/end, value start,
+    # first value token end, the start of anything after it
+    first_flip = np.searchsorted(flips, starts)
+    tok = [flips[first_flip + k] for k in range(9)]
+    ok = ((tok[0] == starts) & (tok[5] < ends) & (tok[1] - tok[0] <= _NUM_W) & (tok[3] - tok[2] <= _VAR_W)
+          & (tok[5] - tok[4] <= _SRC_W))
     ok[np.searchsorted(ends, control)] = False  # tabs, CRs, NULs: the regex's business
-    rows = np.arange(len(ends))
-    rows, tok, line_end = _keep(ok, rows, tok, ends)
-    is_time, time = _numbers(words, buf, tok[:, 0], tok[:, 1], plus=False)
-    is_time &= (buf[tok[:, 0]] != _MINUS) | ((buf[tok[:, 0] + 1] >= 48) & (buf[tok[:, 0] + 1] <= 57))
-    value_start = np.minimum(tok[:, 6], line_end)
-    value_end = np.minimum(tok[:, 7], line_end)
-    one_token = (tok[:, 8] > line_end) & (value_end > value_start)
+    rows, line_end, *tok = _keep(ok, np.arange(len(ends)), ends, *tok)
+    is_time, time = _numbers(words, buf, tok[0], tok[1], plus=False)
+    is_time &= (buf[tok[0]] != _MINUS) | ((buf[tok[0] + 1] >= 48) & (buf[tok[0] + 1] <= 57))
+    value_start = np.minimum(tok[6], line_end)
+    value_end = np.minimum(tok[7], line_end)
+    one_token = (tok[8] > line_end) & (value_end > value_start)
     first = buf[value_start]
     maybe = one_token & (((first >= 48) & (first <= 57)) | (first == _DOT) | (first == _MINUS) | (first == _PLUS))
     unsure = maybe & (value_end - value_start > _NUM_W)
-    rows, tok, line_end, time, value_start, value_end, maybe = _keep(
-        is_time & ~unsure, rows, tok, line_end, time, value_start, value_end, maybe)
+    rows, line_end, time, value_start, value_end, maybe, *tok = _keep(
+        is_time & ~unsure, rows, line_end, time, value_start, value_end, maybe, *tok[2:6])
     fast = np.zeros(len(ends), dtype=bool)
     if not len(rows):
         return fast
@@ -469,8 +469,9 @@ def _fill_fast(out: _Chunk, buf: np.ndarray, words: np.ndarray, starts: np.ndarr
     is_double[np.flatnonzero(maybe)[numeric]] = True
     out.double[rows[is_double]] = number[numeric]
     out.time[at] = time
-    out.var[at] = codes.var.encode(words, tok[:, 2], tok[:, 3] - tok[:, 2])
-    out.src[at], out.aux[at] = _source_codes(words, tok[:, 4], tok[:, 5], codes)
+    var_start, var_end, src_start, src_end = tok
+    out.var[at] = codes.var.encode(words, var_start, var_end - var_start)
+    out.src[at], out.aux[at] = _source_codes(words, src_start, src_end, codes)
     out.is_double[at] = is_double
     out.chars[at] = line_end - value_start
     out.valid[at] = True
