@@ -1,28 +1,34 @@
-"""MOOSDB throughput and notify-to-mail latency, on 127.0.0.1 only (issue 3, the DB figures).
+"""MOOS throughput and notify-to-mail latency through our MOOSDB, on 127.0.0.1 only (issue 3).
 
-The DB under test runs in its own process, as on a vehicle. Three kinds of client drive it:
+The DB runs in its own process, as on a vehicle; pymoos subscribers run in a third. Three layers are
+measured in the same run, so each is judged against the one below it:
 
-* ``relay``: the baseline, measured in the same run. A plain asyncio byte relay (no MOOS parsing)
-  between a raw publisher and a raw subscriber: the ceiling of Python asyncio on this loopback.
-* ``raw``: raw-socket clients sending pre-encoded packets and reading mail with numpy, so that the
-  DB itself is the bottleneck: what our MOOSDB can route.
-* ``pymoos``: our pymoos drop-in (``moos_missions.moos.pymoos``) on both ends: the full stack.
+* the floor: a plain asyncio byte relay (no MOOS parsing at all) between a raw publisher and a raw
+  subscriber, what Python asyncio moves on this loopback;
+* the DB alone (the baseline for the client): raw-socket clients send pre-encoded packets and read
+  mail with numpy, so that our MOOSDB is the bottleneck;
+* the full stack: our pymoos drop-in (``moos_missions.moos.pymoos``) at both ends. Every value is
+  a sequence number, so "lossless" means each one arrived exactly once and in order; latency is
+  the mail's MOOSTime stamp (set by ``notify``) against ``pymoos.time()`` at delivery (one host
+  clock, and no skew correction between clients on the DB's host).
 
-Scenarios (each bounded in count and seconds): one pair flat out (lossless messages/s), one pair paced
-at a fixed rate, and 10 pairs at 1 kHz each (p50/p99 latency from the publisher's own stamp, one
-clock). Anchors on the real C++ MOOSDB with real pymoos: ~150,000 msg/s for one paced pair; 10 pairs
-at 1 kHz p99 16 ms. Goals: >= 50,000 msg/s lossless and p99 < 16 ms for 10 pairs at 1 kHz.
+Scenarios, each bounded in count and seconds: one pair flat out (the publisher posts as fast as a
+blocking outbox takes it), one pair paced at ``--rate`` Hz, and 10 pairs at 1 kHz each. Anchors on
+the real C++ MOOSDB with real pymoos: ~150,000 msg/s lossless for one paced pair; 10 pairs at 1 kHz
+p99 16 ms. Goals: >= 50,000 msg/s lossless and p99 < 16 ms for 10 pairs at 1 kHz.
 
 Run: ``.venv/bin/python benchmarks/moos_throughput.py [--messages 200000] [--seconds 2]``
+(about 30 s; ``--skip-pymoos`` for the floor and the DB alone).
 """
 import argparse
 import asyncio
 import multiprocessing
+import os
 import socket
 import struct
 import threading
 import time
-from typing import Callable, List, Optional, Tuple
+from typing import Callable, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
@@ -32,6 +38,13 @@ from moos_missions.moos.db import MOOSDB
 
 HOST = "127.0.0.1"
 BATCH = 64  # messages per raw packet when flat out
+
+
+class Result(NamedTuple):
+    rate: float  # messages delivered per second
+    lost: int  # sent but never delivered
+    latency_ms: np.ndarray
+    in_order: bool = True  # each delivered exactly once, in sending order (checked for pymoos)
 
 
 # ---- servers, each in its own process -------------------------------------------------------------
@@ -100,7 +113,7 @@ class RawSubscriber(threading.Thread):
     """Reads mail packets and takes the double of every message with numpy (no per-message Python).
 
     All benchmark messages of one variable have the same size, so a packet of n of them is a strided
-    array; anything else (a timing echo) is decoded normally and ignored.
+    array; anything else (a timing echo) is skipped.
     """
 
     def __init__(self, sock: socket.socket, expected: int, key: str, limit: float) -> None:
@@ -108,7 +121,7 @@ class RawSubscriber(threading.Thread):
         self.sock, self.expected, self.limit = sock, expected, limit
         self.msg_size = len(encode_message(MOOSMsg("N", "D", key, src="pub", community="bench")))
         self.values: List[np.ndarray] = []
-        self.arrivals: List[Tuple[float, int]] = []
+        self.last_arrival = 0.0
         self.count = 0
 
     def run(self) -> None:
@@ -136,7 +149,7 @@ class RawSubscriber(threading.Thread):
                     self.count += n
                 pos += length
             del buf[:pos]
-            self.arrivals.append((time.perf_counter(), self.count))
+            self.last_arrival = time.perf_counter()
 
     def latencies_ms(self) -> np.ndarray:
         return np.concatenate(self.values) * 1000.0 if self.values else np.zeros(0)
@@ -154,7 +167,7 @@ def _template(key: str, n: int) -> Tuple[bytearray, int]:
     return bytearray(struct.pack("<iiB", 9 + n * len(msg), n, 0) + msg * n), len(msg)
 
 
-def raw_flat_out(port: int, messages: int, handshake: bool) -> Tuple[float, int, np.ndarray]:
+def raw_flat_out(port: int, messages: int, handshake: bool) -> Result:
     sub = _raw_connect(port, "raw_sub" if handshake else None)
     if handshake:
         sub.sendall(encode_packet([MOOSMsg("R", "D", "FLAT", double=0.0, src="raw_sub")]))
@@ -167,14 +180,14 @@ def raw_flat_out(port: int, messages: int, handshake: bool) -> Tuple[float, int,
     for _ in range(messages // BATCH):
         pub.sendall(_stamp_packet(template, BATCH, size))
     reader.join()
-    elapsed = reader.arrivals[-1][0] - t0 if reader.arrivals else float("inf")
+    elapsed = reader.last_arrival - t0 if reader.count else float("inf")
     sub.close()
     pub.close()
     sent = (messages // BATCH) * BATCH
-    return reader.count / elapsed, sent - reader.count, reader.latencies_ms()
+    return Result(reader.count / elapsed, sent - reader.count, reader.latencies_ms())
 
 
-def raw_paced(port: int, pairs: int, rate: float, seconds: float) -> Tuple[float, int, np.ndarray]:
+def raw_paced(port: int, pairs: int, rate: float, seconds: float) -> Result:
     """``pairs`` raw publishers at ``rate`` Hz each, from one pacing thread ticking at most at 1 kHz.
 
     Each tick a publisher sends what fell due since the last one as one packet, as an async client's
@@ -204,20 +217,21 @@ def raw_paced(port: int, pairs: int, rate: float, seconds: float) -> Tuple[float
             time.sleep(lag)
     for s in subs:
         s.join()
-    elapsed = max(s.arrivals[-1][0] for s in subs if s.arrivals) - start
+    elapsed = max(s.last_arrival for s in subs) - start
     for sock in pubs + [s.sock for s in subs]:
         sock.close()
     got = sum(s.count for s in subs)
-    return got / elapsed, ticks * per_tick * pairs - got, np.concatenate(
-        [s.latencies_ms() for s in subs])
+    return Result(got / elapsed, ticks * per_tick * pairs - got,
+                  np.concatenate([s.latencies_ms() for s in subs]))
 
 
 # ---- our pymoos drop-in ---------------------------------------------------------------------------
 class PyMOOSSubscriber:
-    """A pymoos comms that records, for every message, now minus the publisher's stamp."""
+    """A pymoos comms recording every value it fetches and its notify-to-mail latency."""
 
     def __init__(self, port: int, name: str, key: str) -> None:
         self.comms = pymoos.comms()
+        self.values: List[float] = []
         self.lags: List[float] = []
         self.last_arrival = 0.0
         self.comms.set_on_connect_callback(lambda: self.comms.register(key, 0))
@@ -226,10 +240,18 @@ class PyMOOSSubscriber:
 
     def _on_mail(self) -> bool:
         mail = self.comms.fetch()
-        now = time.time()
-        self.lags.extend(now - m.double() for m in mail)
-        self.last_arrival = now
+        now = pymoos.time()  # one clock read per packet
+        self.values.extend(m.double() for m in mail)
+        self.lags.extend(now - m.time() for m in mail)
+        self.last_arrival = time.time()
         return True
+
+    def check(self, expected: int) -> Tuple[int, bool]:
+        """(how many of the values 0..expected-1 never arrived, whether those that did arrived
+        exactly once and in order)."""
+        values = np.asarray(self.values)
+        lost = expected - np.intersect1d(values, np.arange(expected)).size
+        return lost, bool(np.all(np.diff(values) > 0))
 
 
 def _await(clients: List["pymoos.comms"]) -> None:
@@ -239,15 +261,15 @@ def _await(clients: List["pymoos.comms"]) -> None:
     time.sleep(0.3)  # the on-connect registrations reach the DB
 
 
-def _pymoos_subscribers(port: int, keys: List[str], expected: int, pipe) -> None:
+def _pymoos_subscribers(port: int, keys: List[str], per_key: int, pipe) -> None:
     """Child process: subscribe, say ready, collect until all arrived or 2 s without news."""
     subs = [PyMOOSSubscriber(port, f"pmsub_{key}", key) for key in keys]
     _await([s.comms for s in subs])
     pipe.send("ready")
     last, last_change, deadline = -1, time.time(), time.time() + 60
     while time.time() < deadline:
-        got = sum(len(s.lags) for s in subs)
-        if got >= expected:
+        got = sum(len(s.values) for s in subs)
+        if got >= per_key * len(subs):
             break
         if got != last:
             last, last_change = got, time.time()
@@ -255,22 +277,22 @@ def _pymoos_subscribers(port: int, keys: List[str], expected: int, pipe) -> None
             break
         time.sleep(0.005)
     lags = np.asarray([x for s in subs for x in s.lags])
-    pipe.send((len(lags), max(s.last_arrival for s in subs), lags.tobytes()))
+    checks = [s.check(per_key) for s in subs]
+    pipe.send((sum(len(s.values) for s in subs), sum(lost for lost, _ in checks),
+               all(ok for _, ok in checks), max(s.last_arrival for s in subs), lags.tobytes()))
     for s in subs:
         s.comms.close(True)
 
 
-def pymoos_run(port: int, pairs: int, rate: Optional[float], messages: int,
-               ) -> Tuple[float, int, np.ndarray]:
+def pymoos_run(port: int, pairs: int, rate: Optional[float], messages: int) -> Result:
     """``pairs`` pymoos pairs, subscribers in their own process as separate MOOS apps would be;
-    ``rate`` None is flat out. Returns msg/s, lost, latencies (ms)."""
+    ``rate`` None is flat out."""
     tag = f"{pairs}x{rate or 0:g}"
     keys = [f"PM_{tag}_{i}" for i in range(pairs)]
     per_pub = messages // pairs
     ctx = multiprocessing.get_context("spawn")
     mine, theirs = ctx.Pipe()
-    proc = ctx.Process(target=_pymoos_subscribers, args=(port, keys, per_pub * pairs, theirs),
-                       daemon=True)
+    proc = ctx.Process(target=_pymoos_subscribers, args=(port, keys, per_pub, theirs), daemon=True)
     proc.start()
     pubs = []
     for i in range(pairs):
@@ -285,28 +307,31 @@ def pymoos_run(port: int, pairs: int, rate: Optional[float], messages: int,
             raise RuntimeError("the subscriber process did not start")
         start = time.time()
         for k in range(per_pub):
-            stamp = time.time()
+            value = float(k)
             for pub, key in zip(pubs, keys):
-                if not pub.notify(key, stamp):
+                if not pub.notify(key, value):
                     raise RuntimeError("notify refused a message")
             if rate is not None:
                 lag = start + (k + 1) / rate - time.time()
                 if lag > 0:
                     time.sleep(lag)
-        got, last_arrival, lags = mine.recv()
+        got, lost, in_order, last_arrival, lags = mine.recv()
         proc.join(10)
-        return got / (last_arrival - start), per_pub * pairs - got, np.frombuffer(lags) * 1000.0
+        return Result(got / (last_arrival - start), lost, np.frombuffer(lags) * 1000.0, in_order)
     finally:
         for c in pubs:
             c.close(True)
 
 
 # ---- report -----------------------------------------------------------------------------------------
-def _line(label: str, rate: float, lost: int, lat: np.ndarray, base: Optional[float] = None) -> str:
-    p50, p99 = (np.percentile(lat, [50, 99]) if lat.size else (float("nan"),) * 2)
-    ratio = f"  ({rate / base:.2f}x relay)" if base else ""
-    return (f"{label:<44} {rate:>10,.0f} msg/s  lost {lost:<6} p50 {p50:7.2f} ms  "
-            f"p99 {p99:7.2f} ms{ratio}")
+def _line(label: str, result: Result, base: Optional[Tuple[str, float]] = None,
+          latency: bool = True) -> str:
+    lat = result.latency_ms
+    p50, p99 = np.percentile(lat, [50, 99]) if lat.size and latency else (float("nan"),) * 2
+    ratio = f"  {result.rate / base[1]:.2f}x {base[0]}" if base else ""
+    order = "" if result.in_order else "  OUT OF ORDER OR DUPLICATED"
+    return (f"{label:<42} {result.rate:>10,.0f} msg/s  lost {result.lost:<6} p50 {p50:6.2f} ms  "
+            f"p99 {p99:6.2f} ms{ratio}{order}")
 
 
 def main() -> None:
@@ -314,34 +339,37 @@ def main() -> None:
     parser.add_argument("--messages", type=int, default=200_000, help="flat-out message count")
     parser.add_argument("--seconds", type=float, default=2.0, help="length of each paced run")
     parser.add_argument("--rate", type=float, default=50_000.0,
-                        help="paced single-pair rate in Hz (sent in 1 ms ticks)")
-    parser.add_argument("--skip-pymoos", action="store_true", help="DB-only figures")
+                        help="paced single-pair rate in Hz (raw clients send it in 1 ms ticks)")
+    parser.add_argument("--skip-pymoos", action="store_true", help="the floor and the DB alone")
     args = parser.parse_args()
+    print("load average %.2f %.2f %.2f; flat-out latencies are queueing delay, not shown"
+          % os.getloadavg())
 
     relay = Server(_serve_relay)
     try:
-        base, lost, lat = raw_flat_out(relay.port, args.messages, handshake=False)
-        print(_line("relay baseline, 1 pair flat out", base, lost, lat))
+        floor = raw_flat_out(relay.port, args.messages, handshake=False)
+        print(_line("floor: byte relay, 1 pair flat out", floor, latency=False))
     finally:
         relay.close()
     db = Server(_serve_db)
     try:
-        rate, lost, lat = raw_flat_out(db.port, args.messages, handshake=True)
-        print(_line("MOOSDB, raw clients, 1 pair flat out", rate, lost, lat, base))
-        rate, lost, lat = raw_paced(db.port, 1, args.rate, args.seconds)
-        print(_line(f"MOOSDB, raw clients, 1 pair paced {args.rate:,.0f} Hz", rate, lost, lat))
-        rate, lost, lat = raw_paced(db.port, 10, 1000.0, args.seconds)
-        print(_line("MOOSDB, raw clients, 10 pairs at 1 kHz", rate, lost, lat))
+        alone = raw_flat_out(db.port, args.messages, handshake=True)
+        print(_line("DB alone (raw), 1 pair flat out", alone, ("floor", floor.rate), False))
+        alone_paced = raw_paced(db.port, 1, args.rate, args.seconds)
+        print(_line(f"DB alone (raw), 1 pair paced {args.rate:,.0f} Hz", alone_paced))
+        alone_fleet = raw_paced(db.port, 10, 1000.0, args.seconds)
+        print(_line("DB alone (raw), 10 pairs at 1 kHz", alone_fleet))
         if not args.skip_pymoos:
-            rate, lost, lat = pymoos_run(db.port, 1, None, args.messages)
-            print(_line("MOOSDB + our pymoos, 1 pair flat out", rate, lost, lat, base))
-            rate, lost, lat = pymoos_run(db.port, 1, args.rate,
-                                         int(args.rate * args.seconds))
-            print(_line(f"MOOSDB + our pymoos, 1 pair paced {args.rate:,.0f} Hz", rate, lost, lat))
-            rate, lost, lat = pymoos_run(db.port, 10, 1000.0, int(10_000 * args.seconds))
-            print(_line("MOOSDB + our pymoos, 10 pairs at 1 kHz", rate, lost, lat))
+            flat = pymoos_run(db.port, 1, None, args.messages)
+            print(_line("pymoos + DB, 1 pair flat out", flat, ("DB alone", alone.rate), False))
+            paced = pymoos_run(db.port, 1, args.rate, int(args.rate * args.seconds))
+            print(_line(f"pymoos + DB, 1 pair paced {args.rate:,.0f} Hz", paced,
+                        ("DB alone", alone_paced.rate)))
+            fleet = pymoos_run(db.port, 10, 1000.0, int(10_000 * args.seconds))
+            print(_line("pymoos + DB, 10 pairs at 1 kHz", fleet))
     finally:
         db.close()
+    print("load average %.2f %.2f %.2f" % os.getloadavg())
 
 
 if __name__ == "__main__":

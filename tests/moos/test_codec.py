@@ -226,9 +226,10 @@ def _strict_decode(pkt: bytes):
     return msgs, None
 
 
-def _outcome(pkt: bytes):
+def _outcome(pkt: bytes, reader=None):
+    """(messages, error reason) of decoding one packet, alone or as the next one of a stream."""
     try:
-        return decode_packet(pkt), None
+        return (reader.feed(pkt)[0] if reader else decode_packet(pkt)), None
     except ProtocolError as exc:
         return exc.messages, exc.reason
 
@@ -243,11 +244,13 @@ def test_cached_heads_decode_as_the_strict_parser(distinct, repeats, data):
     assert _outcome(bytes(pkt)) == (msgs, None)
     offset = data.draw(st.integers(9, len(pkt) - 1))
     pkt[offset] = data.draw(st.integers(0, 255))
-    got, reason = _outcome(bytes(pkt))
     want, want_reason = _strict_decode(bytes(pkt))
-    # compared as bytes: a changed byte in a double may make it a NaN, which equals nothing
-    assert ([encode_message(m) for m in got], reason) == ([encode_message(m) for m in want],
-                                                           want_reason)
+    stream = PacketReader()  # has seen the good packet: its first message takes the fast path too
+    stream.feed(encode_packet(msgs))
+    for got, reason in (_outcome(bytes(pkt)), _outcome(bytes(pkt), stream)):
+        # compared as bytes: a changed byte in a double may make it a NaN, which equals nothing
+        assert ([encode_message(m) for m in got], reason) == ([encode_message(m) for m in want],
+                                                               want_reason)
 
 
 def test_a_wrong_tail_behind_a_cached_head_gives_the_strict_error():
