@@ -245,8 +245,17 @@ class _Codes:
         """Codes of tokens the table did not hold, which then take their slots."""
         _, first, inverse = np.unique(digest, return_index=True, return_inverse=True)
         inverse = inverse.ravel()
-        if not all((c == c[first][inverse]).all() for c in columns):  # a hash collision: token by token
-            return np.array(list(map(self.of, _tokens(columns))), dtype=np.int32)
+        clash = np.zeros(len(digest), dtype=bool)
+        for c in columns:
+            clash |= c != c[first][inverse]
+        if clash.any():  # a hash collision: those tokens one by one (never in the table), the rest as usual
+            clash = np.isin(inverse, inverse[clash])
+            code = np.empty(len(digest), dtype=np.int32)
+            code[clash] = list(map(self.of, _tokens([c[clash] for c in columns])))
+            rest = np.flatnonzero(~clash)
+            if len(rest):
+                code[rest] = self._encode_misses([c[rest] for c in columns], digest[rest], slot[rest], length[rest])
+            return code
         order = np.argsort(first, kind="stable")  # first-seen order
         local = np.empty(len(first), dtype=np.int32)
         local[order] = self._of_distinct(_tokens([c[first[order]] for c in columns]))
@@ -390,7 +399,7 @@ class _Chunk:
         self.is_binary = np.zeros(n, dtype=bool)  # candidates; confirmed once decoded
         self.chars = np.zeros(n, dtype=np.int64)
         self.valid = np.zeros(n, dtype=bool)
-        # string values: their rows and byte ranges in the chunk's buffer, in row order
+        # string values: their byte ranges in the chunk's buffer, in row order
         self.text_start = np.zeros(0, dtype=np.int64)
         self.text_stop = np.zeros(0, dtype=np.int64)
 

@@ -342,3 +342,31 @@ def test_number_like_tokens_follow_MI_rule(tmp_path, token):
     assert isinstance(slow[1].value, str)
     if isinstance(slow[0].value, float):
         assert slow[0].value == float(token) and cols.is_double.tolist() == [True, False]
+
+
+def _colliding_names():
+    """Two printable 16-byte names whose words hash alike in the reader's code table."""
+    from moos_missions.moos.alog_columns import _WORD_KEYS
+    k0, k1, mod = int(_WORD_KEYS[0]), int(_WORD_KEYS[1]), 1 << 64
+    w0, w1 = int.from_bytes(b"COLLIDE_", "little"), int.from_bytes(b"AAAAAAAA", "little")
+
+    def printable(word):
+        return all(0x21 <= c <= 0x7E for c in word.to_bytes(8, "little"))
+
+    for step in range(1, 1 << 20):
+        other0 = (w0 - step * k1 * pow(k0, -1, mod)) % mod
+        if printable(w1 + step) and printable(other0):
+            names = [(x.to_bytes(8, "little") + y.to_bytes(8, "little")).decode()
+                     for x, y in ((w0, w1), (other0, w1 + step))]
+            assert (w0 * k0 + w1 * k1) % mod == (other0 * k0 + (w1 + step) * k1) % mod
+            return names
+    raise AssertionError("no colliding pair found")
+
+
+def test_names_whose_hashes_collide_stay_apart(tmp_path):
+    first, second = _colliding_names()
+    names = [first, second, "NAV_X", "NAV_Y"]
+    body = "".join(format_line(float(i), names[i % 4 if i % 7 else 1], "app", float(i)) for i in range(3000))
+    slow, fast, _, _, cols = both(write(tmp_path, body), chunk_bytes=8192)
+    assert values_of(slow) == values_of(fast)
+    assert sorted(cols.var_names) == sorted(names)
