@@ -11,7 +11,7 @@ tools see, so this reproduces its rules (moos_protocol.md §6.4-6.5), including 
 * a source joins a variable's list unless it is a *substring* of the list so far;
 * the default order is by first source then variable name (``--sort=proc``).
 """
-from typing import Dict, List, NamedTuple, Optional
+from typing import Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
@@ -71,15 +71,15 @@ def scan_columns(cols: ALogColumns, aux: bool = True) -> ScanReport:
     # value_chars is 0 exactly when nothing but blanks followed the source
     counted = ~np.signbit(cols.time) & (cols.value_chars > 0)
     rows = np.flatnonzero(counted)
-    pair_names = sorted({(s, a) for s, a in zip(cols.src[rows].tolist(), cols.aux[rows].tolist())})
-    shown = {pair: helm_source(cols.src_names[pair[0]], cols.aux_names[pair[1]]) if aux
-             else cols.src_names[pair[0]] for pair in pair_names}
-    shown_names = sorted(set(shown.values()))
+    # each distinct (app, aux) pair named once: helm auxes carry the iteration, so pairs are many
+    n_aux = max(1, len(cols.aux_names))
+    pairs, pair_of_row = np.unique(cols.src[rows].astype(np.int64) * n_aux + cols.aux[rows], return_inverse=True)
+    apps, auxes = np.divmod(pairs, n_aux)
+    shown = [helm_source(cols.src_names[s], cols.aux_names[a]) if aux else cols.src_names[s]
+             for s, a in zip(apps.tolist(), auxes.tolist())]
+    shown_names = sorted(set(shown))
     shown_code = {name: i for i, name in enumerate(shown_names)}
-    pair_code = np.zeros((len(cols.src_names), len(cols.aux_names)), dtype=np.int64)
-    for (s, a), name in shown.items():
-        pair_code[s, a] = shown_code[name]
-    source = pair_code[cols.src[rows], cols.aux[rows]]
+    source = np.fromiter(map(shown_code.__getitem__, shown), dtype=np.int64, count=len(shown))[pair_of_row.ravel()]
     var = cols.var[rows]
     n_vars = len(cols.var_names)
     name_len = np.array([len(v) for v in cols.var_names], dtype=np.int64)
@@ -87,26 +87,34 @@ def scan_columns(cols: ALogColumns, aux: bool = True) -> ScanReport:
     chars = name_len[var] + source_len[source] + cols.value_chars[rows]
     lines = np.bincount(var, minlength=n_vars)
     char_sum = np.bincount(var, weights=chars, minlength=n_vars)
-    seen, first = np.unique(var, return_index=True)
-    last = len(var) - 1 - np.unique(var[::-1], return_index=True)[1]
+    first, last = _first_and_last(var, n_vars)
     times = cols.time[rows]
     # each (variable, source) pair once, in file order: the substring rule then acts as on lines
-    pair = var.astype(np.int64) * max(1, len(shown_names)) + source
-    _, pair_first = np.unique(pair, return_index=True)
+    pair_first, _ = _first_and_last(var.astype(np.int64) * max(1, len(shown_names)) + source,
+                                    n_vars * max(1, len(shown_names)))
     sources: Dict[int, str] = {}
-    for i in np.sort(pair_first).tolist():
+    for i in np.sort(pair_first[pair_first < len(var)]).tolist():
         v, name = int(var[i]), shown_names[int(source[i])]
         listed = sources.get(v)
         if listed is None:
             sources[v] = name
         elif name not in listed:
             sources[v] = listed + "," + name
-    order = seen[np.argsort(first, kind="stable")]
-    position = {int(v): k for k, v in enumerate(seen.tolist())}
+    seen = np.flatnonzero(lines)
+    order = seen[np.argsort(first[seen], kind="stable")]
     return ScanReport([
-        VarSummary(cols.var_names[v], int(lines[v]), int(char_sum[v]), float(times[first[position[v]]]),
-                   float(times[last[position[v]]]), sources[v])
+        VarSummary(cols.var_names[v], int(lines[v]), int(char_sum[v]), float(times[first[v]]),
+                   float(times[last[v]]), sources[v])
         for v in order.tolist()])
+
+
+def _first_and_last(codes: np.ndarray, n: int) -> Tuple[np.ndarray, np.ndarray]:
+    """The first and last row of each code in 0..n-1 (len(codes) and -1 for codes never seen), in O(rows)."""
+    rows = np.arange(len(codes))
+    first, last = np.full(n, len(codes)), np.full(n, -1)
+    np.minimum.at(first, codes, rows)
+    np.maximum.at(last, codes, rows)
+    return first, last
 
 
 def scan(path: PathLike, aux: bool = True) -> ScanReport:
