@@ -582,7 +582,7 @@ def _read_into(stream, view: memoryview, cut: List[BaseException]) -> int:  # no
         try:
             got = stream.readinto(view[filled:])
         except TRUNCATED as exc:
-            cut.append(exc)
+            cut.append(exc.with_traceback(None))  # its frames would pin the chunk's buffer
             return filled
         if not got:
             break
