@@ -10,7 +10,9 @@ measured in the same run, so each is judged against the one below it:
 * the full stack: our pymoos drop-in (``moos_missions.moos.pymoos``) at both ends. Every value is
   a sequence number, so "lossless" means each one arrived exactly once and in order; latency is
   the mail's MOOSTime stamp (set by ``notify``) against ``pymoos.time()`` at delivery (one host
-  clock, and no skew correction between clients on the DB's host).
+  clock, and no skew correction between clients on the DB's host). Their rows also give the CPU
+  each pymoos process spends per message, which the machine's other load does not change the
+  way it changes rates.
 
 Scenarios, each bounded in count and seconds: one pair flat out (the publisher posts as fast as a
 blocking outbox takes it), one pair paced at ``--rate`` Hz, and 10 pairs at 1 kHz each. Anchors on
@@ -18,7 +20,7 @@ the real C++ MOOSDB with real pymoos: ~150,000 msg/s lossless for one paced pair
 p99 16 ms. Goals: >= 50,000 msg/s lossless and p99 < 16 ms for 10 pairs at 1 kHz.
 
 Run: ``.venv/bin/python benchmarks/moos_throughput.py [--messages 200000] [--seconds 2]``
-(about 30 s; ``--skip-pymoos`` for the floor and the DB alone).
+(about 20 s; ``--skip-pymoos`` for the floor and the DB alone).
 """
 import argparse
 import asyncio
@@ -45,6 +47,7 @@ class Result(NamedTuple):
     lost: int  # sent but never delivered
     latency_ms: np.ndarray
     in_order: bool = True  # each delivered exactly once, in sending order (checked for pymoos)
+    cpu_us: Optional[Tuple[float, float]] = None  # CPU per message: publishing, subscribing process
 
 
 # ---- servers, each in its own process -------------------------------------------------------------
@@ -266,6 +269,7 @@ def _pymoos_subscribers(port: int, keys: List[str], per_key: int, pipe) -> None:
     subs = [PyMOOSSubscriber(port, f"pmsub_{key}", key) for key in keys]
     _await([s.comms for s in subs])
     pipe.send("ready")
+    cpu = time.process_time()
     last, last_change, deadline = -1, time.time(), time.time() + 60
     while time.time() < deadline:
         got = sum(len(s.values) for s in subs)
@@ -279,7 +283,8 @@ def _pymoos_subscribers(port: int, keys: List[str], per_key: int, pipe) -> None:
     lags = np.asarray([x for s in subs for x in s.lags])
     checks = [s.check(per_key) for s in subs]
     pipe.send((sum(len(s.values) for s in subs), sum(lost for lost, _ in checks),
-               all(ok for _, ok in checks), max(s.last_arrival for s in subs), lags.tobytes()))
+               all(ok for _, ok in checks), max(s.last_arrival for s in subs), lags.tobytes(),
+               time.process_time() - cpu))
     for s in subs:
         s.comms.close(True)
 
@@ -305,7 +310,7 @@ def pymoos_run(port: int, pairs: int, rate: Optional[float], messages: int) -> R
         _await(pubs)
         if not mine.poll(30) or mine.recv() != "ready":
             raise RuntimeError("the subscriber process did not start")
-        start = time.time()
+        start, cpu = time.time(), time.process_time()
         for k in range(per_pub):
             value = float(k)
             for pub, key in zip(pubs, keys):
@@ -315,9 +320,11 @@ def pymoos_run(port: int, pairs: int, rate: Optional[float], messages: int) -> R
                 lag = start + (k + 1) / rate - time.time()
                 if lag > 0:
                     time.sleep(lag)
-        got, lost, in_order, last_arrival, lags = mine.recv()
+        got, lost, in_order, last_arrival, lags, sub_cpu = mine.recv()
+        pub_cpu = time.process_time() - cpu
         proc.join(10)
-        return Result(got / (last_arrival - start), lost, np.frombuffer(lags) * 1000.0, in_order)
+        return Result(got / (last_arrival - start), lost, np.frombuffer(lags) * 1000.0, in_order,
+                      (pub_cpu / got * 1e6, sub_cpu / got * 1e6))
     finally:
         for c in pubs:
             c.close(True)
@@ -330,8 +337,10 @@ def _line(label: str, result: Result, base: Optional[Tuple[str, float]] = None,
     p50, p99 = np.percentile(lat, [50, 99]) if lat.size and latency else (float("nan"),) * 2
     ratio = f"  {result.rate / base[1]:.2f}x {base[0]}" if base else ""
     order = "" if result.in_order else "  OUT OF ORDER OR DUPLICATED"
+    cpu = f"  CPU/msg pub {result.cpu_us[0]:.1f} us, sub {result.cpu_us[1]:.1f} us" \
+        if result.cpu_us else ""
     return (f"{label:<42} {result.rate:>10,.0f} msg/s  lost {result.lost:<6} p50 {p50:6.2f} ms  "
-            f"p99 {p99:6.2f} ms{ratio}{order}")
+            f"p99 {p99:6.2f} ms{ratio}{order}{cpu}")
 
 
 def main() -> None:
