@@ -164,8 +164,10 @@ class ALogColumns:
 
 
 def _words_of(buf: Union[bytes, bytearray]) -> np.ndarray:
-    """Every 8-byte little-endian word of ``buf``, one per starting byte (an in-place view)."""
-    return np.ndarray((len(buf) - 7,), dtype=np.uint64, buffer=buf, strides=(1,))
+    """Every 8-byte little-endian word of ``buf``, one per starting byte (an in-place view).
+
+    The dtype says little-endian explicitly, so a big-endian host reads the same values (slower)."""
+    return np.ndarray((len(buf) - 7,), dtype=np.dtype("<u8"), buffer=buf, strides=(1,))
 
 
 # _KEEP[j][n]: the mask of word j's bytes inside a token of n bytes
