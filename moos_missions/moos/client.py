@@ -30,6 +30,9 @@ WRITER_IDLE_WAIT = 0.333
 RECONNECT_PAUSE = 1.0
 HANDSHAKE_TIMEOUT = 10.0  # the DB handshakes one client at a time, 100 ms each
 SOCKET_BUFFER = 128 * 1024
+# below glibc's mmap threshold: a 256 KiB recv() buffer is mapped and unmapped on every call,
+# ~15 us per packet on a vehicle's steady trickle of small packets
+RECV_SIZE = 64 * 1024
 DEFAULT_BOX_LIMIT = 2048
 OUTBOX_POLICIES = ("reject", "block")
 
@@ -365,7 +368,7 @@ class AsyncClient:
         reader = codec.PacketReader()
         packets: List[List[MOOSMsg]] = []
         while not packets:
-            data = sock.recv(65536)
+            data = sock.recv(RECV_SIZE)
             if not data:
                 raise OSError("the DB closed the connection during the handshake")
             packets = reader.feed(data)
@@ -473,7 +476,7 @@ class AsyncClient:
     def _reader_main(self, sock: socket.socket, reader: codec.PacketReader) -> None:
         try:
             while not self._link_down.is_set():
-                data = sock.recv(262144)
+                data = sock.recv(RECV_SIZE)
                 if not data:
                     break
                 self.bytes_read += len(data)

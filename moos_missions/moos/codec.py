@@ -322,30 +322,46 @@ class PacketReader:
         return len(self._buf)
 
     def feed(self, data: bytes) -> List[List[MOOSMsg]]:
-        """Add bytes; return the packets completed by them (each a list of messages)."""
+        """Add bytes; return the packets completed by them (each a list of messages).
+
+        Packets are decoded in place from the bytes given; only a packet cut across feeds is
+        copied, once, when it completes (a large packet arriving in many pieces is not copied
+        over and over).
+        """
         if self._broken:
             raise ProtocolError(f"stream unusable after an earlier error: {self._broken}")
         buf = self._buf
-        buf += data
+        if buf:
+            buf += data
+            if len(buf) < 4:
+                return []
+            (length,) = _INT.unpack_from(buf, 0)
+            if HEADER_SIZE <= length <= self.max_packet and len(buf) < length:
+                return []  # still incomplete
+            data = bytes(buf)
+            buf.clear()
+        elif not isinstance(data, bytes):
+            data = bytes(data)  # decoded names are cached by their bytes, which must hash
         packets: List[List[MOOSMsg]] = []
         pos = 0
+        end = len(data)
         try:
-            while len(buf) - pos >= 4:
-                (length,) = _INT.unpack_from(buf, pos)
+            while end - pos >= 4:
+                (length,) = _INT.unpack_from(data, pos)
                 try:
                     _check_length(length, self.max_packet)
                 except ProtocolError as exc:
                     self._broken = exc.reason
                     raise
-                if len(buf) - pos < length:
+                if end - pos < length:
                     break
                 start, pos = pos, pos + length
-                msgs, self._head_len = _decode_body(bytes(buf[start:pos]), 0, length,
-                                                    self._head_len)
+                msgs, self._head_len = _decode_body(data, start, pos, self._head_len)
                 packets.append(msgs)
         except ProtocolError as exc:
             exc.packets = packets
             raise
         finally:
-            del buf[:pos]
+            if pos < end:
+                buf += memoryview(data)[pos:]
         return packets

@@ -278,3 +278,18 @@ def test_long_names_are_decoded_but_never_cached():
     assert len(codec._decode_heads) <= before
     assert all(len(head) <= 256 for head in codec._decode_heads)
     assert len(codec._encode_heads) <= 4096 and len(codec._decode_heads) <= 4096
+
+
+def test_a_large_packet_in_small_pieces_is_held_then_decoded_with_what_follows():
+    big = MOOSMsg("N", "B", key="IMG", string=bytes(range(256)) * 4096)  # 1 MiB
+    small = MOOSMsg("N", "D", key="X", double=2.0)
+    stream = encode_packet([big]) + encode_packet([small])
+    cut = len(stream) - len(encode_packet([small])) // 2  # the small packet is split too
+    reader, got = PacketReader(), []
+    for pos in range(0, cut, 4096):
+        piece = stream[pos:min(pos + 4096, cut)]
+        got += reader.feed(bytearray(piece))  # any bytes-like input
+        assert reader.pending == (min(pos + 4096, cut) if not got else
+                                  min(pos + 4096, cut) - len(encode_packet([big])))
+    got += reader.feed(stream[cut:])
+    assert got == [[big], [small]] and reader.pending == 0
