@@ -49,9 +49,7 @@ def alog_scan(path, sort_key, reverse, loglist, rate_only, noaux) -> None:
 
     path = _alog_path(path)
     cols = read_columns(path, problems=[])
-    _echo_problems(cols.problems[:20], strict=False)
-    if len(cols.problems) > 20:
-        click.echo("warning: %d more damaged lines" % (len(cols.problems) - 20), err=True)
+    _echo_alog_problems(path, cols.problems)
     click.echo(format_report(scan_columns(cols, aux=not noaux), path, sort_key, reverse, loglist,
                              rate_only), nl=False)
 
@@ -75,8 +73,9 @@ def alog_grep(path, keys, sort_time, dedupe) -> None:
     from .alog import format_header, format_line
     from .alog_columns import read_columns
 
-    cols = read_columns(_alog_path(path), problems=[])
-    _echo_problems(cols.problems[:20], strict=False)
+    path = _alog_path(path)
+    cols = read_columns(path, problems=[])
+    _echo_alog_problems(path, cols.problems)
     if sort_time:
         cols = cols.sorted_by_time()
     if dedupe:
@@ -92,6 +91,14 @@ def alog_grep(path, keys, sort_time, dedupe) -> None:
         if wanted(rec.var) or wanted(rec.src):
             source = rec.src + (":" + rec.src_aux if rec.src_aux else "")
             click.echo(format_line(rec.time, rec.var, source, rec.value), nl=False)
+
+
+def _echo_alog_problems(path, problems, shown: int = 20) -> None:
+    """Damaged lines on standard error, named by file and line; the good lines were all read."""
+    for problem in problems[:shown]:
+        click.echo(f"warning: {path}: {problem}", err=True)
+    if len(problems) > shown:
+        click.echo(f"warning: {path}: {len(problems) - shown} more damaged line(s)", err=True)
 
 
 def _logger_command() -> click.Command:
