@@ -123,5 +123,5 @@ def test_damaged_lines_warn_on_stderr(tmp_path):
     path.write_text(format_header("d.alog", 1.0) + format_line(1.0, "A", "s", 1.0) + "garbage\n")
     result = CliRunner().invoke(moos, ["alog", "scan", str(path)])
     assert result.exit_code == 0
-    assert "warning: line 7" in result.stderr and "garbage" in result.stderr
+    assert f"warning: {path}: line 7" in result.stderr and "garbage" in result.stderr
     assert "A     1    15    1.00    1.00  s" in result.stdout
