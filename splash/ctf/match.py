@@ -86,7 +86,8 @@ class MatchResult:
                          "tags": int(self.tags[:, team].sum())}
         out["settings"] = {"profile": self.config.profile, "team_size": self.config.team_size,
                            "max_time": self.config.max_time, "max_score": self.config.max_score,
-                           "fixed": self.config.fixed, "seed": self.seed}
+                           "fixed": self.config.fixed, "tau": self.config.tau,
+                           "sim_speedup": self.config.sim_speedup, "seed": self.seed}
         return out
 
 
@@ -140,7 +141,8 @@ def run_match(cfg: CTFConfig, blue: Sequence[str], red: Sequence[str], n_games: 
 def format_result(result: MatchResult) -> str:
     """Plain-text result table: wins/losses/draws and mean captures, grabs and tags per team."""
     cfg = result.config
-    lines = [f"{result.games} game(s), profile {cfg.profile}{' (fixed)' if cfg.fixed else ''}, "
+    stepping = "" if cfg.sim_speedup == 1 else f" ({cfg.sim_speedup} updates of {cfg.tau:.4g} s a step)"
+    lines = [f"{result.games} game(s), profile {cfg.profile}{' (fixed)' if cfg.fixed else ''}{stepping}, "
              f"{cfg.team_size}v{cfg.team_size}, max_time {cfg.max_time:g} s, "
              f"max_score {cfg.max_score}, seed {result.seed}",
              f"{'team':<5} {'wins':>5} {'captures':>9} {'grabs':>7} {'tags':>7}   policies",
