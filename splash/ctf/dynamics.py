@@ -9,7 +9,7 @@ heading comes back as a change (a few degrees, unwrapped) so the caller can aver
 heading without trigonometry.
 """
 from dataclasses import dataclass
-from typing import List, Optional, Tuple
+from typing import List, Tuple
 
 import numpy as np
 
@@ -93,8 +93,8 @@ class PIDMemory:
         self.integral = np.zeros(shape)
         self.primed = np.zeros(shape, dtype=bool)
 
-    def output(self, error: np.ndarray, dt: float, moving: Optional[np.ndarray]) -> np.ndarray:
-        """PID output; memories advance only where ``moving`` (all agents if None)."""
+    def output(self, error: np.ndarray, dt: float) -> np.ndarray:
+        """PID output; every agent's memory advances (a bounced boat's too, as in the original)."""
         g = self.gains
         out = g.kp * error
         if g.kd:
@@ -106,14 +106,9 @@ class PIDMemory:
         if g.ki:
             integral = np.clip(integral + g.ki * error * dt, -g.integral_limit, g.integral_limit)
             out += integral
-        if moving is None:
-            self.prev_error[...] = error
-            self.integral[...] = integral
-            self.primed[...] = True
-        else:
-            np.copyto(self.prev_error, error, where=moving)
-            np.copyto(self.integral, integral, where=moving)
-            self.primed |= moving
+        self.prev_error[...] = error
+        self.integral[...] = integral
+        self.primed[...] = True
         return out
 
 
@@ -148,21 +143,18 @@ def _turn(params: USVParams, rudder: np.ndarray, thrust: np.ndarray, dt: float) 
 
 
 def step_2024(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired_speed: np.ndarray,
-              heading_error: np.ndarray, dt: float, fixed: bool = False,
-              moving: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
+              heading_error: np.ndarray, dt: float, fixed: bool = False) -> Tuple[np.ndarray, np.ndarray]:
     """One 2024 motion update (ctf.md §2.1 steps 1-5): returns (new speed, heading change in deg).
 
     The new speed is returned *unclipped* because the original integrates position with it (it can
     exceed max speed or go negative after the accel-clamp quirk); the caller stores clip(s, 0, max).
-    ``moving`` masks the agents whose memories advance (bounced agents skip the update).
+    The controllers run for every agent before the out-of-bounds check (§2.1 steps 1-6); a bounce
+    then zeroes the thrust of the agents it stops.
     """
-    u_speed = mem.speed_pid.output(desired_speed - speed, dt, moving)
-    rudder = np.clip(mem.heading_pid.output(heading_error, dt, moving), -params.max_rudder, params.max_rudder)
+    u_speed = mem.speed_pid.output(desired_speed - speed, dt)
+    rudder = np.clip(mem.heading_pid.output(heading_error, dt), -params.max_rudder, params.max_rudder)
     thrust = np.clip(mem.thrust + params.thrust_gain * u_speed, -params.max_thrust, params.max_thrust)
-    if moving is None:
-        mem.thrust[...] = thrust
-    else:
-        np.copyto(mem.thrust, thrust, where=moving)
+    mem.thrust[...] = thrust
     raw = params.thrust_to_speed(thrust)
     loss = turn_loss(params, rudder)
     if fixed:
@@ -179,18 +171,14 @@ def step_2024(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired
 
 
 def step_heron(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired_speed: np.ndarray,
-               heading_error: np.ndarray, dt: float,
-               moving: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
+               heading_error: np.ndarray, dt: float) -> Tuple[np.ndarray, np.ndarray]:
     """One Heron motion update (ctf.md §2.2): returns (new speed in [0, max], heading change in deg)."""
-    thrust = mem.thrust + mem.speed_pid.output(desired_speed - speed, dt, moving)
+    thrust = mem.thrust + mem.speed_pid.output(desired_speed - speed, dt)
     thrust[thrust < 0.01] = 0.0
     np.minimum(thrust, params.max_thrust, out=thrust)
-    rudder = np.clip(mem.heading_pid.output(heading_error, dt, moving), -params.max_rudder, params.max_rudder)
+    rudder = np.clip(mem.heading_pid.output(heading_error, dt), -params.max_rudder, params.max_rudder)
     rudder[thrust <= 0.0] = 0.0
-    if moving is None:
-        mem.thrust[...] = thrust
-    else:
-        np.copyto(mem.thrust, thrust, where=moving)
+    mem.thrust[...] = thrust
     new = params.thrust_to_speed(thrust) * (1.0 - turn_loss(params, rudder))
     if params.max_acc > 0:
         np.minimum(new, speed + params.max_acc * dt, out=new)

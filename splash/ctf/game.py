@@ -213,7 +213,6 @@ class CTFGame:
         x0, x1, y0, y1 = self._bounds
         oob = (x < x0) | (x > x1) | (y < y0) | (y > y1)  # pre-move position
         any_oob = bool(oob.any())
-        moving = ~oob if any_oob else None
 
         if self.tagged.any():  # tagged agents ignore their action and drive to their own flag home
             gi, ai = np.nonzero(self.tagged)
@@ -223,7 +222,7 @@ class CTFGame:
             heading_error[gi, ai] = wrap180(compass(to_home) - self.heading[gi, ai])
         speed = self.speed
         new_speed, turn = self._dynamics(self._params, self._mem, speed, desired_speed, heading_error,
-                                         cfg.tau, moving=moving)
+                                         cfg.tau)
         start = pos.copy()
         self._keep_out(start, new_speed, turn, oob)
         if any_oob:  # what a bounce restores, taken before the state moves on

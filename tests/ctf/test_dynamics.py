@@ -106,13 +106,16 @@ def test_heron_brakes_at_most_half_a_metre_per_second_squared():
     np.testing.assert_allclose(np.diff(speeds), -0.5 * 0.5 * 0.1, atol=1e-9)
 
 
-def test_memory_advances_only_for_moving_agents():
-    p = params_2024()
-    mem = DynamicsMemory(p, (2,))
-    moving = np.array([True, False])
-    step_2024(p, mem, np.zeros(2), np.full(2, 1.5), np.full(2, 90.0), DT, moving=moving)
-    np.testing.assert_array_equal(mem.thrust, [30.0, 0.0])
-    np.testing.assert_array_equal(mem.heading_pid.prev_error, [90.0, 0.0])
+def test_a_bounced_agent_keeps_its_heading_error_but_loses_its_thrust():
+    """ctf.md §2.1: the controllers run (steps 1-5) before the out-of-bounds check (step 6), so the
+    heading PID of an agent that bounces remembers this update's error; the bounce zeroes thrust."""
+    game = CTFGame(CTFConfig(team_size=1), n_games=1)
+    game.reset(pos=[[(100.0, 78.5), (30.0, 60.0)]], heading=[[0.0, 90.0]])  # y > 78: out of bounds
+    game.step(np.array([[2, 16]]))  # +90° at full speed
+    assert game.oob[0, 0]
+    assert game._mem.heading_pid.prev_error[0, 0] == 90.0
+    assert game.thrust[0, 0] == 0.0 and game.speed[0, 0] == 0.0
+    assert game.heading[0, 0] == -180.0   # heading + 180°, wrapped
 
 
 def test_pid_memory_survives_reset_as_in_the_original():
@@ -146,9 +149,9 @@ def test_reset_speed_comes_with_the_thrust_that_holds_it():
 def test_pid_integral_accumulates_ki_e_dt_and_is_clamped():
     # the mission's yaw loop (Kp 0.9, Kd 0.6, Ki 0.3, limit 0.3), ctf.md §2.2
     pid = PIDMemory(PIDGains(kp=0.9, kd=0.6, ki=0.3, integral_limit=0.3, zero_first_derivative=True), (1,))
-    first = pid.output(np.array([5.0]), DT, None)
+    first = pid.output(np.array([5.0]), DT)
     assert first[0] == pytest.approx(0.9 * 5 + 0.3 * 5 * DT)            # no D on the first call
-    second = pid.output(np.array([10.0]), DT, None)
+    second = pid.output(np.array([10.0]), DT)
     # integral 0.15 + 0.3 = 0.45 -> clamped to 0.3; D = 0.6·(10 − 5)/0.1
     assert second[0] == pytest.approx(0.9 * 10 + 0.6 * 50 + 0.3)
     assert pid.integral[0] == pytest.approx(0.3)
