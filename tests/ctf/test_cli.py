@@ -28,8 +28,12 @@ def test_json_is_the_match_summary():
     direct = run_match(CTFConfig(max_time=30.0), ["heuristic:hard"] * 2,
                        ["attacker:easy", "defender:easy"], n_games=3, seed=2).summary()
     assert got == direct
-    assert got["games"] == 3 and got["wins"] + got["losses"] + got["draws"] == 3
-    assert set(got["red"]) >= {"captures", "grabs", "tags"}
+    assert set(got) == {"games", "wins", "losses", "draws", "blue", "red", "settings"}
+    assert got["games"] == 3
+    for team in ("blue", "red"):
+        assert set(got[team]) == {"policies", "captures", "grabs", "tags"}
+    assert got["red"]["policies"] == ["attacker:easy", "defender:easy"]
+    assert got["settings"]["max_time"] == 30.0 and got["settings"]["seed"] == 2
 
 
 def test_table_lists_both_teams_and_draws():

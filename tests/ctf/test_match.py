@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from splash.ctf import CTFConfig
-from splash.ctf.match import format_result, outcome, run_match, side_specs, team_policies
+from splash.ctf.match import MatchResult, format_result, outcome, run_match, side_specs, team_policies
 from splash.ctf.trace import FIELDS, Trace, trace_events
 
 
@@ -40,17 +40,31 @@ def _short(max_time=40.0, **kw):
     return CTFConfig(max_time=max_time, **kw)
 
 
-def test_result_counts_add_up_and_summary_is_json():
-    res = run_match(_short(), ["heuristic:hard"] * 2, ["heuristic:medium"] * 2, n_games=6, seed=3)
-    assert res.games == 6
-    assert res.wins + res.losses + res.draws == 6
+def test_summary_totals_and_table_means_by_hand():
+    # three games: blue won at max_score, red won on time with more captures, a level draw
+    cfg = CTFConfig(max_time=40.0, max_score=3)
+    res = MatchResult(cfg, ("heuristic:hard",) * 2, ("attacker:easy", "defender:easy"), 7,
+                      winner=outcome(np.array([0, -1, -1]), np.array([[3, 1], [0, 2], [1, 1]])),
+                      captures=np.array([[3, 1], [0, 2], [1, 1]]), grabs=np.array([[4, 2], [1, 3], [2, 2]]),
+                      tags=np.array([[0, 5], [2, 2], [1, 0]]), end_time=np.array([12.3, 40.0, 40.0]))
     summary = json.loads(json.dumps(res.summary()))
-    for team, name in enumerate(("blue", "red")):
-        for key in ("captures", "grabs", "tags"):
-            assert summary[name][key] == int(getattr(res, key)[:, team].sum())
-    assert summary["wins"] == int((res.winner == 0).sum())
-    assert np.allclose(res.end_time, 40.0)
-    assert "draws" in format_result(res)
+    assert (summary["games"], summary["wins"], summary["losses"], summary["draws"]) == (3, 1, 1, 1)
+    assert {k: summary["blue"][k] for k in ("captures", "grabs", "tags")} == {"captures": 4, "grabs": 7, "tags": 3}
+    assert {k: summary["red"][k] for k in ("captures", "grabs", "tags")} == {"captures": 4, "grabs": 7, "tags": 7}
+    assert summary["red"]["policies"] == ["attacker:easy", "defender:easy"]
+    assert summary["settings"]["seed"] == 7 and summary["settings"]["max_score"] == 3
+    rows = format_result(res).splitlines()
+    # blue: 1 win, captures 4/3, grabs 7/3, tags 3/3 per game; red: 1 win, 4/3, 7/3, 7/3
+    assert rows[2].split()[:5] == ["blue", "1", "1.33", "2.33", "1.00"]
+    assert rows[3].split()[:5] == ["red", "1", "1.33", "2.33", "2.33"]
+    assert rows[4].split()[:2] == ["draws", "1"]
+
+
+def test_a_short_match_ends_every_game_on_the_clock():
+    res = run_match(_short(), ["heuristic:hard"] * 2, ["heuristic:medium"] * 2, n_games=6, seed=3)
+    assert res.games == 6 and res.winner.shape == (6,)
+    np.testing.assert_allclose(res.end_time, 40.0)
+    assert (res.captures < 10).all()                    # nobody reached max_score in 40 s
 
 
 def test_same_seed_same_match_other_seed_other_randomness():

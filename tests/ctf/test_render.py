@@ -63,9 +63,9 @@ def test_saved_png_and_rgb_array_are_pictures(result, tmp_path):
 def test_gif_animation_has_one_frame_per_interval(result, tmp_path):
     short = result.trace.select([0])
     path = tmp_path / "game.gif"
+    assert short.length(0) == 1201                     # 120 s at 10 Hz, plus the reset snapshot
     frames = animate_game(short, str(path), seconds_per_frame=30.0, dpi=40)
-    expected = len(np.unique(np.append(np.arange(0, short.length(0), 300), short.length(0) - 1)))
-    assert frames == expected
+    assert frames == 5                                 # at 0, 30, 60, 90 and 120 s
     with Image.open(path) as img:
         assert img.format == "GIF" and img.n_frames == frames
 

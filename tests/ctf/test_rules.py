@@ -406,9 +406,15 @@ def test_heron_profile_plays_the_same_rules_with_its_own_speeds():
     game = make([(100.0, 40.0), (105.0, 40.0)], [0.0, 0.0], profile="heron")
     act(game, NOOP, NOOP)
     assert game.tagged[0, 1]
-    for _ in range(600):
+    # tagged, red drives home to (20, 40) at the Heron's 2.0 m/s top speed and is untagged on the
+    # first step that ends strictly inside 10 m of it: 75 m away, so no sooner than 37.5 s
+    home, gap = np.array([20.0, 40.0]), []
+    while game.tagged[0, 1] and game.time[0] < 120.0:
         act(game, NOOP, NOOP)
-    assert game.speed[0, 1] <= 2.0 and game.pos[0, 1, 0] < 105.0
+        gap.append(np.hypot(*(game.pos[0, 1] - home)))
+        assert game.speed[0, 1] <= 2.0
+    assert not game.tagged[0, 1] and gap[-1] < 10.0 <= gap[-2]
+    assert game.time[0] >= 0.1 + 75.0 / 2.0
 
 
 @pytest.mark.parametrize("kwargs, field", [
