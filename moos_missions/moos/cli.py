@@ -1,5 +1,9 @@
 """`splash moos ...`: run a MOOSDB, inspect alog files and mission files from the command line."""
+import math
+
 import click
+
+MIN_CLIENT_TIMEOUT = 0.1  # seconds; shorter drops clients between two of their CommsTicks
 
 
 @click.group()
@@ -201,16 +205,26 @@ def mission_show(path, apps, compact, defines, strict) -> None:
     _echo_problems(parsed.problems, strict)
 
 
-def _mission_setting(parsed, key: str, kind, source: str):
-    """A global of the mission as ``kind`` (int/float), None if absent; a clear error if malformed."""
+def _mission_setting(parsed, key: str, kind, source: str, low: float = -math.inf,
+                     high: float = math.inf):
+    """A global of the mission as ``kind`` (int/float) within [low, high], None if absent.
+
+    The same bounds as the matching command-line option, so a mission cannot smuggle in a value
+    the option would refuse (a port past 65535 used to end in bind()'s OverflowError traceback).
+    """
     if key not in parsed.globals:
         return None
     raw = parsed.globals[key]
+    what = "whole number" if kind is int else "number"
     try:
-        return kind(raw)
+        value = kind(raw)
+        if math.isnan(value):
+            raise ValueError(raw)
     except ValueError:
-        what = "whole number" if kind is int else "number"
         raise click.ClickException("%s: %s = %r is not a %s" % (source, key, raw, what))
+    if not low <= value <= high:
+        raise click.ClickException("%s: %s = %s is outside [%g, %g]" % (source, key, raw, low, high))
+    return value
 
 
 @moos.command("db")
@@ -222,7 +236,7 @@ def _mission_setting(parsed, key: str, kind, source: str):
               help="Community name (default: the mission's Community, else #1).")
 @click.option("--host", default="127.0.0.1", show_default=True,
               help="Interface to listen on; 0.0.0.0 accepts clients from other hosts.")
-@click.option("--client-timeout", type=click.FloatRange(min=0.1), default=None,
+@click.option("--client-timeout", type=click.FloatRange(min=MIN_CLIENT_TIMEOUT), default=None,
               help="Seconds of silence before a client is dropped (default: the mission's "
                    "ClientTimeout, else 5).")
 @click.option("--time-warp", type=click.FloatRange(min=0, min_open=True, max=400), default=None,
@@ -255,11 +269,12 @@ def db(mission_file, port, community, host, client_timeout, time_warp, verbose) 
         except MissionError as exc:
             raise click.ClickException(str(exc))
         if port is None:
-            port = _mission_setting(parsed, "ServerPort", int, mission_file)
+            port = _mission_setting(parsed, "ServerPort", int, mission_file, 0, 65535)
         if community is None and "Community" in parsed.globals:
             community = parsed.globals["Community"]
         if client_timeout is None:
-            client_timeout = _mission_setting(parsed, "ClientTimeout", float, mission_file)
+            client_timeout = _mission_setting(parsed, "ClientTimeout", float, mission_file,
+                                              MIN_CLIENT_TIMEOUT)
         if time_warp is None:
             time_warp = _mission_setting(parsed, "MOOSTimeWarp", float, mission_file)
     if time_warp is not None and not moostime.set_time_warp(time_warp):
@@ -267,7 +282,8 @@ def db(mission_file, port, community, host, client_timeout, time_warp, verbose) 
                                    % (mission_file, time_warp))
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING,
                         format="%(asctime)s %(levelname)s %(message)s")
-    server = MOOSDB(port=DEFAULT_PORT if port is None else port,
+    port = DEFAULT_PORT if port is None else port  # named in the error if it cannot be bound
+    server = MOOSDB(port=port,
                     community=community or DEFAULT_COMMUNITY, host=host,
                     client_timeout=CLIENT_TIMEOUT if client_timeout is None else client_timeout)
 

@@ -13,6 +13,15 @@ REAL = sorted(REAL_MOOS.glob("*/alogscan.txt"))
 SHORESIDE = next(REAL_CTF_GAME.glob("C001_LOG_SHORESIDE*/*.alog.gz"))
 
 
+def _runner() -> CliRunner:
+    """Standard error kept apart from standard output both on click 8.1 (the last for Python 3.9,
+    what a boat runs) and on 8.2+, which dropped ``mix_stderr`` and always keeps them apart."""
+    try:
+        return CliRunner(mix_stderr=False)
+    except TypeError:
+        return CliRunner()
+
+
 def _alog_of(reference: pathlib.Path) -> pathlib.Path:
     return next(reference.parent.glob("*.alog"))
 
@@ -26,7 +35,7 @@ def test_scan_equals_alogscan_output(reference):
 @pytest.mark.parametrize("reference", REAL, ids=lambda p: p.parent.name[:8])
 def test_cli_scan_equals_alogscan_output(reference, monkeypatch):
     monkeypatch.chdir(reference.parent)  # alogscan was run inside the log directory
-    result = CliRunner().invoke(moos, ["alog", "scan", _alog_of(reference).name])
+    result = _runner().invoke(moos, ["alog", "scan", _alog_of(reference).name])
     assert result.exit_code == 0, result.output
     assert result.stdout == reference.read_text()
     assert result.stderr == ""
@@ -121,7 +130,7 @@ def test_empty_log(tmp_path):
 def test_damaged_lines_warn_on_stderr(tmp_path):
     path = tmp_path / "d.alog"
     path.write_text(format_header("d.alog", 1.0) + format_line(1.0, "A", "s", 1.0) + "garbage\n")
-    result = CliRunner().invoke(moos, ["alog", "scan", str(path)])
+    result = _runner().invoke(moos, ["alog", "scan", str(path)])
     assert result.exit_code == 0
     assert f"warning: {path}: line 7" in result.stderr and "garbage" in result.stderr
     assert "A     1    15    1.00    1.00  s" in result.stdout

@@ -545,9 +545,31 @@ def test_cli_db_reads_community_and_timeout_from_mission(tmp_path):
         proc.wait(5)
 
 
-def test_cli_db_names_the_bad_setting(tmp_path):
+def test_cli_db_port_and_community_from_the_command_line():
+    with socket.socket() as probe:  # a port that was free a moment ago, passed as a user would
+        probe.bind(("127.0.0.1", 0))
+        free = probe.getsockname()[1]
+    proc, line = _start_cli("--port", str(free), "--community", "shoreside")
+    try:
+        assert line.startswith("MOOSDB_shoreside listening on 127.0.0.1:%d " % free), line
+        with RawClient(free, "cli_probe") as c:
+            assert c.welcome.community == "shoreside"
+    finally:
+        proc.terminate()
+        proc.wait(5)
+
+
+@pytest.mark.parametrize("setting, message", [
+    ("ServerPort = ninety", "ServerPort = 'ninety' is not a whole number"),
+    ("ServerPort = 70000", "ServerPort = 70000 is outside [0, 65535]"),
+    ("ClientTimeout = -3", "ClientTimeout = -3 is outside [0.1, inf]"),
+    ("ClientTimeout = nan", "ClientTimeout = 'nan' is not a number"),
+    ("MOOSTimeWarp = 0", "MOOSTimeWarp = 0.0 is outside (0, 400]"),
+])
+@pytest.mark.timeout(10)  # a setting wrongly accepted would start a DB that runs until killed
+def test_cli_db_names_the_bad_setting(tmp_path, setting, message):
     mission = tmp_path / "bad.moos"
-    mission.write_text("ServerPort = ninety\nCommunity = beta\n")
+    mission.write_text("Community = beta\n%s\n" % setting)
     result = CliRunner().invoke(moos_cli.moos, ["db", str(mission)])
-    assert result.exit_code != 0
-    assert "bad.moos: ServerPort = 'ninety' is not a whole number" in result.output
+    assert result.exit_code == 1 and isinstance(result.exception, SystemExit), result.exception
+    assert "bad.moos: " + message in result.output
