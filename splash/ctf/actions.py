@@ -7,7 +7,7 @@ from typing import Tuple
 
 import numpy as np
 
-from splash.ctf.config import CTFConfig
+from splash.ctf.config import CTFConfig, readonly
 
 NOOP = 16
 N_ACTIONS = 17
@@ -22,8 +22,7 @@ def action_map(cfg: CTFConfig) -> np.ndarray:
     table = np.zeros((N_ACTIONS, 2))
     table[:8, 0], table[8:16, 0] = full, half
     table[:8, 1] = table[8:16, 1] = _HEADINGS
-    table.setflags(write=False)
-    return table
+    return readonly(table)
 
 
 # The 2024-IRL table (1.5 / 0.75 m/s), the one the SPLASH demonstrations were recorded with.
@@ -39,7 +38,8 @@ def actions_to_commands(table: np.ndarray, actions: np.ndarray) -> Tuple[np.ndar
     if idx.dtype.kind not in "iu":
         raise TypeError(f"discrete actions must be integers, got dtype {idx.dtype}")
     if idx.size and (idx.min() < -N_ACTIONS or idx.max() >= N_ACTIONS):
-        bad = idx[(idx < -N_ACTIONS) | (idx >= N_ACTIONS)].ravel()[0]
-        raise ValueError(f"action index {int(bad)} outside the {N_ACTIONS}-entry ACTION_MAP")
+        where = tuple(int(i) for i in np.argwhere((idx < -N_ACTIONS) | (idx >= N_ACTIONS))[0])
+        raise ValueError(f"action index {int(idx[where])} at position {list(where)} is outside the "
+                         f"{N_ACTIONS}-entry ACTION_MAP (0..{N_ACTIONS - 1}, or -{N_ACTIONS}..-1 from the end)")
     cmd = table[idx]
     return cmd[..., 0], cmd[..., 1]

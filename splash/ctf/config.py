@@ -5,6 +5,7 @@ reads the same numbers. Values the profile changes (the Heron's top speed) defau
 resolved in ``__post_init__``, so ``CTFConfig(profile="heron")`` is complete and an explicit value
 still wins.
 """
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Optional, Tuple
@@ -17,9 +18,28 @@ PROFILES = ("splash2024", "heron")
 _PROFILE_MAX_SPEED = {"splash2024": 1.5, "heron": 2.0}
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
+_COUNTS = ("team_size", "sim_speedup", "max_score")
+_LENGTHS = ("max_time", "tau", "agent_radius", "catch_radius", "flag_keepout", "max_speed", "tag_cooldown")
+_SWITCHES = ("teleport_on_tag", "tag_on_wall_collision", "fixed")
+
+
+def readonly(a: np.ndarray) -> np.ndarray:
+    """``a`` made read-only (tables shared by every game and cached per configuration)."""
     a.setflags(write=False)
     return a
+
+
+def _is_integer(value: object) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _is_real(value: object) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _require(name: str, value: object, ok: bool, what: str) -> None:
+    if not ok:
+        raise ValueError(f"CTFConfig.{name}: {value!r} must be {what}")
 
 
 @dataclass(frozen=True)
@@ -47,22 +67,29 @@ class CTFConfig:
             raise ValueError(f"CTFConfig.profile: {self.profile!r} is not one of {PROFILES}")
         if self.max_speed is None:
             object.__setattr__(self, "max_speed", _PROFILE_MAX_SPEED[self.profile])
-        object.__setattr__(self, "world_size", tuple(float(v) for v in self.world_size))
-        checks = [
-            ("team_size", isinstance(self.team_size, (int, np.integer)) and self.team_size >= 1,
-             "an integer >= 1"),
-            ("sim_speedup", isinstance(self.sim_speedup, (int, np.integer)) and self.sim_speedup >= 1,
-             "an integer >= 1"),
-            ("world_size", len(self.world_size) == 2 and min(self.world_size) > 0,
-             "two positive lengths (W, H)"),
-        ]
-        for name in ("max_time", "tau", "agent_radius", "catch_radius", "flag_keepout",
-                     "max_speed", "tag_cooldown"):
-            checks.append((name, float(getattr(self, name)) > 0, "a positive number"))
-        checks.append(("max_score", int(self.max_score) >= 1, "an integer >= 1"))
-        for name, ok, what in checks:
-            if not ok:
-                raise ValueError(f"CTFConfig.{name}: {getattr(self, name)!r} must be {what}")
+        try:
+            size = tuple(float(v) for v in self.world_size)
+        except (TypeError, ValueError):
+            size = ()
+        _require("world_size", self.world_size,
+                 len(size) == 2 and all(math.isfinite(v) and v > 0 for v in size), "two positive lengths (W, H)")
+        object.__setattr__(self, "world_size", size)
+        # plain int / float / bool values, so that a config built from numpy scalars still saves as JSON
+        for name in _COUNTS:
+            value = getattr(self, name)
+            _require(name, value, _is_integer(value) and value >= 1, "an integer >= 1")
+            object.__setattr__(self, name, int(value))
+        for name in _LENGTHS:
+            value = getattr(self, name)
+            _require(name, value, _is_real(value) and math.isfinite(value) and value > 0,
+                     "a finite positive number")
+            object.__setattr__(self, name, float(value))
+        for name in _SWITCHES:
+            value = getattr(self, name)
+            _require(name, value, isinstance(value, (bool, np.bool_)), "True or False")
+            object.__setattr__(self, name, bool(value))
+        _require("max_time", self.max_time, math.isfinite(self.max_time / self.step_dt),
+                 "a number of seconds the game clock can count in steps")
 
     # ---- derived values -------------------------------------------------------------------------
     @property
@@ -81,13 +108,13 @@ class CTFConfig:
     @cached_property
     def team_of(self) -> np.ndarray:
         """(n_agents,) int team per agent: 0 = blue, 1 = red."""
-        return _readonly(np.repeat(np.arange(2), self.team_size))
+        return readonly(np.repeat(np.arange(2), self.team_size))
 
     @cached_property
     def flag_home(self) -> np.ndarray:
         """(2, 2) flag home per team; 2024 sides: blue defends the right half (7/8 W, H/2)."""
         w, h = self.world_size
-        return _readonly(np.array([[7.0 / 8.0 * w, h / 2.0], [w / 8.0, h / 2.0]]))
+        return readonly(np.array([[7.0 / 8.0 * w, h / 2.0], [w / 8.0, h / 2.0]]))
 
     @property
     def scrimmage_x(self) -> float:
@@ -98,6 +125,17 @@ class CTFConfig:
     def step_dt(self) -> float:
         """Game time one ``step()`` advances: sim_speedup motion updates of tau each."""
         return self.tau * self.sim_speedup
+
+    @property
+    def max_steps(self) -> int:
+        """Steps of a game that runs out of time: the first step whose clock reaches max_time.
+
+        Counted, not compared on the clock, so that 100 s at 10 Hz is exactly 1000 steps however
+        the division max_time / step_dt rounds.
+        """
+        steps = self.max_time / self.step_dt
+        nearest = round(steps)
+        return int(nearest if abs(steps - nearest) <= 1e-9 * max(1.0, steps) else math.ceil(steps))
 
     @property
     def action_speeds(self) -> Tuple[float, float]:

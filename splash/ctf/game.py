@@ -40,8 +40,12 @@ class CTFGame:
     """
 
     def __init__(self, cfg: CTFConfig, n_games: int = 1, seed: Optional[int] = 0) -> None:
-        if int(n_games) < 1:
-            raise ValueError(f"CTFGame: n_games must be >= 1, got {n_games}")
+        if not isinstance(cfg, CTFConfig):
+            raise TypeError(f"CTFGame: cfg must be a CTFConfig, got {type(cfg).__name__}")
+        if not isinstance(n_games, (int, np.integer)) or isinstance(n_games, bool) or n_games < 1:
+            raise ValueError(f"CTFGame: n_games must be an integer >= 1, got {n_games!r}")
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"CTFGame: seed must be None or an integer >= 0, got {seed!r}")
         self.cfg = cfg
         self.n_games = G = int(n_games)
         self.n_agents = A = cfg.n_agents
@@ -119,8 +123,8 @@ class CTFGame:
         new_pos = new_pos if pos is None else _state_input("pos", pos, (g, A, 2))
         new_heading = new_heading if heading is None else wrap180(_state_input("heading", heading, (g, A)))
         new_speed = np.zeros((g, A)) if speed is None else _state_input("speed", speed, (g, A))
-        if (new_speed < 0).any():
-            raise ValueError("CTFGame.reset: speed must be >= 0")
+        if ((new_speed < 0) | (new_speed > self.cfg.max_speed)).any():
+            raise ValueError(f"CTFGame.reset: speed must be in [0, max_speed = {self.cfg.max_speed:g}] m/s")
 
         self.pos[sel] = new_pos
         self.prev_pos[sel] = new_pos
@@ -155,7 +159,12 @@ class CTFGame:
 
     # ---- step -----------------------------------------------------------------------------------
     def step(self, actions: np.ndarray) -> None:
-        """Advance every unfinished game by one step (sim_speedup motion updates)."""
+        """Advance every unfinished game by one step (sim_speedup motion updates).
+
+        ``actions``: int (G, A) ACTION_MAP indices (negative ones count from the end, −1 = no-op),
+        or float (G, A, 2) (desired speed m/s, clipped to [0, max_speed]; relative heading deg,
+        wrapped). Bad actions raise before any game moves.
+        """
         desired_speed, heading_error = self._commands(actions)
         frozen = self.done.copy() if self.done.any() else None
         if frozen is not None:
@@ -191,7 +200,10 @@ class CTFGame:
         if act.dtype.kind in "iu":
             if act.shape != shape:
                 raise ValueError(f"CTFGame.step: discrete actions have shape {act.shape}, expected {shape}")
-            return actions_to_commands(self._table, act)
+            try:
+                return actions_to_commands(self._table, act)
+            except ValueError as exc:
+                raise ValueError(f"CTFGame.step: {exc}; positions are [game, agent]") from None
         if act.dtype.kind == "f":
             if act.shape != shape + (2,):
                 raise ValueError(f"CTFGame.step: continuous actions have shape {act.shape}, "
@@ -413,7 +425,7 @@ class CTFGame:
         cfg = self.cfg
         red = self.captures[:, 1] >= cfg.max_score
         blue = self.captures[:, 0] >= cfg.max_score
-        ended = red | blue | (self.time >= cfg.max_time)
+        ended = red | blue | (self.steps >= cfg.max_steps)
         if frozen is not None:
             ended &= ~frozen
         self.winner[ended] = np.where(red[ended], 1, np.where(blue[ended], 0, -1))
@@ -441,7 +453,10 @@ def _selection(games: np.ndarray, n_games: int) -> np.ndarray:
 
 
 def _state_input(name: str, value: np.ndarray, shape: tuple) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"CTFGame.reset: {name} must be numbers shaped {shape}, got {value!r:.60}") from None
     try:
         arr = np.broadcast_to(arr, shape)
     except ValueError:

@@ -4,7 +4,6 @@ One policy object per agent slot drives that slot in every game at once (the `Po
 `splash.ctf.policy`), so a 1000-game match costs one engine step and one ``act`` per agent per tick.
 """
 import dataclasses
-import math
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -118,21 +117,14 @@ def run_match(cfg: CTFConfig, blue: Sequence[str], red: Sequence[str], n_games: 
     recorder = None if trace_game is None else TraceRecorder(cfg, [trace_game])
     if recorder is not None:
         recorder.record(game)
-    max_steps = int(math.ceil(cfg.max_time / cfg.step_dt))
-    limit = max_steps + 10    # the summed clock can fall a rounding short of max_time (as in 2024)
-    with tqdm(total=max_steps, desc=f"{n_games} game(s)", unit="step", disable=not progress,
+    with tqdm(total=cfg.max_steps, desc=f"{n_games} game(s)", unit="step", disable=not progress,
               leave=False) as bar:
-        for _ in range(limit):
-            if game.done.all():
-                break
+        while not game.done.all():   # the engine ends every game by its max_steps-th step
             raw = game.observe(normalized=False)
             game.step(np.stack([p.act(raw[:, i]) for i, p in enumerate(policies)], axis=1))
             if recorder is not None:
                 recorder.record(game)
             bar.update(1)
-        else:
-            raise RuntimeError(f"games still running after {limit} steps of max_time "
-                               f"{cfg.max_time} s: the engine did not end them")
     return MatchResult(cfg, tuple(blue), tuple(red), seed, outcome(game.winner, game.captures),
                        np.array(game.captures), np.array(game.grabs), np.array(game.tags),
                        np.array(game.time), None if recorder is None else recorder.trace())

@@ -10,7 +10,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-from splash.ctf.config import CTFConfig
+from splash.ctf.config import CTFConfig, readonly
 
 OWN_NAMES = (
     "opponent_home_bearing", "opponent_home_distance",
@@ -96,7 +96,7 @@ def _affine(cfg: CTFConfig, shape: Tuple[int, ...]) -> Tuple[np.ndarray, np.ndar
 @lru_cache(maxsize=None)
 def _centre_and_half_width(cfg: CTFConfig) -> Tuple[np.ndarray, np.ndarray]:
     low, high = obs_bounds(cfg)
-    return _readonly((high + low) / 2.0), _readonly((high - low) / 2.0)
+    return readonly((high + low) / 2.0), readonly((high - low) / 2.0)
 
 
 def wrap180(deg: np.ndarray) -> np.ndarray:
@@ -136,7 +136,7 @@ def other_agents(team_size: int) -> np.ndarray:
         team = a // team_size
         mates = [b for b in range(n) if b // team_size == team and b != a]
         table.append(mates + [b for b in range(n) if b // team_size != team])
-    return _readonly(np.array(table, dtype=np.intp))
+    return readonly(np.array(table, dtype=np.intp))
 
 
 @lru_cache(maxsize=None)
@@ -153,7 +153,7 @@ def _pair_tables(team_size: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np
             k = pair[(min(a, b), max(a, b))]
             to_other[a, slot] = k if a < b else k + n_pairs
             from_other[a, slot] = k + n_pairs if a < b else k
-    return first, second, _readonly(to_other), _readonly(from_other)
+    return first, second, readonly(to_other), readonly(from_other)
 
 
 @lru_cache(maxsize=None)
@@ -165,12 +165,7 @@ def _targets(cfg: CTFConfig) -> Tuple[np.ndarray, np.ndarray]:
     right_back = [_TOP, _RIGHT, _BOTTOM, _LEFT]
     left_back = [_BOTTOM, _LEFT, _TOP, _RIGHT]
     order = np.array([right_back if cfg.flag_home[t, 0] > cfg.width / 2.0 else left_back for t in range(2)])
-    return _readonly(homes), _readonly(order[team])
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
+    return readonly(homes), readonly(order[team])
 
 
 def compute_obs(cfg: CTFConfig, state) -> np.ndarray:

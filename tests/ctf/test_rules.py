@@ -382,6 +382,7 @@ def test_continuous_actions_match_the_discrete_table():
 @pytest.mark.parametrize("actions, message", [
     (np.zeros((2, 4), dtype=np.int64), "shape"),
     (np.full((1, 4), 17), "outside"),
+    (np.array([[4, 4, -18, 4]]), r"index -18 at position \[0, 2\].*\[game, agent\]"),
     (np.array([[[1.0, np.nan]] * 4]), "game 0, agent 0"),
     (np.zeros((1, 4, 2), dtype=np.float64).astype(complex), "int indices or float"),
 ])
@@ -420,17 +421,55 @@ def test_heron_profile_plays_the_same_rules_with_its_own_speeds():
 @pytest.mark.parametrize("kwargs, field", [
     ({"profile": "pyq2025"}, "profile"), ({"team_size": 0}, "team_size"),
     ({"sim_speedup": 0}, "sim_speedup"), ({"catch_radius": -1.0}, "catch_radius"),
-    ({"world_size": (160.0, 0.0)}, "world_size"),
+    ({"world_size": (160.0, 0.0)}, "world_size"), ({"world_size": 160.0}, "world_size"),
+    ({"world_size": (160.0, float("nan"))}, "world_size"), ({"max_time": float("inf")}, "max_time"),
+    ({"max_time": "long"}, "max_time"), ({"max_time": 1e308}, "max_time"), ({"tau": float("nan")}, "tau"),
+    ({"max_score": 1.5}, "max_score"), ({"max_score": "3"}, "max_score"), ({"team_size": True}, "team_size"),
+    ({"fixed": "no"}, "fixed"), ({"teleport_on_tag": 1}, "teleport_on_tag"),
 ])
 def test_bad_configuration_names_the_field(kwargs, field):
     with pytest.raises(ValueError, match=f"CTFConfig.{field}"):
         CTFConfig(**kwargs)
 
 
+def test_configuration_from_numpy_scalars_is_plain_python():
+    cfg = CTFConfig(team_size=np.int64(3), max_time=np.float32(60.0), fixed=np.bool_(True))
+    assert type(cfg.team_size) is int and type(cfg.max_time) is float and cfg.fixed is True
+    assert cfg == CTFConfig(team_size=3, max_time=60.0, fixed=True)
+
+
+@pytest.mark.parametrize("max_time, tau, speedup, steps", [
+    (100.0, 0.1, 1, 1000), (0.35, 0.1, 1, 4), (0.9, 0.3, 1, 3), (600.0, 1.0 / 30.0, 3, 6000),
+    (0.3, 0.1, 3, 1),
+])
+def test_max_steps_counts_the_step_whose_clock_reaches_max_time(max_time, tau, speedup, steps):
+    # 0.9 / 0.3 and 3 x 0.3 both round a hair off 3 in floating point: still 3 steps
+    cfg = CTFConfig(team_size=1, max_time=max_time, tau=tau, sim_speedup=speedup)
+    assert cfg.max_steps == steps
+    game = CTFGame(cfg, n_games=1)
+    for _ in range(steps - 1):
+        game.step(np.array([[NOOP, NOOP]]))
+    assert not game.done[0]
+    game.step(np.array([[NOOP, NOOP]]))
+    assert game.done[0] and game.steps[0] == steps
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"cfg": None}, "must be a CTFConfig"), ({"n_games": 0}, "n_games"), ({"n_games": 2.5}, "n_games"),
+    ({"seed": -1}, "seed"), ({"seed": "zero"}, "seed"),
+])
+def test_bad_engine_arguments_are_named(kwargs, message):
+    args = {"cfg": CTFConfig(), **kwargs}
+    with pytest.raises((TypeError, ValueError), match=message):
+        CTFGame(args.pop("cfg"), **args)
+
+
 @pytest.mark.parametrize("kwargs, message", [
     ({"pos": np.zeros((3, 2))}, "pos has shape"),
     ({"heading": np.full((1, 4), np.inf)}, "heading contains non-finite"),
-    ({"speed": np.full(4, -1.0)}, "speed must be >= 0"),
+    ({"speed": np.full(4, -1.0)}, r"speed must be in \[0, max_speed = 1.5\]"),
+    ({"speed": np.full(4, 1.6)}, r"speed must be in \[0, max_speed = 1.5\]"),
+    ({"pos": "north"}, "pos must be numbers shaped"),
     ({"games": np.array([True, False])}, "games mask"),
     ({"games": np.array([5])}, "out of range"),
 ])
