@@ -25,6 +25,7 @@ SYSTEM_VARS = ("MOOS_DEBUG", "MOOS_SYSTEM")  # what the .ylog holds
 SKEW_TOLERANCE = 5.0  # seconds; the .ylog drops mail stamped further from now (CMOOSMsg::IsSkewed)
 ALWAYS_OMITTED = "MISSION_FILE"
 SUMMARY_FILE = ".LastOpenedMOOSLogDirectory"
+MAX_PRECISION = 17  # decimals past which a double has nothing more to say
 
 
 def session_name(stem: str, when: float, utc: bool = False, stamp: bool = True) -> str:
@@ -53,6 +54,17 @@ def parse_log_line(spec: str) -> Tuple[str, float, List[str]]:
     except ValueError:
         raise ValueError("Log = %s: period %r is not a number" % (spec, fields[0])) from None
     return var, period, [f.upper() for f in fields[1:]]
+
+
+def _precision(text: str) -> int:
+    """DoublePrecision as decimals; refused at start-up, not at the first double it would format."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise ValueError("DoublePrecision = %s: not a whole number" % text) from None
+    if not 0 <= value <= MAX_PRECISION:
+        raise ValueError("DoublePrecision = %s: outside [0, %d]" % (text, MAX_PRECISION))
+    return value
 
 
 class Logger(MOOSApp):
@@ -104,7 +116,7 @@ class Logger(MOOSApp):
         self.mark_type = cfg.get_bool("MarkDataType", False)
         self.compress = cfg.get_bool("CompressAlogs", False)
         try:
-            self.precision = int(cfg.get("DoublePrecision", "5") or 5)
+            self.precision = _precision(cfg.get("DoublePrecision", "5") or "5")
             self.logged = {}
             for spec in cfg.get_all("Log"):
                 var, period, _ = parse_log_line(spec)
@@ -118,7 +130,12 @@ class Logger(MOOSApp):
         self._files: List[IO[Any]] = []
         self._last_directory_post = -1e300
         self.lines_logged: Dict[str, int] = {}  # per variable, this session and before
-        self._open_session()
+        try:
+            self._open_session()
+        except OSError as exc:  # quit before any mail is accepted: nothing could be kept
+            self.report_config_warning("Path = %s: cannot write the log there: %s" % (self.path, exc))
+            self._close_session()
+            return False
         for var, period in self.logged.items():  # on_connect ran before the config was read
             self.register(var, period)
         self._register_wildcards()

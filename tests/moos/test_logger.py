@@ -209,3 +209,26 @@ def test_command_line_help_example_interface():
     assert MissionFile.read(example).process_config("pLogger").get("File") == "MOOSLog"
     interface = runner.invoke(command, ["--interface"]).output
     assert "LOGGER_RESTART" in interface and "LOGGER_DIRECTORY" in interface
+
+
+@pytest.mark.parametrize("line, message", [
+    ("DoublePrecision = -3", "DoublePrecision = -3: outside [0, 17]"),
+    ("DoublePrecision = five", "DoublePrecision = five: not a whole number"),
+    ("Log = NAV_X @ soon", "period 'soon' is not a number"),
+])
+def test_bad_config_stops_at_startup_naming_the_field(db_port, tmp_path, monkeypatch, caplog, line,
+                                                      message):
+    monkeypatch.chdir(tmp_path)
+    app = Logger(_mission(db_port, tmp_path, "  %s\n" % line), pymoos=pymoos)
+    assert app.run() == 1  # at start-up, not a traceback at the first double logged
+    assert message in caplog.text
+    assert not (tmp_path / "logs").exists()
+
+
+def test_unwritable_path_stops_at_startup_naming_it(db_port, tmp_path, monkeypatch, caplog):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "logs").write_text("a file where the log directory should go")
+    app = Logger(_mission(db_port, tmp_path, ""), pymoos=pymoos)
+    assert app.run() == 1
+    assert "Path = %s: cannot write the log there" % (tmp_path / "logs") in caplog.text
+    assert (tmp_path / "logs").read_text().startswith("a file")
