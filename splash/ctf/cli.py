@@ -4,6 +4,7 @@ Heavy modules (engine, heuristics, matplotlib) are imported inside the commands 
 ``splash --help`` stays fast and works even while a part of the simulator is missing.
 """
 import json
+import os
 import sys
 from typing import TYPE_CHECKING, List, Optional
 
@@ -43,9 +44,27 @@ def _check_picture(path: str, hint: str) -> None:
         raise click.BadParameter(str(exc), param_hint=hint) from None
 
 
+def _check_writable(path: str, hint: str) -> None:
+    """Refuse an output file whose folder can't be made or written, before any (long) match runs."""
+    folder = os.path.dirname(os.path.abspath(path))
+    while not os.path.isdir(folder):   # the nearest existing folder must let us create the rest
+        if os.path.exists(folder):
+            raise click.BadParameter(f"{folder} is not a folder", param_hint=hint)
+        folder = os.path.dirname(folder)
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise click.BadParameter(f"cannot write in {folder}", param_hint=hint)
+
+
 def _picture_path(ctx: click.Context, param: click.Parameter, value: Optional[str]) -> Optional[str]:
     if value is not None:
         _check_picture(value, param.opts[0])
+        _check_writable(value, param.opts[0])
+    return value
+
+
+def _trace_path(ctx: click.Context, param: click.Parameter, value: Optional[str]) -> Optional[str]:
+    if value is not None:
+        _check_writable(value, param.opts[0])
     return value
 
 
@@ -57,7 +76,8 @@ def _picture_path(ctx: click.Context, param: click.Parameter, value: Optional[st
               help="Red policies, as for --blue (e.g. attacker:easy,defender:easy).")
 @click.option("--games", "n_games", type=click.IntRange(min=1), default=1, show_default=True,
               help="Independent games, stepped together.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the whole match.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Seed of the whole match (an integer >= 0).")
 @click.option("--profile", type=click.Choice(PROFILES), default=PROFILES[0], show_default=True,
               help="splash2024: the 2024-IRL rules and dynamics; heron: same rules, Heron dynamics.")
 @click.option("--team-size", type=click.IntRange(min=1), default=2, show_default=True,
@@ -75,7 +95,7 @@ def _picture_path(ctx: click.Context, param: click.Parameter, value: Optional[st
 @click.option("--animate", "animate_path", type=click.Path(dir_okay=False), default=None,
               callback=_picture_path, help="Save an animation of game 0 (.gif; .mp4 needs ffmpeg).")
 @click.option("--save-trace", "trace_path", type=click.Path(dir_okay=False), default=None,
-              help="Save the recording of game 0 as a .npz (for `splash sim plot`).")
+              callback=_trace_path, help="Save the recording of game 0 as a .npz (for `splash sim plot`).")
 @click.option("--json", "as_json", is_flag=True,
               help="Print the result as one JSON object on stdout instead of the table.")
 @click.option("--progress/--no-progress", default=True, show_default=True,
@@ -100,7 +120,10 @@ def play(blue: str, red: str, n_games: int, seed: int, profile: str, team_size: 
     overrides = {k: v for k, v in (("max_time", max_time), ("max_score", max_score)) if v is not None}
     if rendered_physics:
         overrides.update(tau=1.0 / 30.0, sim_speedup=3)
-    cfg = CTFConfig(profile=profile, team_size=team_size, fixed=fixed, **overrides)
+    try:
+        cfg = CTFConfig(profile=profile, team_size=team_size, fixed=fixed, **overrides)
+    except ValueError as exc:   # e.g. --max-time nan, or too long to count in steps
+        raise click.UsageError(str(exc)) from None
     blue_specs, red_specs = _side(blue, team_size, "--blue"), _side(red, team_size, "--red")
     for team, (option, specs) in enumerate((("--blue", blue_specs), ("--red", red_specs))):
         try:   # check every spec before the (possibly long) match starts

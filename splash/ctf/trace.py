@@ -7,6 +7,9 @@ pickle-free ``.npz`` (plain arrays plus the game configuration as JSON).
 """
 import dataclasses
 import json
+import os
+import zipfile
+import zlib
 from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
@@ -55,7 +58,14 @@ class Trace:
         missing = sorted(set(FIELDS) - set(self.arrays))
         if missing:
             raise ValueError(f"Trace: missing field(s) {missing}")
-        steps, n = self.arrays["time"].shape[:2]
+        time_shape = np.shape(self.arrays["time"])
+        if len(time_shape) != 2:
+            raise ValueError(f"Trace field 'time': shape {time_shape}, expected (n_steps, n_games)")
+        steps, n = time_shape
+        games = np.asarray(self.games)
+        if games.shape != (n,) or games.dtype.kind not in "iu":
+            raise ValueError(f"Trace field 'games': {games.dtype} shape {games.shape}, "
+                             f"expected {n} integer engine game indices")
         for name, dtype in FIELDS.items():
             arr = np.asarray(self.arrays[name])
             want = (steps, n) + _TRAILING[name](self.config.n_agents)
@@ -89,36 +99,60 @@ class Trace:
         return Trace(self.config, self.games[idx], {k: v[:, idx] for k, v in self.arrays.items()})
 
     def save(self, path: str) -> None:
-        """Write a pickle-free ``.npz``: every field, the engine game indices, version and config JSON."""
+        """Write a pickle-free ``.npz`` to exactly ``path`` (no ".npz" appended), creating its folder:
+        every field, the engine game indices, version and config JSON. An existing file is replaced
+        only once the new one is complete."""
         meta = {"trace_version": TRACE_VERSION, "config": dataclasses.asdict(self.config)}
-        np.savez_compressed(path, meta=np.array(json.dumps(meta)), games=self.games, **self.arrays)
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        partial = path + ".part"   # a failed write never leaves a cut file where a good one was
+        with open(partial, "wb") as out:
+            np.savez_compressed(out, meta=np.array(json.dumps(meta)), games=self.games, **self.arrays)
+        os.replace(partial, path)
 
     @classmethod
     def load(cls, path: str) -> "Trace":
-        """Read a file written by `save`; errors name the file and the field at fault."""
-        with np.load(path, allow_pickle=False) as data:
-            if "meta" not in data.files:
-                raise ValueError(f"{path}: not a trace file (no 'meta' entry)")
-            try:
-                meta = json.loads(str(data["meta"]))
-            except json.JSONDecodeError as exc:
-                raise ValueError(f"{path}: field 'meta' is not valid JSON ({exc})") from None
-            version = meta.get("trace_version")
-            if version != TRACE_VERSION:
-                raise ValueError(f"{path}: trace_version {version!r}, this reader knows {TRACE_VERSION}")
-            missing = sorted((set(FIELDS) | {"games"}) - set(data.files))
-            if missing:
-                raise ValueError(f"{path}: missing field(s) {missing}")
-            try:
-                cfg = CTFConfig(**meta["config"])
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"{path}: field 'config': {exc}") from None
-            arrays = {name: data[name] for name in FIELDS}
-            games = data["games"]
+        """Read a file written by `save`; errors name the file and the field at fault.
+
+        A file that is not a readable ``.npz`` (cut short, corrupted, another format) is a
+        ValueError naming it; a missing file stays FileNotFoundError.
+        """
+        if os.path.isfile(path) and not zipfile.is_zipfile(path):
+            raise ValueError(f"{path}: not a trace file (not an .npz archive, or cut short)")
         try:
+            with np.load(path, allow_pickle=False) as data:
+                if "meta" not in data.files:
+                    raise ValueError("not a trace file (no 'meta' entry)")
+                cfg = _config_from_meta(data["meta"])
+                missing = sorted((set(FIELDS) | {"games"}) - set(data.files))
+                if missing:
+                    raise ValueError(f"missing field(s) {missing}")
+                arrays = {name: data[name] for name in FIELDS}
+                games = data["games"]
             return cls(cfg, games, arrays)
+        except (zipfile.BadZipFile, zlib.error, EOFError) as exc:
+            raise ValueError(f"{path}: damaged trace file ({exc})") from None
         except ValueError as exc:
             raise ValueError(f"{path}: {exc}") from None
+
+
+def _config_from_meta(stored: np.ndarray) -> CTFConfig:
+    """The game configuration from a trace file's ``meta`` entry, after the version check."""
+    try:
+        meta = json.loads(str(stored))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"field 'meta' is not valid JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"field 'meta' holds {type(meta).__name__}, expected a JSON object")
+    version = meta.get("trace_version")
+    if version != TRACE_VERSION:
+        raise ValueError(f"trace_version {version!r}, this reader knows {TRACE_VERSION}")
+    config = meta.get("config")
+    if not isinstance(config, dict):
+        raise ValueError(f"field 'config': {config!r} is not a JSON object of CTFConfig fields")
+    try:
+        return CTFConfig(**config)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"field 'config': {exc}") from None
 
 
 class TraceRecorder:

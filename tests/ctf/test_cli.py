@@ -51,6 +51,7 @@ def test_table_lists_both_teams_and_draws():
     (["--animate", "game.avi"], ["--animate", ".gif or .mp4"]),
     (["--plot", "game.xyz"], ["--plot", "'xyz'", "png"]),
     (["--profile", "pyq2025"], ["--profile"]),
+    (["--seed", "-1"], ["--seed"]),
 ])
 def test_bad_options_are_click_errors_naming_the_entry(args, words):
     res = _play(*args, *SHORT)
@@ -77,6 +78,22 @@ def test_animate_writes_a_gif_of_game_0(tmp_path):
     assert res.exit_code == 0, res.output
     with Image.open(gif) as img:
         assert img.n_frames == 7          # one frame per 2 s of game time, 0..12 s
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "1e308"])
+def test_a_max_time_the_clock_cannot_count_is_a_usage_error(value):
+    res = _play("--max-time", value, "--no-progress")
+    assert res.exit_code == 2 and "CTFConfig.max_time" in res.output
+
+
+def test_an_output_in_a_folder_that_cannot_be_made_is_refused_before_the_match(tmp_path):
+    blocker = tmp_path / "plain_file"
+    blocker.write_text("not a folder")
+    for option, name in (("--save-trace", "g.npz"), ("--plot", "g.png")):
+        res = _play(option, str(blocker / "sub" / name), *SHORT)
+        assert res.exit_code == 2 and option in res.output and "not a folder" in res.output
+    res = _play("--save-trace", str(tmp_path / "new" / "g.npz"), *SHORT)
+    assert res.exit_code == 0 and Trace.load(str(tmp_path / "new" / "g.npz")).n_steps == 301
 
 
 def test_plot_of_a_bad_trace_file_names_it(tmp_path):

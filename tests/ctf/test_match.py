@@ -161,6 +161,40 @@ def test_trace_file_errors_name_file_and_field(tmp_path, trace):
     np.savez(path, x=np.zeros(2))
     with pytest.raises(ValueError, match="not a trace file"):
         Trace.load(str(path))
+    for meta, words in ((json.dumps([1, 2]), "expected a JSON object"),
+                        (json.dumps({"trace_version": 1}), "field 'config'"),
+                        (json.dumps({"trace_version": 1, "config": {"team_size": 0}}), "CTFConfig.team_size")):
+        np.savez(path, meta=np.array(meta), games=trace.games, **trace.arrays)
+        with pytest.raises(ValueError, match=words):
+            Trace.load(str(path))
+    np.savez(path, meta=np.array(json.dumps({"trace_version": 1, "config": {}})), games=np.arange(3),
+             **trace.arrays)
+    with pytest.raises(ValueError, match="'games'"):
+        Trace.load(str(path))
+
+
+def test_damaged_trace_files_are_named_not_tracebacks(tmp_path, trace):
+    good = tmp_path / "good.npz"
+    trace.save(str(good))
+    data = good.read_bytes()
+    cut, flipped, npy = tmp_path / "cut.npz", tmp_path / "flipped.npz", tmp_path / "one.npy"
+    cut.write_bytes(data[: len(data) // 2])
+    middle = len(data) // 3
+    flipped.write_bytes(data[:middle] + bytes(b ^ 0xFF for b in data[middle:middle + 64]) + data[middle + 64:])
+    np.save(npy, np.zeros(3))
+    for path in (cut, flipped, npy):
+        with pytest.raises(ValueError) as err:
+            Trace.load(str(path))
+        assert str(err.value).startswith(str(path)), err.value
+    with pytest.raises(FileNotFoundError):
+        Trace.load(str(tmp_path / "missing.npz"))
+
+
+def test_trace_saves_to_exactly_the_path_given(tmp_path, trace):
+    path = tmp_path / "new" / "folder" / "game.trace"      # no .npz appended, folders created
+    trace.save(str(path))
+    assert sorted(p.name for p in path.parent.iterdir()) == ["game.trace"]
+    assert Trace.load(str(path)).n_steps == trace.n_steps
 
 
 def test_outcome_goes_to_max_score_else_to_more_captures_else_draw():
