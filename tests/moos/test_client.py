@@ -246,19 +246,35 @@ def test_full_outbox_refuses_or_blocks_and_never_drops(peer_client):
 
 
 def _engine(port: int, name: str, register=()) -> AsyncClient:
+    """A connected client whose registrations the DB has already handled (no sleep-and-hope)."""
     client = AsyncClient()
     client.on_connect = lambda: all(client.post(MOOSMsg("R", "D", key=k, double=0.0))
                                     for k in register)
     client.run("127.0.0.1", port, name)
     assert client.wait_until_connected(2.0)
+    if register:
+        _wait_registered(client, name)
     return client
+
+
+def _wait_registered(client: AsyncClient, name: str, timeout: float = 3.0) -> None:
+    """Until an echo of our own comes back: the DB handles one connection's messages in order, so
+    the registrations posted before it are in force. The echo is fetched away, no other mail is."""
+    probe = "READY_" + name
+    assert client.post(MOOSMsg("R", "D", key=probe, double=0.0))
+    assert client.post(MOOSMsg("N", "D", key=probe, double=1.0))
+    deadline, mail = time.monotonic() + timeout, []
+    while not any(m.key == probe for m in mail):
+        assert time.monotonic() < deadline, f"{name}: the DB never echoed {probe}"
+        time.sleep(0.005)
+        mail += client.fetch()
+    assert all(m.key == probe for m in mail), "mail arrived before the test published any"
 
 
 def test_nice_close_flushes_the_outbox(db):
     sub = _engine(db, "sub", register=["FLUSH"])
     pub = _engine(db, "pub")
     try:
-        time.sleep(0.15)
         for i in range(300):
             assert pub.post(MOOSMsg("N", "D", key="FLUSH", double=float(i)))
         pub.close(nice=True)
@@ -277,7 +293,6 @@ def test_overfull_inbox_keeps_the_newest_and_says_so(db, caplog):
     sub.inbox_limit = 10
     pub = _engine(db, "pub")
     try:
-        time.sleep(0.15)
         for i in range(30):  # one at a time, so each arrives in its own packet
             pub.post(MOOSMsg("N", "D", key="FLOOD", double=float(i)))
             deadline = time.monotonic() + 2
@@ -312,7 +327,6 @@ def test_mail_survives_a_lost_link_and_the_client_reconnects(db):
     sub = _engine(db, "sub", register=["KEEP"])
     pub = _engine(db, "pub")
     try:
-        time.sleep(0.15)
         pub.post(MOOSMsg("N", "D", key="KEEP", double=1.0))
         deadline = time.monotonic() + 3
         while not sub.unread and time.monotonic() < deadline:
