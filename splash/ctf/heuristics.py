@@ -16,13 +16,15 @@ from typing import Dict, Optional, Tuple
 
 import numpy as np
 
+from splash.ctf.actions import NOOP
 from splash.ctf.config import CTFConfig
 from splash.ctf.observation import obs_index
 
 MODES = ("easy", "medium", "hard")
 HALF_SPEED = (12, 14, 10)   # (straight, left −90°, right +90°) at half speed
 FULL_SPEED = (4, 6, 2)
-NOOP = 16
+# an opponent at or beyond this distance, or at a NaN one, is never picked as "the nearest"
+PICK_RANGE = 1000.0
 
 Vec = Tuple[np.ndarray, np.ndarray]   # (forward, starboard) components, each (G,)
 
@@ -224,7 +226,7 @@ def defender_actions(view: LocalView, mode: str, fixed: bool,
                             HALF_SPEED, HALF_SPEED[0])
 
     # target: nearest untagged opponent, else the nearest
-    untagged_d = np.where(view.opp_tagged | ~(view.opp_d < 1000.0), np.inf, view.opp_d)
+    untagged_d = np.where(view.opp_tagged | ~(view.opp_d < PICK_RANGE), np.inf, view.opp_d)
     target = np.where(np.isfinite(untagged_d).any(0), np.argmin(untagged_d, 0), np.argmin(view.opp_d, 0))
     games = np.arange(len(target))
     ex, ey = polar_to_rect(view.opp_d[target, games], view.opp_b[target, games])
@@ -374,7 +376,7 @@ class HeuristicCTFAgent(_Heuristic):
         """A random point ahead (25 %), else the nearest opponent or my flag; dodge when off side."""
         u_point, u_choice, u_span = uniforms.T
         games = np.arange(len(span))
-        nearest = np.argmin(np.where(view.opp_d < 1000.0, view.opp_d, np.inf), 0)
+        nearest = np.argmin(np.where(view.opp_d < PICK_RANGE, view.opp_d, np.inf), 0)
         ex, ey = unit(view.opp_b[nearest, games])
         tx, ty = view.my_flag_unit
         ahead = u_point < 0.25
