@@ -7,6 +7,7 @@ default). Unlike 2024, ``reset`` returns ``(obs, infos)`` as current PettingZoo 
 agent missing from the action dict gets the no-op (2024 turned its absolute heading into the heading
 error, ctf.md §1.14 [BUG]).
 """
+import operator
 from typing import Dict, List, Optional, Tuple
 
 import numpy as np
@@ -86,7 +87,10 @@ class CTFParallelEnv(ParallelEnv):
             raise KeyError(f"unknown agent id(s) {unknown}; agents are {self.possible_agents}")
         idx = np.full((1, self.config.n_agents), NOOP, dtype=np.int64)
         for agent, action in actions.items():
-            idx[0, agent] = int(action)
+            try:   # an int or numpy integer; a float would be truncated silently by int()
+                idx[0, agent] = operator.index(action)
+            except TypeError:
+                raise ValueError(f"action of agent {agent}: {action!r} is not an ACTION_MAP index") from None
         before = np.array(self.game.captures[0])
         self.game.step(idx)
         self._record()

@@ -111,9 +111,8 @@ def run_match(cfg: CTFConfig, blue: Sequence[str], red: Sequence[str], n_games: 
     for side, specs in zip(TEAMS, (blue, red)):
         if len(specs) != cfg.team_size:
             raise ValueError(f"{side}: {len(specs)} policies for a team of {cfg.team_size}")
+    game = CTFGame(cfg, n_games=n_games, seed=seed)   # first: it names a bad seed as such
     policies = team_policies(cfg, 0, blue, n_games, seed) + team_policies(cfg, 1, red, n_games, seed)
-    game = CTFGame(cfg, n_games=n_games, seed=seed)
-    game.reset()
     recorder = None if trace_game is None else TraceRecorder(cfg, [trace_game])
     if recorder is not None:
         recorder.record(game)

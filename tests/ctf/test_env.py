@@ -92,6 +92,12 @@ def test_bad_input_is_refused_clearly():
     env.reset()
     with pytest.raises(KeyError, match="unknown agent"):
         env.step({7: 4})
+    for action in (4.7, "4", None):
+        with pytest.raises(ValueError, match="action of agent 1"):
+            env.step({0: 4, 1: action})
+    with pytest.raises(ValueError, match=r"index 17 at position \[0, 3\]"):
+        env.step({3: 17})
+    assert env.game.time[0] == 0.0          # nothing moved
 
 
 def test_rgb_array_render_is_a_picture_of_the_game_so_far():

@@ -113,6 +113,8 @@ def test_bad_match_arguments_are_named():
         run_match(_short(), ["noop"] * 2, ["noop"] * 2, n_games=0)
     with pytest.raises(ValueError, match="trace_game"):
         run_match(_short(), ["noop"] * 2, ["noop"] * 2, n_games=2, trace_game=2)
+    with pytest.raises(ValueError, match="CTFGame: seed"):
+        run_match(_short(), ["random"] * 2, ["noop"] * 2, seed=-1)
 
 
 # ---- trace files ---------------------------------------------------------------------------------
