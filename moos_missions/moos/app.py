@@ -36,6 +36,7 @@ import click
 from .appcast import AppCast, AppCastRequests
 from .ktm import DEFAULT_GROUP, DEFAULT_PHRASE, DEFAULT_PORT, KtmListener
 from .mission import MissionFile, PathLike, ProcessConfig
+from .moostime import MAX_TIME_WARP
 
 log = logging.getLogger(__name__)
 
@@ -127,8 +128,13 @@ class MOOSApp:
             self.report_config_warning(str(problem))
         self.host = host or self._global("ServerHost") or "localhost"
         self.port = int(port if port is not None else self._number("ServerPort", 9000))
+        if not 0 < self.port <= 65535:  # else the client retries a port it can never reach
+            raise ValueError("%s: ServerPort %d outside [1, 65535]" % (self._origin(port), self.port))
         self.time_warp = float(time_warp if time_warp is not None
                                else self._number("MOOSTimeWarp", 1.0))
+        if not 0 < self.time_warp <= MAX_TIME_WARP:  # said now, not as a traceback from run()
+            raise ValueError("%s: MOOSTimeWarp %g outside (0, %g]"
+                             % (self._origin(time_warp), self.time_warp, MAX_TIME_WARP))
         self.sort_mail = self.config.get_bool("SortMailByTime", True)
         if self.config.get("IterateMode", "0").strip() not in ("", "0"):
             self.report_config_warning("IterateMode %s not supported; iterating at AppTick (0)"
@@ -165,6 +171,10 @@ class MOOSApp:
 
     def _global(self, name: str) -> Optional[str]:
         return self.mission.value(name) if self.mission is not None else None
+
+    def _origin(self, given: Any) -> str:
+        """Where a setting came from, for errors: an argument (the command line's) or the mission."""
+        return "command line" if given is not None or self.mission is None else self.mission.source
 
     def _number(self, name: str, default: float) -> float:
         if self.mission is None or not self.mission.value(name):

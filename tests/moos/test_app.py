@@ -231,6 +231,26 @@ def test_configuration_precedence_and_warnings():
     assert missing.appcast.config_warnings == ["No mission config block found for pEcho"]
 
 
+@pytest.mark.parametrize("mission, kwargs, message", [
+    ("ServerPort = 70000\n", {}, "m.moos: ServerPort 70000 outside [1, 65535]"),
+    ("", {"port": 0}, "command line: ServerPort 0 outside [1, 65535]"),
+    ("MOOSTimeWarp = 1000\n", {}, "m.moos: MOOSTimeWarp 1000 outside (0, 400]"),
+    ("", {"time_warp": -1.0}, "command line: MOOSTimeWarp -1 outside (0, 400]"),
+])
+def test_out_of_range_port_and_warp_are_refused_by_name(tmp_path, mission, kwargs, message):
+    path = tmp_path / "m.moos"
+    path.write_text(mission)
+    with pytest.raises(ValueError) as caught:
+        EchoApp(str(path), **kwargs)
+    assert str(caught.value).endswith(message)
+
+
+def test_command_line_says_what_is_out_of_range():
+    result = CliRunner().invoke(EchoApp.command(), ["--moos_time_warp", "1000"])
+    assert result.exit_code == 1 and isinstance(result.exception, SystemExit)
+    assert "Error: command line: MOOSTimeWarp 1000 outside (0, 400]" in result.output
+
+
 def test_iterate_failure_quits_when_asked(db_port):
     class Failing(EchoApp):
         def iterate(self):
