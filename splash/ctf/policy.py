@@ -58,6 +58,8 @@ def make_policy(spec: str, cfg: CTFConfig, agent: int, n_games: int, seed: int) 
     Each agent slot gets its own random stream derived from (seed, agent), so two agents given the
     same seed still act independently, and a run is reproducible from its seed.
     """
+    if not isinstance(spec, str):
+        raise ValueError(f"policy spec {spec!r} is not a string; expected one of: {', '.join(SPECS)}")
     agent_seed = int(np.random.SeedSequence([int(seed), int(agent)]).generate_state(1)[0])
     kind, _, mode = spec.strip().partition(":")
     if kind == "noop" and not mode:

@@ -426,6 +426,10 @@ def test_factory_kinds_and_errors():
     assert (a != b).any()                      # agents sharing a seed still get their own streams
     with pytest.raises(ValueError, match="unknown policy spec 'heuristic:expert'"):
         make_policy("heuristic:expert", CFG, 0, 4, 0)
+    with pytest.raises(ValueError, match="policy spec None is not a string"):
+        make_policy(None, CFG, 0, 4, 0)
+    with pytest.raises(ValueError, match="agent 4 outside 0..3"):
+        make_policy("defender:easy", CFG, 4, 4, 0)
     with pytest.raises(ValueError, match="expected \\(4, 41\\)"):
         make_policy("attacker:easy", CFG, 0, 4, 0).act(np.zeros((4, 40)))
 
