@@ -16,11 +16,17 @@ def call(step, params, mem, speed, v_des, err, **kw):
     return float(s[0]), float(turn[0])
 
 
-def test_2024_turn_loss_is_subtracted_and_clamp_applies_to_new_speed():
+def primed_2024(thrust, prev_error):
+    """The 2024 model and one agent's memory as an earlier update left them: thrust, heading e_prev."""
     p = params_2024()
     mem = DynamicsMemory(p, (1,))
-    mem.thrust[:] = 30.0
-    mem.heading_pid.prev_error[:] = 45.0
+    mem.thrust[:] = thrust
+    mem.heading_pid.prev_error[:] = prev_error
+    return p, mem
+
+
+def test_2024_turn_loss_is_subtracted_and_clamp_applies_to_new_speed():
+    p, mem = primed_2024(thrust=30.0, prev_error=45.0)
     s, turn = call(step_2024, p, mem, 1.0, 1.5, 45.0)
     # T = 30 + 20·0.5 = 40 -> map 2.0; δ = 0.35·45 = 15.75; s = min(2.0 − 0.85·0.1575, 1.5) = 1.5
     # (1.5 − 1.0)/0.1 > 1 -> quirk: s = 1.5 + 0.1 (not 1.0 + 0.1)
@@ -30,10 +36,7 @@ def test_2024_turn_loss_is_subtracted_and_clamp_applies_to_new_speed():
 
 
 def test_2024_fixed_multiplies_turn_loss_and_limits_acceleration():
-    p = params_2024()
-    mem = DynamicsMemory(p, (1,))
-    mem.thrust[:] = 30.0
-    mem.heading_pid.prev_error[:] = 45.0
+    p, mem = primed_2024(thrust=30.0, prev_error=45.0)
     s, _ = call(step_2024, p, mem, 1.45, 1.5, 45.0, fixed=True)
     # T = 31 -> map 1.55; s = 1.55·(1 − 0.85·0.1575) = 1.3425, a drop of 0.1075 > 0.1 -> 1.45 − 0.1
     assert mem.thrust[0] == pytest.approx(31.0)
@@ -63,10 +66,7 @@ def test_fixed_profile_ramps_speed_at_one_metre_per_second_squared():
 
 
 def test_2024_slow_boats_do_not_turn():
-    p = params_2024()
-    mem = DynamicsMemory(p, (1,))
-    mem.thrust[:] = 6.0
-    mem.heading_pid.prev_error[:] = 90.0
+    p, mem = primed_2024(thrust=6.0, prev_error=90.0)
     s, turn = call(step_2024, p, mem, 0.3, 0.3, 90.0)
     # T = 6 -> map 0.3; s = 0.3 − 0.85·0.315 = 0.032; decel quirk −0.1; mean (−0.068 + 0.3)/2 < 0.5
     assert s == pytest.approx(0.3 - 0.85 * 0.315 - 0.1)
@@ -143,7 +143,6 @@ def test_reset_speed_comes_with_the_thrust_that_holds_it():
         game.reset(pos=[[(80.0, 40.0), (30.0, 60.0)]], heading=[[0.0, 90.0]], speed=[[1.5 if
                    profile == "splash2024" else 1.0, 0.0]])
         assert game.thrust[0, 0] == pytest.approx(thrust)
-
 
 
 def test_pid_integral_accumulates_ki_e_dt_and_is_clamped():
