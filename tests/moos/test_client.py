@@ -248,11 +248,18 @@ def test_full_outbox_refuses_or_blocks_and_never_drops(peer_client):
 def _engine(port: int, name: str, register=()) -> AsyncClient:
     """A connected client whose registrations the DB has already handled (no sleep-and-hope)."""
     client = AsyncClient()
-    client.on_connect = lambda: all(client.post(MOOSMsg("R", "D", key=k, double=0.0))
-                                    for k in register)
+    registered = threading.Event()
+
+    def on_connect() -> bool:
+        ok = all(client.post(MOOSMsg("R", "D", key=k, double=0.0)) for k in register)
+        registered.set()
+        return ok
+
+    client.on_connect = on_connect
     client.run("127.0.0.1", port, name)
     assert client.wait_until_connected(2.0)
     if register:
+        assert registered.wait(3.0)  # on-connect runs on the writer thread, after "connected"
         _wait_registered(client, name)
     return client
 

@@ -1,5 +1,6 @@
 """The pymoos 2021.1 surface against a real MOOSDB (ours). Every test runs against our drop-in and,
 where the real ``pymoos`` is importable, against it too (skipped here: it cannot be installed)."""
+import itertools
 import threading
 import time
 
@@ -32,6 +33,7 @@ class Mailbox:
     def __init__(self) -> None:
         self.lock = threading.Lock()
         self.msgs = []
+        self.registered = threading.Event()  # set by on-connect once its registrations are posted
 
     def callback(self, comms):
         def on_mail() -> bool:
@@ -69,6 +71,7 @@ def connect(pm, db):
                 comms.register(var, 0)
             for var_pattern, app_pattern in wildcard:
                 comms.register(var_pattern, app_pattern, 0.0)
+            box.registered.set()
             return True
 
         comms.set_on_connect_callback(on_connect)
@@ -77,6 +80,8 @@ def connect(pm, db):
         made.append(comms)
         if wait:
             assert comms.wait_until_connected(2000)
+            if register or wildcard:
+                settle(comms, box)
         return comms, box
 
     yield make
@@ -84,9 +89,36 @@ def connect(pm, db):
         comms.close(True)
 
 
-def settle():
-    """Time for registrations made in on-connect to reach the DB."""
-    time.sleep(0.15)
+_probes = itertools.count()
+
+
+def settle(comms, box: Mailbox, timeout: float = TIMEOUT) -> None:
+    """Until the DB has handled everything ``comms`` sent so far (on-connect's registrations too).
+
+    The DB takes one connection's messages in order, so once the echo of a probe posted now comes
+    back, all before it are in force. The probe, a fresh name each time, is registered as a
+    wildcard, which pymoos keeps out of get_registered(), and its echo is taken out of ``box``.
+    """
+    assert box.registered.wait(timeout), "on-connect never ran"  # it may trail is_connected()
+    probe = "SETTLE_%d" % next(_probes)
+    assert comms.register(probe, "*", 0.0) and comms.notify(probe, 1.0)
+    deadline = time.monotonic() + timeout
+    while not box.named(probe):
+        assert time.monotonic() < deadline, f"no echo of {probe} within {timeout} s"
+        time.sleep(0.005)
+    with box.lock:
+        box.msgs = [m for m in box.msgs if m.name() != probe]
+
+
+def publish_until(comms, name: str, done, timeout: float = TIMEOUT) -> None:
+    """Notify ``name`` every 50 ms until ``done()``, for a subscriber with a callback of the test's
+    own (no Mailbox to settle), whose registration the first notify may overtake."""
+    deadline = time.monotonic() + timeout
+    while not done() and time.monotonic() < deadline:
+        assert comms.notify(name, 1.0)
+        end = min(deadline, time.monotonic() + 0.05)
+        while not done() and time.monotonic() < end:
+            time.sleep(0.005)
 
 
 def test_module_time_functions(pm):
@@ -121,11 +153,7 @@ def test_on_connect_and_mail_run_on_comms_threads(pm, connect):
     try:
         sub.run("127.0.0.1", port, "sub")
         assert sub.wait_until_connected(2000)
-        settle()
-        assert pub.notify("T_VAR", 1.0)
-        deadline = time.monotonic() + TIMEOUT
-        while "mail" not in seen and time.monotonic() < deadline:
-            time.sleep(0.01)
+        publish_until(pub, "T_VAR", lambda: "mail" in seen)
     finally:
         sub.close(True)
     main = threading.main_thread()
@@ -136,7 +164,6 @@ def test_on_connect_and_mail_run_on_comms_threads(pm, connect):
 def test_notify_register_fetch_every_type(pm, connect):
     sub, box = connect("sub", register=["X_D", "X_S", "X_B"])
     pub, _ = connect("pub")
-    settle()
     assert pub.notify("X_D", 3.5, 1234.5) is True
     assert pub.notify("X_S", "hello world", "auxw") is True
     assert pub.notify_binary("X_B", b"\x00\xff\x01") is True
@@ -157,7 +184,6 @@ def test_notify_register_fetch_every_type(pm, connect):
 def test_numbers_go_out_as_doubles_and_text_as_strings(pm, connect):
     sub, box = connect("sub", register=["N_INT", "N_NP", "N_BYTES"])
     pub, _ = connect("pub")
-    settle()
     assert pub.notify("N_INT", 3) and pub.notify("N_NP", np.float32(2.5))
     assert pub.notify("N_BYTES", b"abc")
     box.wait(lambda ms: len(ms) >= 3)
@@ -172,7 +198,6 @@ def test_numbers_go_out_as_doubles_and_text_as_strings(pm, connect):
 def test_notify_overloads_pick_time_and_aux_as_pymoos(pm, connect):
     sub, box = connect("sub", register=["OV"])
     pub, _ = connect("pub")
-    settle()
     calls = [(("OV", 1.0, 5.0), {}), (("OV", 2.0, "aux_b"), {}), (("OV", 3.0, "aux_c", 7.0), {}),
              (("OV", 4.0), {"time": 8.0}), (("OV", 5.0), {"aux_src": "aux_e", "time": 9.0}),
              ((), {"name": "OV", "value": "six", "time": 10.0})]
@@ -188,9 +213,9 @@ def test_notify_overloads_pick_time_and_aux_as_pymoos(pm, connect):
 
 
 def test_register_delivers_the_current_value(pm, connect):
-    pub, _ = connect("pub")
+    pub, pub_box = connect("pub")
     assert pub.notify("EARLY", 7.0, 1500.25)
-    time.sleep(0.1)
+    settle(pub, pub_box)  # EARLY is stored before sub registers
     sub, box = connect("sub", register=["EARLY"])
     (m,) = box.wait(lambda ms: ms)
     assert (m.name(), m.double(), m.time(), m.source()) == ("EARLY", 7.0, 1500.25, "pub")
@@ -198,13 +223,11 @@ def test_register_delivers_the_current_value(pm, connect):
 
 
 def test_wildcard_register(pm, connect):
-    pub, _ = connect("pub")
+    pub, pub_box = connect("pub")
     for name, value in (("NAV_X", 1.0), ("NAV_Y", 2.0), ("OTHER", 3.0)):
         pub.notify(name, value)
-    time.sleep(0.1)
+    settle(pub, pub_box)
     sub, box = connect("sub", wildcard=[("NAV_*", "*")])
-    box.wait(lambda ms: len(ms) >= 2)
-    settle()
     pub.notify("NAV_NEW", 4.0)
     pub.notify("OTHER", 5.0)
     names = sorted(m.name() for m in box.wait(lambda ms: len(ms) >= 3))
@@ -227,7 +250,6 @@ def test_name_collision_is_poisoned(pm, db, connect):
     assert second.wait_until_connected(1000) is False
     assert second.is_running() and not second.is_connected()
     pub, _ = connect("pub")
-    settle()
     pub.notify("STILL_HERE", 1.0)
     assert box.wait(lambda ms: ms) and first.is_connected()
     other_case, _ = connect("DUPNAME")  # names are case-sensitive
@@ -242,7 +264,6 @@ def test_active_queue_routes_exactly(pm, connect):
     assert sub.add_message_route_to_active_queue("aq", "AQ_VAR")
     assert sub.has_active_queue("aq") and not sub.has_active_queue("nope")
     pub, _ = connect("pub")
-    settle()
     if pm is not ours:  # pymoos' dispatcher stops at the first unrouted message (§4.4)
         pytest.xfail("pymoos misroutes a routed message that follows an unrouted one")
     pub.notify("OTHER", 1.0)
@@ -261,7 +282,6 @@ def test_timewarp_stamps_mail(pm, connect):
     assert pm.set_moos_timewarp(10)
     sub, box = connect("sub", register=["WARPED"])
     pub, _ = connect("pub")
-    settle()
     pub.notify("WARPED", 1.0)
     (m,) = box.wait(lambda ms: ms)
     assert m.time() == pytest.approx(10 * time.time(), abs=10.0)
@@ -311,7 +331,7 @@ def test_unregister_and_server_requests(pm, connect):
     assert [m.name() for m in box.wait(lambda ms: ms)] == ["W_A"]
     assert sub.unregister("U_VAR") and not sub.is_registered_for("U_VAR")
     assert sub.unregister("W_*", "*")
-    settle()
+    settle(sub, box)
     pub.notify("U_VAR", 1.0)
     pub.notify("W_A", 2.0)
     pub.notify("MARK", 0.0)
@@ -340,7 +360,10 @@ def test_raising_callbacks_are_logged_not_fatal(pm, connect, caplog):
         sub.run("127.0.0.1", int(pub.get_description().split(":")[1]), "sub")
         assert sub.wait_until_connected(2000)
         sub.register("BOOM_Q", 0)
-        settle()
+        deadline = time.monotonic() + TIMEOUT
+        while not sub.is_registered_for("BOOM") and time.monotonic() < deadline:
+            time.sleep(0.005)  # on-connect runs on the writer thread, after is_connected()
+        assert sub.server_request("VAR_SUMMARY")  # answered only after the registrations before it
         pub.notify("BOOM", 1.0)
         pub.notify("BOOM_Q", 1.0)
         deadline = time.monotonic() + TIMEOUT
@@ -359,7 +382,6 @@ def test_close_from_a_callback_and_a_forgotten_comms_frees_its_name(pm, db, conn
     closed = []
     sub.set_on_mail_callback(lambda: closed.append(sub.close()))
     pub, _ = connect("pub")
-    settle()
     t0 = time.monotonic()
     pub.notify("STOP", 1.0)
     while not closed and time.monotonic() - t0 < TIMEOUT:
