@@ -475,7 +475,7 @@ def test_pymoos_clients_see_register_replies_and_type_lock(db):
     assert writer.connected and writer.comms.get_community_name() == "probe"
     assert writer.comms.notify("X_D", 3.5, "auxsrc", 1234.5)
     assert writer.comms.notify("LOCK", 1.0)
-    time.sleep(0.2)
+    assert writer.comms.server_request("VAR_SUMMARY")  # answered after the writes: they are stored
     reader = _Mailbox(db.port, "pm_reader", subscribe=[("X_D", 0), ("LOCK", 0)])
     try:
         (first,) = reader.wait_for("X_D")

@@ -59,6 +59,18 @@ def _wait_logged(app, counts, timeout=5.0):
     raise AssertionError("logged only %s" % app.lines_logged)
 
 
+def _until_logging(app, pub, var="LOGGER_READY", timeout=5.0):
+    """Notify ``var`` every 50 ms until the logger has logged it: its wildcard registration is then
+    in force, so what follows is logged whole (a var written twice before it would lose one)."""
+    deadline = time.monotonic() + timeout
+    while not app.lines_logged.get(var):
+        assert time.monotonic() < deadline, "the logger never logged %s" % var
+        pub.comms.notify(var, 1.0, -1)
+        end = time.monotonic() + 0.05
+        while not app.lines_logged.get(var) and time.monotonic() < end:
+            time.sleep(0.005)
+
+
 def _stop(app, thread):
     app.stop()
     thread.join(5)
@@ -73,7 +85,7 @@ def test_wildcard_logging_with_omits_aux_and_binary(db_port, tmp_path, monkeypat
     thread = _run(app)
     pub = Publisher(db_port)
     try:
-        time.sleep(0.3)  # the wildcard registration reaches the DB
+        _until_logging(app, pub)
         pub.comms.notify("NAV_X", 10.0, -1)
         pub.comms.notify("MSG_TXT", "hello world, a=1,b=2  end", "myaux", -1)
         pub.comms.notify("SPEED_STATUS", "omitted", -1)
@@ -134,14 +146,15 @@ def test_named_variables_only_restart_and_copy_request(db_port, tmp_path, monkey
     app = Logger(_mission(db_port, tmp_path, block), pymoos=pymoos)
     thread = _run(app)
     pub = Publisher(db_port, "pHelmIvP")
-    try:
-        time.sleep(0.3)
+    try:  # each var written once: a registration after the write still gets it (B.1)
         pub.comms.notify("NAV_Y", -20.125, -1)
         pub.comms.notify("DEPLOY", "true", "12:waypt_survey", -1)
         pub.comms.notify("NAV_X", 1.0, -1)  # not named: not logged
         pub.comms.notify("PLOGGER_CMD", "COPY_FILE_REQUEST=%s" % bhv, -1)
         _wait_logged(app, {"NAV_Y": 1, "DEPLOY": 1})
-        time.sleep(0.3)  # the copy request, NAV_X
+        deadline = time.monotonic() + 5
+        while not (tmp_path / "logs" / "T1" / bhv.name).exists() and time.monotonic() < deadline:
+            time.sleep(0.02)  # the copy request
     finally:
         pub.close()
         _stop(app, thread)
