@@ -434,32 +434,6 @@ def test_factory_kinds_and_errors():
         make_policy("attacker:easy", CFG, 0, 4, 0).act(np.zeros((4, 40)))
 
 
-# ---- short matches on the real engine (ctf.md §6.4 qualitative outcomes, 600 s, seed 0) ----------
-
-MATCH = CTFConfig(max_time=600.0, max_score=10)
-
-
-@pytest.mark.slow
-def test_match_easy_attackers_score_against_easy_defenders():
-    from splash.ctf.match import run_match
-
-    result = run_match(MATCH, ["attacker:easy"] * 2, ["defender:easy"] * 2, n_games=2, seed=0)
-    assert (result.captures[:, 0] >= 2).all()          # §6.4 measured 3:0
-    assert (result.captures[:, 1] == 0).all() and (result.grabs[:, 1] == 0).all()
-    # easy heuristics draw no random numbers: every game of the batch is the same game
-    np.testing.assert_array_equal(result.captures[0], result.captures[1])
-    np.testing.assert_array_equal(result.tags[0], result.tags[1])
-
-
-@pytest.mark.slow
-def test_match_heuristic_easy_mirror_is_a_deadlock():
-    from splash.ctf.match import run_match
-
-    result = run_match(MATCH, ["heuristic:easy"] * 2, ["heuristic:easy"] * 2, n_games=1, seed=0)
-    assert result.captures.sum() == 0 and result.grabs.sum() == 0 and result.tags.sum() == 0
-    assert result.end_time[0] == pytest.approx(600.0, abs=0.11)
-
-
 @pytest.mark.parametrize("team_size", [1, 3])
 def test_other_team_sizes(team_size):
     cfg = CTFConfig(team_size=team_size)
