@@ -578,11 +578,15 @@ def _fill_slow(out: _Chunk, chunk: bytearray, starts: List[int], ends: List[int]
 
 def _read_into(stream, view: memoryview, cut: List[BaseException]) -> int:  # noqa: ANN001
     """Fill ``view`` from the stream as far as it goes; a compressed stream that ends early
-    stops the filling, its error going to ``cut``."""
+    stops the filling, its error going to ``cut``.
+
+    One raw read per call (readinto1): a buffered readinto that meets the early end mid-fill
+    raises without saying how much it had already copied, and those lines would be lost.
+    """
     filled = 0
     while filled < len(view):
         try:
-            got = stream.readinto(view[filled:])
+            got = stream.readinto1(view[filled:])
         except TRUNCATED as exc:
             cut.append(exc.with_traceback(None))  # its frames would pin the chunk's buffer
             return filled

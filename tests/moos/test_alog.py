@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from moos_missions.moos.alog import (ALogProblem, BinaryRef, format_header, format_line, iter_records,
                                      read_header)
-from moos_missions.moos.alog_columns import read_columns
+from moos_missions.moos.alog_columns import CHUNK_BYTES, read_columns
 
 DATA = pathlib.Path("/work/shared/data")
 REAL_MOOS = sorted(DATA.glob("real_moos/*/*.alog"))
@@ -203,14 +203,19 @@ def test_a_cut_short_gzip_keeps_what_was_read(tmp_path):
     packed = tmp_path / "cut.alog.gz"
     whole = gzip.compress((HEADER + body).encode())
     packed.write_bytes(whole[:len(whole) * 2 // 3])  # copied while pLogger was still writing
-    slow_problems, fast_problems = [], []
-    readings = [(values_of(iter_records(packed, slow_problems)), slow_problems),
-                (values_of(read_columns(packed, fast_problems, chunk_bytes=65536).records()), fast_problems)]
+    slow_problems = []
+    readings = [(values_of(iter_records(packed, slow_problems)), slow_problems)]
+    for chunk_bytes in (65536, CHUNK_BYTES):  # the default chunk holds the whole file: one fill
+        fast_problems = []
+        readings.append((values_of(read_columns(packed, fast_problems, chunk_bytes).records()),
+                         fast_problems))
     for records, problems in readings:
         assert 1000 < len(records) < 20000
         assert [r[4] for r in records] == [float(i) for i in range(len(records))]
         assert "compressed file ends early" in problems[-1].reason
         assert problems[-1].line >= len(records) + 5
+    # every complete line that came out of the gzip is kept, whatever the chunking
+    assert len({len(records) for records, _ in readings}) == 1
 
 
 def test_chunk_boundaries_do_not_matter():
