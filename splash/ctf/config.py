@@ -135,7 +135,8 @@ class CTFConfig:
         """
         steps = self.max_time / self.step_dt
         nearest = round(steps)
-        return int(nearest if abs(steps - nearest) <= 1e-9 * max(1.0, steps) else math.ceil(steps))
+        counted = nearest if abs(steps - nearest) <= 1e-9 * max(1.0, steps) else math.ceil(steps)
+        return max(1, int(counted))   # a game lasts at least one step
 
     @property
     def action_speeds(self) -> Tuple[float, float]:

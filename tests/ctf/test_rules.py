@@ -440,7 +440,7 @@ def test_configuration_from_numpy_scalars_is_plain_python():
 
 @pytest.mark.parametrize("max_time, tau, speedup, steps", [
     (100.0, 0.1, 1, 1000), (0.35, 0.1, 1, 4), (0.9, 0.3, 1, 3), (6.0, 1.0 / 30.0, 3, 60),
-    (0.3, 0.1, 3, 1),
+    (0.3, 0.1, 3, 1), (1e-12, 0.1, 1, 1),
 ])
 def test_max_steps_counts_the_step_whose_clock_reaches_max_time(max_time, tau, speedup, steps):
     # 0.9 / 0.3 and 3 x 0.3 both round a hair off 3 in floating point: still 3 steps
