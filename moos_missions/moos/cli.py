@@ -159,9 +159,12 @@ def mission_render(meta, output, defines, paths, strict, lenient, force) -> None
     if os.path.exists(output) and not force:
         raise click.ClickException("%s exists; pass --force to overwrite it" % output)
     directory = os.path.dirname(os.path.abspath(output))
-    with tempfile.NamedTemporaryFile("w", dir=directory, delete=False, suffix=".tmp") as tmp:
-        tmp.write(rendered.text)  # written aside, then renamed: a failed build never clobbers
-    os.replace(tmp.name, output)
+    try:
+        with tempfile.NamedTemporaryFile("w", dir=directory, delete=False, suffix=".tmp") as tmp:
+            tmp.write(rendered.text)  # written aside, then renamed: a failed build never clobbers
+        os.replace(tmp.name, output)
+    except OSError as exc:
+        raise click.ClickException("cannot write %s: %s" % (output, exc.strerror or exc))
     click.echo("wrote %s (%d lines)" % (output, len(rendered.lines)), err=True)
 
 

@@ -203,3 +203,13 @@ def test_cli_render_to_stdout_strict_failure(mission_dir):
                                   "--strict"])
     assert result.exit_code != 0
     assert "meta_vehicle.moos:2: undefined macro $(MOOS_PORT)" in result.output
+
+
+def test_cli_render_into_a_missing_directory_names_it(tmp_path):
+    meta = tmp_path / "meta.moos"
+    meta.write_text("Community = $(VNAME)\n")
+    out = tmp_path / "absent" / "targ.moos"
+    result = CliRunner().invoke(moos, ["mission", "render", str(meta), "-o", str(out), "-D", "VNAME=abe"])
+    assert result.exit_code == 1 and isinstance(result.exception, SystemExit), result.exception
+    assert "cannot write %s: No such file or directory" % out in result.output
+    assert not out.parent.exists()
