@@ -184,7 +184,8 @@ def trace_events(trace: Trace, game: int = 0) -> List[Dict[str, object]]:
 
     Each event: ``kind`` ("grab" | "capture" | "tag"), ``step``, ``time``, ``agent`` (the grabber,
     the scorer, or the agent that became tagged), ``team`` (the team credited) and ``x``, ``y``.
-    Out-of-bounds bounces also raise the opponents' tag counter but tag nobody, so they don't appear.
+    Out-of-bounds bounces also raise the opponents' tag counter but tag nobody, so they don't appear
+    (with ``tag_on_wall_collision`` the bounced agent is tagged and shows as a tag by the opponents).
     """
     n = trace.length(game)
     has_flag, tagged = trace.has_flag[:n, game], trace.tagged[:n, game]
