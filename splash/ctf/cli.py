@@ -178,6 +178,7 @@ def plot_cmd(trace_file: str, out: str, game: int, marks: int) -> None:
     if game >= trace.n_games:
         raise click.BadParameter(f"{trace_file} holds {trace.n_games} game(s)", param_hint="--game")
     _check_picture(out, "OUT")
+    _check_writable(out, "OUT")
     if out.lower().endswith((".gif", ".mp4")):
         animate_game(trace, out, game=game, progress=sys.stderr.isatty())
     else:

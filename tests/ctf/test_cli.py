@@ -94,6 +94,8 @@ def test_an_output_in_a_folder_that_cannot_be_made_is_refused_before_the_match(t
         assert res.exit_code == 2 and option in res.output and "not a folder" in res.output
     res = _play("--save-trace", str(tmp_path / "new" / "g.npz"), *SHORT)
     assert res.exit_code == 0 and Trace.load(str(tmp_path / "new" / "g.npz")).n_steps == 301
+    res = CliRunner().invoke(main, ["sim", "plot", str(tmp_path / "new" / "g.npz"), str(blocker / "g.png")])
+    assert res.exit_code == 2 and "OUT" in res.output and "not a folder" in res.output
 
 
 def test_plot_of_a_bad_trace_file_names_it(tmp_path):
