@@ -260,10 +260,13 @@ class Logger(MOOSApp):
         key = key.strip().upper()
         if key == "COPY_FILE_REQUEST":
             source = arg.strip()
-            if os.path.isfile(source):
-                shutil.copy(source, os.path.join(self.directory, os.path.basename(source)))
-            else:
+            if not os.path.isfile(source):
                 self.report_run_warning("COPY_FILE_REQUEST: no file %s" % source)
+                return
+            try:
+                shutil.copy(source, os.path.join(self.directory, os.path.basename(source)))
+            except OSError as exc:  # e.g. a file of the log itself: a warning, logging goes on
+                self.report_run_warning("COPY_FILE_REQUEST: cannot copy %s: %s" % (source, exc))
         elif key == "LOG_REQUEST":
             try:
                 var, period, _ = parse_log_line(arg)

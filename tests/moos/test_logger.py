@@ -245,3 +245,26 @@ def test_unwritable_path_stops_at_startup_naming_it(db_port, tmp_path, monkeypat
     assert app.run() == 1
     assert "Path = %s: cannot write the log there" % (tmp_path / "logs") in caplog.text
     assert (tmp_path / "logs").read_text().startswith("a file")
+
+
+def test_a_copy_request_that_fails_is_a_warning_and_logging_goes_on(db_port, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    app = Logger(_mission(db_port, tmp_path, "  Log = NAV_X @ 0\n  FileTimeStamp = false\n"),
+                 pymoos=pymoos)
+    thread = _run(app)
+    pub = Publisher(db_port)
+    own_log = tmp_path / "logs" / "T1" / "T1.alog"
+    try:  # copying the log onto itself: shutil.SameFileError used to end the app
+        pub.comms.notify("PLOGGER_CMD", "COPY_FILE_REQUEST=%s" % own_log, -1)
+        deadline = time.monotonic() + 5
+        while not app.appcast.run_warnings and time.monotonic() < deadline:
+            time.sleep(0.02)
+        pub.comms.notify("NAV_X", 5.0, -1)
+        _wait_logged(app, {"NAV_X": 1})
+        assert thread.is_alive()
+    finally:
+        pub.close()
+        _stop(app, thread)
+    (warning,) = app.appcast.run_warnings
+    assert warning.startswith("COPY_FILE_REQUEST: cannot copy %s: " % own_log)
+    assert [r.value for r in iter_records(own_log)] == [5.0]
