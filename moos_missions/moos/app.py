@@ -514,9 +514,9 @@ class MOOSApp:
         ]
         help_text = ("%s\n\nRuns as a MOOS app: `%s [MISSION] [MOOSNAME]`, as pAntler launches it; "
                      "command-line values beat the mission file. --example prints a ready "
-                     "ProcessConfig block, --interface the variables it reads and writes. ktm "
-                     "listens on %s:%d." % (cls.summary, cls.app_name, DEFAULT_GROUP,
-                                            DEFAULT_PORT))
+                     "ProcessConfig block, --interface the variables it reads and writes. Only "
+                     "with --ktm (or ktm = true in its block) does it hear ktm, on %s:%d."
+                     % (cls.summary, cls.app_name, DEFAULT_GROUP, DEFAULT_PORT))
         return click.Command(cls.app_name, callback=callback, params=params, help=help_text,
                              context_settings={"help_option_names": ["-h", "--help"]})
 

@@ -278,6 +278,8 @@ def test_command_answers_help_example_interface(tmp_path):
     helped = runner.invoke(command, ["--help"])
     assert helped.exit_code == 0 and "Echo PING for the tests." in helped.output
     assert "--example" in helped.output and "--interface" in helped.output
+    assert "Only with --ktm (or ktm = true in its block) does it hear ktm" in " ".join(
+        helped.output.split())  # listening is opt-in, and the help says so
     example = runner.invoke(command, ["--example", "--moos_name", "pEcho2"])
     assert example.output.startswith("ProcessConfig = pEcho2\n{")
     assert "SUBSCRIPTIONS:" in runner.invoke(command, ["--moos_print_interface"]).output
