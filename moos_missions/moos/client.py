@@ -7,6 +7,11 @@ timing us out. A reader thread per connection decodes incoming packets, learns t
 the echoed TIMING message, hands routed mail to active queues and the rest to the inbox, then calls
 the mail callback. All threads are daemons.
 
+A link that dies without the DB closing it (a WiFi drop on the water) would otherwise look
+connected until TCP gives up, minutes later, while a backseat app acts on stale mail. The DB
+echoes our TIMING message about every second, so silence for ``link_timeout`` seconds (default
+5 s, ``None`` to wait forever as MOOS does) means the link is dead: we hang up and reconnect.
+
 Where MOOS drops data quietly we do not: a full outbox refuses (or, if configured, blocks for a
 bounded time) instead of discarding half of it; an overfull inbox discards its oldest mail with a
 warning and a counter (never from the packet just received) rather than purging itself; mail already received survives a reconnect; and
@@ -28,6 +33,7 @@ log = logging.getLogger(__name__)
 TIMING_PERIOD = 1.0  # real seconds between TIMING messages
 WRITER_IDLE_WAIT = 0.333
 RECONNECT_PAUSE = 1.0
+LINK_TIMEOUT = 5.0  # real seconds without a byte from the DB before the link counts as dead
 HANDSHAKE_TIMEOUT = 10.0  # the DB handshakes one client at a time, 100 ms each
 SOCKET_BUFFER = 128 * 1024
 # below glibc's mmap threshold: a 256 KiB recv() buffer is mapped and unmapped on every call,
@@ -96,6 +102,7 @@ class AsyncClient:
         self.outbox_limit = DEFAULT_BOX_LIMIT
         self.outbox_policy = "reject"
         self.outbox_block_timeout = 1.0
+        self.link_timeout: Optional[float] = LINK_TIMEOUT
         self.inbox_limit = DEFAULT_BOX_LIMIT
         self.published: Set[str] = set()
         self.registered: Set[str] = set()
@@ -354,7 +361,7 @@ class AsyncClient:
         if reader is None:
             sock.close()
             return None
-        sock.settimeout(None)
+        sock.settimeout(self.link_timeout)  # recv and sendall both give up on a silent link
         self._sock = sock
         return reader
 
@@ -492,6 +499,10 @@ class AsyncClient:
                     continue
                 for packet in packets:
                     self._handle_packet(packet)
+        except socket.timeout:
+            if not self._link_down.is_set() and not self._stop.is_set():
+                log.warning("%s: nothing from the DB for %g s: the link is dead, reconnecting",
+                            self.name, self.link_timeout)
         except OSError as exc:
             if not self._link_down.is_set() and not self._stop.is_set():
                 log.warning("%s: lost the DB while reading: %s", self.name, exc)

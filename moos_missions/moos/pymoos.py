@@ -353,6 +353,15 @@ class comms:  # noqa: N801 - pymoos' name
         """Extension: mail discarded by an overfull inbox or left unsent when the link dropped."""
         return self._client.dropped_inbox + self._client.dropped_outbox
 
+    def set_link_timeout(self, seconds: Optional[float]) -> bool:
+        """Extension: real seconds of silence from the DB after which the link counts as dead and
+        the client reconnects (default 5; the DB echoes our timing message every ~1 s). ``None``
+        waits forever, as pymoos does. Applies from the next connection."""
+        if seconds is not None and not (seconds > 0 and seconds == seconds):
+            return False
+        self._client.link_timeout = None if seconds is None else float(seconds)
+        return True
+
     def set_outbox_policy(self, policy: str, limit: Optional[int] = None,
                           timeout: Optional[float] = None) -> bool:
         """Extension: what ``notify`` does on a full outbox.

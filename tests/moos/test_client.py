@@ -380,3 +380,49 @@ def test_posts_from_many_threads_all_arrive_in_id_order(peer_client):
     for thread in range(4):
         assert [m.double for m in sent if m.key == f"T{thread}"] == [float(i) for i in range(500)]
     assert client.unsent == 0
+
+
+def test_a_silent_link_is_declared_dead_and_the_client_reconnects():
+    """A DB that stops answering (a link dropped without a FIN) must not look connected forever:
+    after ``link_timeout`` s without a byte the client hangs up and connects again."""
+    peer = ScriptedPeer(WELCOME)
+    client = AsyncClient()
+    client.link_timeout = 0.5
+    client.run("127.0.0.1", peer.port, "probe_a")
+    try:
+        peer.accept()  # handshake answered, then silence: no timing echo, ever
+        assert client.wait_until_connected(2.0)
+        first = peer.conn
+        deadline = time.monotonic() + 3.0
+        while client.connected and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert not client.connected
+        peer.accept()  # the client came back on a new connection and handshook again
+        assert peer.conn is not first and client.wait_until_connected(2.0)
+    finally:
+        client.close(nice=False)
+        peer.close()
+
+
+def test_a_db_that_echoes_timing_keeps_the_link_alive(db):
+    client = AsyncClient()
+    client.link_timeout = 3.0  # a few timing periods (1-1.33 s each)
+    hang_ups = []
+    client.on_disconnect = lambda: hang_ups.append(time.monotonic())
+    client.run("127.0.0.1", db, "keeper")
+    try:
+        assert client.wait_until_connected(2.0)
+        time.sleep(4.0)  # longer than the timeout: only the DB's timing echoes keep the link up
+        assert client.connected and hang_ups == []
+    finally:
+        client.close(nice=False)
+
+
+def test_pymoos_set_link_timeout_checks_its_argument():
+    from moos_missions.moos import pymoos
+
+    comms = pymoos.comms()
+    assert comms.set_link_timeout(2.5) and comms._client.link_timeout == 2.5
+    assert comms.set_link_timeout(None) and comms._client.link_timeout is None
+    assert not comms.set_link_timeout(0) and not comms.set_link_timeout(float("nan"))
+    assert comms._client.link_timeout is None
