@@ -127,7 +127,10 @@ class MOOSApp:
         for problem in mission.problems if mission is not None else ():
             self.report_config_warning(str(problem))
         self.host = host or self._global("ServerHost") or "localhost"
-        self.port = int(port if port is not None else self._number("ServerPort", 9000))
+        raw_port = port if port is not None else self._number("ServerPort", 9000)
+        if raw_port != int(raw_port):  # 9000.5 is a typo, not port 9000
+            raise ValueError("%s: ServerPort %s is not a whole number" % (self._origin(port), raw_port))
+        self.port = int(raw_port)
         if not 0 < self.port <= 65535:  # else the client retries a port it can never reach
             raise ValueError("%s: ServerPort %d outside [1, 65535]" % (self._origin(port), self.port))
         self.time_warp = float(time_warp if time_warp is not None

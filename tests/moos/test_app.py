@@ -233,6 +233,7 @@ def test_configuration_precedence_and_warnings():
 
 @pytest.mark.parametrize("mission, kwargs, message", [
     ("ServerPort = 70000\n", {}, "m.moos: ServerPort 70000 outside [1, 65535]"),
+    ("ServerPort = 9000.5\n", {}, "m.moos: ServerPort 9000.5 is not a whole number"),
     ("", {"port": 0}, "command line: ServerPort 0 outside [1, 65535]"),
     ("MOOSTimeWarp = 1000\n", {}, "m.moos: MOOSTimeWarp 1000 outside (0, 400]"),
     ("", {"time_warp": -1.0}, "command line: MOOSTimeWarp -1 outside (0, 400]"),
