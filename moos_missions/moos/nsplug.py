@@ -113,8 +113,12 @@ class _Renderer:
         if "$(" not in expanded and "%(" not in expanded:
             return expanded
         if not line.strip().startswith("//"):
-            names = sorted(set(m.group(0) for m in _MACRO.finditer(expanded))) or ["$(", "%("]
-            self.warn(source, number, "undefined macro %s" % ", ".join(names))
+            names = sorted(set(m.group(0) for m in _MACRO.finditer(expanded)))
+            if names:
+                self.warn(source, number, "undefined macro %s" % ", ".join(names))
+            else:  # a "$(" or "%(" with no closing parenthesis
+                self.warn(source, number, "unterminated macro: no ')' after '%s'"
+                          % ("$(" if "$(" in expanded else "%("))
         return expanded if self.lenient else None
 
     # -- conditionals ---------------------------------------------------------------------------

@@ -127,6 +127,12 @@ def test_undefined_macro_left_lenient_or_strict():
         render_text(meta, {"KNOWN": "k"}, source="meta.moos", strict=True)
 
 
+def test_unterminated_macro_is_named_as_such():
+    rendered = render_text("a = $(A\nb = $(B)\n", {"B": "2"}, source="meta.moos")
+    assert rendered.text == "a = $(A\nb = 2\n"
+    assert [str(w) for w in rendered.warnings] == ["meta.moos:1: unterminated macro: no ')' after '$('"]
+
+
 def test_runtime_macros_are_not_nsplug_macros():
     line = "event_var = TAG_REQUEST=vname=$[SELFVNAME]\n"
     rendered = render_text(line)
