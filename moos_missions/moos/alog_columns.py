@@ -143,6 +143,12 @@ class ALogColumns:
 
         pLogger's wildcard re-registration writes such repeats (moos_protocol.md §6.3).
         """
+        return self.take(self.first_of_duplicates())
+
+    def first_of_duplicates(self) -> np.ndarray:
+        """Row indices, in file order, of the rows ``without_duplicates`` keeps."""
+        if not len(self):
+            return np.zeros(0, dtype=np.int64)
         texts = list(self.strings)
         lookup = {s: i for i, s in enumerate(dict.fromkeys(texts))}
         text_codes = np.zeros(len(self), dtype=np.int64)
@@ -151,7 +157,7 @@ class ALogColumns:
                          np.where(self.is_double, self.double, 0.0).view(np.int64),
                          text_codes, self.is_double], axis=1)
         _, first = np.unique(keys, axis=0, return_index=True)
-        return self.take(np.sort(first))
+        return np.sort(first)
 
     def records(self) -> Iterator[ALogRecord]:
         """The rows as ALogRecords (``line`` holds the row index), for code that wants objects."""

@@ -1,0 +1,299 @@
+"""The game's events from its logs, for both generations of Aquaticus game managers.
+
+Rules and formats: real_ctf_game/README.md §3-§6. The shoreside log is the reference (only it has
+TAG_RESULT_*, FLAG_RESET, FLAG_GRAB_REPORT, goal posts); without it the vehicles' bridged copies
+(TAGGED_VEHICLES, FLAG_SUMMARY, TAGGED/HAS_FLAG from the managers) give the states. States are
+turned into transitions, so variables that are really posted twice (TAGGED_<V>=false, UNTAG_REQUEST)
+make one event. Captures come from score variables where they exist (the newer managers'
+BLUE_SCORES/RED_SCORES), else from goal posts (CTF_GOAL), else from a flag carrier losing its flag
+with no tag, boundary tag or FLAG_RESET of it just before: the only other way a flag is lost.
+"""
+from dataclasses import asdict, dataclass
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from moos_missions.missions import gamevars
+
+from .rows import LogRows
+
+TEAMS = ("blue", "red")
+KINDS = ("grab", "denied_grab", "tag", "boundary_tag", "untag", "capture", "flag_reset", "intervention")
+# a tag result and the TAGGED_<V>=true it causes carry the same time; allow for clock jitter
+_MATCH_S = 1.0
+# a tagged carrier's HAS_FLAG=false follows its FLAG_RESET by 0.2-0.5 s (§3.6)
+_EXPLAIN_S = 1.5
+
+
+@dataclass
+class Event:
+    """One game event: ``time`` in s since the game's clock origin, ``role`` who did it."""
+
+    time: float
+    kind: str
+    role: str
+    team: str
+    detail: str
+    where: str = ""
+
+    def as_json(self) -> Dict[str, object]:
+        out = asdict(self)
+        out["time"] = round(self.time, 3)
+        return out
+
+
+def team_of(role: str) -> str:
+    """'blue' / 'red' from a role name (``blue_one``); '' when it names neither."""
+    low = role.lower()
+    return next((t for t in TEAMS if low.startswith(t)), "")
+
+
+def opponent(team: str) -> str:
+    return {"blue": "red", "red": "blue"}.get(team, "")
+
+
+@dataclass
+class StateSeries:
+    """A boolean state per role as (time, value) change points; ``origin`` says what it came from."""
+
+    changes: Dict[str, List[Tuple[float, bool]]]
+    origin: str
+
+    def value_at(self, role: str, times: np.ndarray) -> np.ndarray:
+        """The state at each time (False before the first change)."""
+        points = self.changes.get(role, [])
+        if not points:
+            return np.zeros(len(times), dtype=bool)
+        t = np.array([p[0] for p in points])
+        v = np.array([p[1] for p in points])
+        idx = np.searchsorted(t, times, side="right") - 1
+        return np.where(idx >= 0, v[np.maximum(idx, 0)], False)
+
+    def rises(self) -> List[Tuple[float, str]]:
+        return [(t, r) for r, pts in self.changes.items() for t, v in pts if v]
+
+    def falls(self) -> List[Tuple[float, str]]:
+        return [(t, r) for r, pts in self.changes.items() for t, v in pts if not v]
+
+
+def _transitions(samples: Sequence[Tuple[float, bool]]) -> List[Tuple[float, bool]]:
+    out: List[Tuple[float, bool]] = []
+    state = False
+    for t, value in sorted(samples, key=lambda s: s[0]):
+        if value != state:
+            out.append((t, value))
+            state = value
+    return out
+
+
+def _bool(text: str) -> Optional[bool]:
+    low = text.strip().lower()
+    return True if low == "true" else False if low == "false" else None
+
+
+class EventBuilder:
+    """Builds the events and the tagged / has-flag states of one game; collects warnings."""
+
+    def __init__(self, shore: Optional[LogRows], vehicles: Dict[str, LogRows], roles: Sequence[str]) -> None:
+        self.shore = shore
+        self.vehicles = vehicles
+        self.roles = list(roles)
+        self.warnings: List[str] = []
+
+    # -- reading helpers --------------------------------------------------------------------
+
+    def _parsed(self, rows: LogRows, var: str, parse, sources: Optional[Sequence[str]] = None):  # noqa: ANN001
+        """(time, parsed value, where, source app) of a variable's string rows, optionally only
+        those posted by ``sources``; bad values become warnings naming the file and line."""
+        all_rows = rows.rows(var)
+        t, values, lines = rows.strings(var)
+        srcs = rows.sources(all_rows[~rows.cols.is_double[all_rows]])
+        out = []
+        for time, text, line, src in zip(t.tolist(), values, lines.tolist(), srcs):
+            if sources is not None and src not in sources:
+                continue
+            try:
+                out.append((time, parse(text), f"{rows.file}:{line}", src))
+            except ValueError as exc:
+                self.warnings.append(f"{rows.file}:{line}: {var} {text!r}: {exc}; line ignored")
+        return out
+
+    def _bool_var(self, rows: LogRows, var: str, sources: Optional[Sequence[str]] = None):  # noqa: ANN001
+        def parse(text: str) -> bool:
+            value = _bool(text)
+            if value is None:
+                raise ValueError("not true/false")
+            return value
+        return self._parsed(rows, var, parse, sources)
+
+    # -- states ----------------------------------------------------------------------------
+
+    def tagged(self) -> StateSeries:
+        """Tagged state per role: TAGGED_<V> on the shoreside, else TAGGED_VEHICLES, else TAGGED."""
+        if self.shore is not None and any(len(self.shore.rows(f"TAGGED_{r.upper()}")) for r in self.roles):
+            return StateSeries({r: _transitions([(t, v) for t, v, *_ in
+                                                 self._bool_var(self.shore, f"TAGGED_{r.upper()}")])
+                                for r in self.roles}, "TAGGED_<V> (shoreside)")
+        lists = self._name_lists()
+        if lists:
+            return StateSeries({r: _transitions([(t, r in names) for t, names in lists]) for r in self.roles},
+                               "TAGGED_VEHICLES")
+        return StateSeries({r: _transitions([(t, v) for t, v, *_ in
+                                             self._bool_var(rows, "TAGGED", ["uFldTagManager"])])
+                            for r, rows in self.vehicles.items()}, "TAGGED (vehicle logs)")
+
+    def _name_lists(self) -> List[Tuple[float, List[str]]]:
+        for rows in ([self.shore] if self.shore is not None else []) + list(self.vehicles.values()):
+            found = self._parsed(rows, "TAGGED_VEHICLES", gamevars.parse_name_list)
+            if found:
+                return [(t, names) for t, names, *_ in found]
+        return []
+
+    def has_flag(self) -> StateSeries:
+        """Has-flag per role: HAS_FLAG_<V> on the shoreside, else FLAG_SUMMARY owners, else HAS_FLAG."""
+        if self.shore is not None and any(len(self.shore.rows(f"HAS_FLAG_{r.upper()}")) for r in self.roles):
+            return StateSeries({r: _transitions([(t, v) for t, v, *_ in
+                                                 self._bool_var(self.shore, f"HAS_FLAG_{r.upper()}")])
+                                for r in self.roles}, "HAS_FLAG_<V> (shoreside)")
+        for rows in ([self.shore] if self.shore is not None else []) + list(self.vehicles.values()):
+            found = self._parsed(rows, "FLAG_SUMMARY", gamevars.flag_owners)
+            if found:
+                return StateSeries({r: _transitions([(t, r in owners.values()) for t, owners, *_ in found])
+                                    for r in self.roles}, "FLAG_SUMMARY owner")
+        return StateSeries({r: _transitions([(t, v) for t, v, *_ in
+                                             self._bool_var(rows, "HAS_FLAG", ["uFldFlagManager"])])
+                            for r, rows in self.vehicles.items()}, "HAS_FLAG (vehicle logs)")
+
+    # -- events ----------------------------------------------------------------------------
+
+    def build(self) -> Tuple[List[Event], StateSeries, StateSeries]:
+        tagged, has_flag = self.tagged(), self.has_flag()
+        events: List[Event] = []
+        tags = self._tags()
+        events += tags
+        events += self._boundary_tags(tagged, tags)
+        events += [Event(t, "untag", r, team_of(r), f"{r} untagged at its flag") for t, r in tagged.falls()]
+        for t, r in has_flag.rises():
+            events.append(Event(t, "grab", r, team_of(r), f"{r} grabbed the {opponent(team_of(r))} flag"))
+        events += self._denied_grabs()
+        resets = self._flag_resets()
+        events += resets
+        events += self._captures(has_flag, events, resets)
+        events.sort(key=lambda e: (e.time, KINDS.index(e.kind)))
+        return events, tagged, has_flag
+
+    def _tags(self) -> List[Event]:
+        if self.shore is None:
+            return []
+        events = []
+        for var in self.shore.variables:
+            if not var.startswith("TAG_RESULT_") or var == "TAG_RESULT_VERBOSE":
+                continue
+            for t, res, where, _ in self._parsed(self.shore, var, gamevars.parse_tag_result):
+                if res.tagged and res.tagged != "none":
+                    events.append(Event(t, "tag", res.src, res.team or team_of(res.src),
+                                        f"{res.src} tagged {res.tagged}", where))
+        return events
+
+    def _boundary_tags(self, tagged: StateSeries, tags: List[Event]) -> List[Event]:
+        """A tag with no tag result naming the target: the tag manager's own (out of bounds).
+
+        Without a shoreside log there are no tag results: such tags are listed as tags by an
+        unknown tagger, counted for the other team."""
+        out = []
+        by_target: Dict[str, List[float]] = {}
+        for e in tags:
+            by_target.setdefault(e.detail.split(" tagged ")[-1], []).append(e.time)
+        for t, r in tagged.rises():
+            if self.shore is None:
+                out.append(Event(t, "tag", "", opponent(team_of(r)), f"(unknown) tagged {r}"))
+            elif not any(abs(t - s) <= _MATCH_S for s in by_target.get(r, [])):
+                out.append(Event(t, "boundary_tag", r, team_of(r), f"tag_manager tagged {r} (out of bounds)"))
+        return out
+
+    def _denied_grabs(self) -> List[Event]:
+        if self.shore is None:
+            return []
+        requests = self._parsed(self.shore, "FLAG_GRAB_REQUEST", gamevars.parse_vname)
+        out = []
+        t_req = np.array([r[0] for r in requests])
+        for t, text, where, _ in self._parsed(self.shore, "FLAG_GRAB_REPORT", str):
+            if not text.lower().startswith("nothing grabbed"):
+                continue
+            k = int(np.searchsorted(t_req, t, side="right")) - 1
+            who = requests[k][1] if k >= 0 else ""
+            reason = text.split("-", 1)[-1].strip()
+            out.append(Event(t, "denied_grab", who, team_of(who), f"grab by {who or '(unknown)'} denied: {reason}",
+                             where))
+        return out
+
+    def _flag_resets(self) -> List[Event]:
+        if self.shore is None:
+            return []
+        out = []
+        for t, vname, where, src in self._parsed(self.shore, "FLAG_RESET", _reset_target):
+            out.append(Event(t, "flag_reset", vname, team_of(vname), f"flag reset for {vname} by {src}", where))
+        return out
+
+    def _captures(self, has_flag: StateSeries, events: List[Event], resets: List[Event]) -> List[Event]:
+        scored = self._score_captures(has_flag)
+        if scored is not None:
+            return scored
+        goals = self._goal_captures()
+        if goals is not None:
+            return goals
+        # inference: a lost flag that no tag, boundary tag or FLAG_RESET of the carrier explains
+        explain: Dict[str, List[float]] = {}
+        for e in events:
+            if e.kind in ("tag", "boundary_tag"):
+                explain.setdefault(e.detail.split(" tagged ")[-1].split(" ")[0], []).append(e.time)
+        for e in resets:
+            explain.setdefault(e.role, []).append(e.time)
+        out = []
+        for t, r in has_flag.falls():
+            near = explain.get(r, []) + explain.get("all", [])
+            if not any(-0.05 <= t - s <= _EXPLAIN_S for s in near):
+                out.append(Event(t, "capture", r, team_of(r), f"{r} captured the {opponent(team_of(r))} flag "
+                                                              f"(inferred: flag lost with no tag or reset)"))
+        return out
+
+    def _score_captures(self, has_flag: StateSeries) -> Optional[List[Event]]:
+        logs = ([self.shore] if self.shore is not None else []) + list(self.vehicles.values())
+        for rows in logs:
+            series = {team: rows.doubles(f"{team.upper()}_SCORES") for team in TEAMS}
+            if not any(len(t) for t, _ in series.values()):
+                continue
+            out = []
+            falls = has_flag.falls()
+            for team, (t, v) in series.items():
+                prev = 0.0
+                for time, score in zip(t.tolist(), v.tolist()):
+                    for _ in range(int(round(score - prev))):
+                        carrier = min((f for f in falls if team_of(f[1]) == team and abs(f[0] - time) <= _MATCH_S),
+                                      key=lambda f: abs(f[0] - time), default=(time, ""))
+                        out.append(Event(time, "capture", carrier[1], team,
+                                         f"{carrier[1] or team} captured (score {team} {score:g})"))
+                    prev = max(prev, score)
+            return out
+        return None
+
+    def _goal_captures(self) -> Optional[List[Event]]:
+        if self.shore is None or not len(self.shore.rows("CTF_GOAL")):
+            return None
+        return [Event(t, "capture", g.vname, g.vteam or team_of(g.vname), f"{g.vname} captured the {g.flag} flag", where)
+                for t, g, where, _ in self._parsed(self.shore, "CTF_GOAL", gamevars.parse_goal)]
+
+
+def _reset_target(text: str) -> str:
+    """FLAG_RESET ``vname=<v>`` or ``all``."""
+    return "all" if text.strip().lower() == "all" else gamevars.parse_vname(text)
+
+
+def summarize(events: Sequence[Event], roles: Dict[str, str]) -> Dict[str, object]:
+    """The counts of the events table (tags by the tagger's team, boundary tags by the tagged's)."""
+    def count(kind: str) -> Dict[str, int]:
+        return {team: sum(1 for e in events if e.kind == kind and e.team == team) for team in TEAMS}
+    return {"captures": count("capture"), "grabs": count("grab"), "tags": count("tag"),
+            "boundary_tags": count("boundary_tag"), "denied_grabs": count("denied_grab"),
+            "untags": count("untag"), "flag_resets": count("flag_reset"), "interventions": count("intervention"),
+            "roles": dict(roles), "events": [e.as_json() for e in events]}
