@@ -85,7 +85,12 @@ def rebuild(game: FieldGame) -> RebuiltGame:
     missions = [log.moos for log in game.logs if log.moos is not None]
     geometry, geo_warnings = geometry_from_missions(missions)
     warnings += geo_warnings
-    reports = _node_reports(shore, vehicles, warnings)
+    # the shoreside has every report once (NODE_REPORT) and relayed per recipient (clock offsets);
+    # without it, the vehicles' copies give the tracks of roles that have no log of their own
+    if shore is not None:
+        reports = _node_reports([shore], warnings, relays_every=8)
+    else:
+        reports = _node_reports(list(vehicles.values()), warnings, relays_every=1)
     roles = {r: game.roles.get(r, "") for r in sorted(set(vehicles) | {r for r in reports if team_of(r)})}
     for role in roles:
         if role not in vehicles:
@@ -109,11 +114,13 @@ def rebuild(game: FieldGame) -> RebuiltGame:
                        start, end, warnings)
 
 
-def _node_reports(shore: Optional[LogRows], vehicles: Dict[str, LogRows],
-                  warnings: List[str]) -> Dict[str, List[Tuple[float, gamevars.NodeReport, str]]]:
-    """Per subject: (log time, report, source app) from every log that has node reports."""
+def _node_reports(logs: List[LogRows], warnings: List[str], relays_every: int = 1,
+                  only: Optional[List[str]] = None) -> Dict[str, List[Tuple[float, gamevars.NodeReport, str]]]:
+    """Per subject: (log time, report, source app) from the node reports in ``logs``.
+
+    ``relays_every`` thins uFldNodeComms relays (NODE_REPORT_<RECIPIENT>: each report again per
+    recipient), enough for clock offsets; ``only`` keeps the reports of those subjects."""
     out: Dict[str, List[Tuple[float, gamevars.NodeReport, str]]] = {}
-    logs = ([shore] if shore is not None else []) + list(vehicles.values())
     bad = 0
     for rows in logs:
         for var in rows.variables:
@@ -122,7 +129,10 @@ def _node_reports(shore: Optional[LogRows], vehicles: Dict[str, LogRows],
             all_rows = rows.rows(var)
             t, values, lines = rows.strings(var)
             sources = rows.sources(all_rows[~rows.cols.is_double[all_rows]])
-            for time, text, line, src in zip(t.tolist(), values, lines.tolist(), sources):
+            step = relays_every if var != "NODE_REPORT" else 1
+            for time, text, line, src in list(zip(t.tolist(), values, lines.tolist(), sources))[::step]:
+                if only is not None and not any(f"NAME={name}," in text for name in only):
+                    continue
                 try:
                     report = gamevars.parse_node_report(text)
                 except ValueError as exc:
