@@ -135,13 +135,24 @@ def format_cantag_summary(times: Dict[str, float]) -> str:
     return ",".join("%s=%.2f" % (name.lower(), times[name]) for name in sorted(times))
 
 
-def cooldown_from_cantag(cantag_utc: Optional[float], now_utc: float, cooldown_max: float) -> float:
+def cooldown_from_cantag(cantag_utc: Optional[float], now_utc: float, cooldown_max: float,
+                         interval: Optional[float] = None) -> float:
     """Tagging cooldown as the observation counts it (0 just after a tag, ``cooldown_max`` ready)
-    from the UTC time the vehicle may tag again (field.md B.4); None (not listed) is ready."""
+    from the UTC time the vehicle may tag again; None (not listed) is ready.
+
+    ``interval`` is the tag manager's ``tag_min_interval``: the recharged fraction
+    1 - remaining/interval is scaled onto the observation's [0, cooldown_max], so "ready" means
+    ready on both sides. Without it (or equal to ``cooldown_max``) this is the bridge's formula
+    clamp(cooldown_max - remaining, 0, cooldown_max) (field.md B.4), which saturates or shifts
+    when the two intervals differ (B.5).
+    """
     if cantag_utc is None:
         return float(cooldown_max)
     remaining = max(0.0, cantag_utc - now_utc)
-    return float(min(max(cooldown_max - remaining, 0.0), cooldown_max))
+    if interval is None or interval == cooldown_max:
+        return float(min(max(cooldown_max - remaining, 0.0), cooldown_max))
+    fraction = 1.0 - remaining / interval if interval > 0 else 1.0
+    return float(cooldown_max * min(max(fraction, 0.0), 1.0))
 
 
 # ---- node reports ---------------------------------------------------------------------------

@@ -117,6 +117,8 @@ def test_newer_generation_cantag_summary_and_scores():
     assert gv.cooldown_from_cantag(110.0, 100.0, 30.0) == 20.0     # 10 s to go: 20 of 30 recharged
     assert gv.cooldown_from_cantag(200.0, 100.0, 30.0) == 0.0
     assert gv.cooldown_from_cantag(90.0, 100.0, 30.0) == 30.0
+    assert gv.cooldown_from_cantag(105.0, 100.0, 30.0, interval=10.0) == 15.0   # half of 10 s to go
+    assert gv.cooldown_from_cantag(100.0, 100.0, 30.0, interval=10.0) == 30.0
     assert gv.parse_number(2.0) == 2.0 and gv.parse_number("3 ") == 3.0
     with pytest.raises(gv.GameVarError, match="CANTAG_SUMMARY: field blue_one='soon' is not a number"):
         gv.parse_cantag_summary("blue_one=soon")
