@@ -12,6 +12,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Dict, Iterable, List, Optional, Tuple
 
+from moos_missions.missions import gamevars
 from moos_missions.moos.alog import ALogProblem
 from moos_missions.moos.alog_columns import ALogColumns, read_columns
 from moos_missions.moos.mission import MissionFile
@@ -20,7 +21,6 @@ _ALOG_SUFFIXES = (".alog", ".alog.gz")
 # <stem>_<D>_<M>_<YYYY>_____<hh>_<mm>_<ss>: pLogger's FileTimeStamp directory name
 _STAMP = re.compile(r"_\d{1,2}_\d{1,2}_\d{4}_____\d{1,2}_\d{1,2}_\d{1,2}$")
 _ROLE = re.compile(r"(?:^|_)((?:RED|BLUE)_[A-Z0-9]+)$", re.IGNORECASE)
-_MHASH = re.compile(r"mhash=([^,\s]+)")
 UNKNOWN_GAME = "(no MISSION_HASH)"
 
 
@@ -144,9 +144,11 @@ def mission_hash_of(columns: ALogColumns) -> Optional[str]:
     index = (rows[~columns.is_double]).nonzero()[0]
     counts: Dict[str, int] = {}
     for value in columns.strings[index]:
-        match = _MHASH.search(value)
-        if match:
-            counts[match.group(1)] = counts.get(match.group(1), 0) + 1
+        try:
+            mhash = gamevars.parse_mission_hash(value)[0]
+        except ValueError:
+            continue
+        counts[mhash] = counts.get(mhash, 0) + 1
     return max(counts, key=counts.get) if counts else None  # type: ignore[arg-type]
 
 

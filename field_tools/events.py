@@ -13,7 +13,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from moos_missions.missions import gamevars
+from moos_missions.missions import field, gamevars
 
 from .rows import LogRows
 
@@ -43,9 +43,11 @@ class Event:
 
 
 def team_of(role: str) -> str:
-    """'blue' / 'red' from a role name (``blue_one``); '' when it names neither."""
-    low = role.lower()
-    return next((t for t in TEAMS if low.startswith(t)), "")
+    """'blue' / 'red' from a role name (``blue_one``); '' when it names neither (``all``, '')."""
+    try:
+        return field.team_of(role)
+    except ValueError:
+        return ""
 
 
 def opponent(team: str) -> str:
@@ -144,7 +146,7 @@ class EventBuilder:
 
     def _name_lists(self) -> List[Tuple[float, List[str]]]:
         for rows in ([self.shore] if self.shore is not None else []) + list(self.vehicles.values()):
-            found = self._parsed(rows, "TAGGED_VEHICLES", gamevars.parse_name_list)
+            found = self._parsed(rows, "TAGGED_VEHICLES", gamevars.parse_names)
             if found:
                 return [(t, names) for t, names, *_ in found]
         return []
@@ -156,9 +158,9 @@ class EventBuilder:
                                                  self._bool_var(self.shore, f"HAS_FLAG_{r.upper()}")])
                                 for r in self.roles}, "HAS_FLAG_<V> (shoreside)")
         for rows in ([self.shore] if self.shore is not None else []) + list(self.vehicles.values()):
-            found = self._parsed(rows, "FLAG_SUMMARY", gamevars.flag_owners)
+            found = self._parsed(rows, "FLAG_SUMMARY", _holders)
             if found:
-                return StateSeries({r: _transitions([(t, r in owners.values()) for t, owners, *_ in found])
+                return StateSeries({r: _transitions([(t, r in holders) for t, holders, *_ in found])
                                     for r in self.roles}, "FLAG_SUMMARY owner")
         return StateSeries({r: _transitions([(t, v) for t, v, *_ in
                                              self._bool_var(rows, "HAS_FLAG", ["uFldFlagManager"])])
@@ -286,7 +288,12 @@ class EventBuilder:
 
 def _reset_target(text: str) -> str:
     """FLAG_RESET ``vname=<v>`` or ``all``."""
-    return "all" if text.strip().lower() == "all" else gamevars.parse_vname(text)
+    return gamevars.parse_vname(text, "FLAG_RESET")
+
+
+def _holders(text: str) -> Dict[str, str]:
+    """FLAG_SUMMARY -> {holder: label of the flag it holds}."""
+    return gamevars.flag_holders(gamevars.parse_flag_summary(text))
 
 
 def summarize(events: Sequence[Event], roles: Dict[str, str]) -> Dict[str, object]:

@@ -314,3 +314,49 @@ def parse_mission_hash(text: str, var: str = "MISSION_HASH") -> Tuple[str, Optio
         raise GameVarError(var, "field mhash is missing", text)
     utc = fields.get("utc")
     return mhash, _float(var, "utc", utc) if utc else None
+
+
+# ---- tag results and goal posts (added for the field tools, h11) ----------------------------
+
+class TagResult(NamedTuple):
+    """TAG_RESULT_<TAGGER>: ``tagged`` is the target or 'none'; '' when the request was ``rejected``
+    (freq, zone, selftagged)."""
+
+    event: int
+    src: str
+    team: str
+    tagged: str
+    rejected: str
+
+
+def parse_tag_result(text: str, var: str = "TAG_RESULT") -> TagResult:
+    """``event=9,src=red_two,team=red,tagged=blue_two`` or ``...,rejected=freq|zone|selftagged``."""
+    pairs = {k.lower(): v for k, v in parse_pairs(text, var).items()}
+    if not pairs.get("src"):
+        raise GameVarError(var, "field src is missing", text)
+    if "tagged" not in pairs and "rejected" not in pairs:
+        raise GameVarError(var, "neither tagged= nor rejected=", text)
+    event = pairs.get("event", "-1")
+    if not event.lstrip("-").isdigit():
+        raise GameVarError(var, "field event=%r is not an integer" % event, text)
+    return TagResult(int(event), pairs["src"].lower(), pairs.get("team", "").lower(),
+                     pairs.get("tagged", "").lower(), pairs.get("rejected", ""))
+
+
+class Goal(NamedTuple):
+    """A goal post (the real game's CTF_GOAL): who scored, for which team, with which flag."""
+
+    vname: str
+    vteam: str
+    flag: str
+    time: Optional[float]   # the flag manager's warped MOOSTime
+
+
+def parse_goal(text: str, var: str = "CTF_GOAL") -> Goal:
+    """``vname=BLUE_ONE,vteam=blue,flag=red,time=17971660282.76`` ($VNAME is upper case there)."""
+    pairs = {k.lower(): v for k, v in parse_pairs(text, var).items()}
+    if not pairs.get("vname"):
+        raise GameVarError(var, "field vname is missing", text)
+    when = pairs.get("time")
+    return Goal(pairs["vname"].lower(), pairs.get("vteam", "").lower(), pairs.get("flag", "").lower(),
+                _float(var, "time", when) if when else None)
