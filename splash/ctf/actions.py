@@ -3,7 +3,7 @@
 A discrete action's heading is a *relative* heading error applied afresh every step (ctf.md §3.1):
 a constant +90 keeps turning right.
 """
-from typing import Tuple
+from typing import List, Tuple
 
 import numpy as np
 
@@ -43,3 +43,24 @@ def actions_to_commands(table: np.ndarray, actions: np.ndarray) -> Tuple[np.ndar
                          f"{N_ACTIONS}-entry ACTION_MAP (0..{N_ACTIONS - 1}, or -{N_ACTIONS}..-1 from the end)")
     cmd = table[idx]
     return cmd[..., 0], cmd[..., 1]
+
+
+def joint_actions(table: np.ndarray, outputs: List[np.ndarray]) -> np.ndarray:
+    """Per-agent policy outputs -> one engine action array (G, A) int, or (G, A, 2) float if any agent
+    gave continuous (speed, relative heading) commands; discrete ones are then converted by ``table``.
+    """
+    if all(np.asarray(out).ndim == 1 for out in outputs):
+        return np.stack(outputs, axis=1)
+    columns = []
+    for agent, out in enumerate(outputs):
+        out = np.asarray(out)
+        if out.ndim == 1:
+            try:
+                out = np.stack(actions_to_commands(table, out), axis=-1)
+            except (TypeError, ValueError) as exc:
+                raise type(exc)(f"agent {agent}: {exc}") from None
+        elif out.ndim != 2 or out.shape[1] != 2 or out.dtype.kind != "f":
+            raise ValueError(f"agent {agent}: policy output {out.dtype} {out.shape} is neither (N,) int "
+                             "action indices nor (N, 2) float (speed m/s, relative heading deg)")
+        columns.append(out)
+    return np.stack(columns, axis=1)

@@ -71,7 +71,8 @@ def _trace_path(ctx: click.Context, param: click.Parameter, value: Optional[str]
 @sim.command(short_help="Play a match between policies and print its result table.")
 @click.option("--blue", default="heuristic:hard", show_default=True, metavar="SPEC[,SPEC...]",
               help="Blue policies: one spec for the whole team or one per agent, comma-separated. "
-                   "Specs: heuristic|attacker|defender:easy|medium|hard, noop, random.")
+                   "Specs: heuristic|attacker|defender:easy|medium|hard, noop, random, "
+                   "option:attack|flank|avoid|retreat|guard|tag|noop, demonstrator.")
 @click.option("--red", default="heuristic:medium", show_default=True, metavar="SPEC[,SPEC...]",
               help="Red policies, as for --blue (e.g. attacker:easy,defender:easy).")
 @click.option("--games", "n_games", type=click.IntRange(min=1), default=1, show_default=True,

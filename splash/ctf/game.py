@@ -163,7 +163,7 @@ class CTFGame:
 
         ``actions``: int (G, A) ACTION_MAP indices (negative ones count from the end, −1 = no-op),
         or float (G, A, 2) (desired speed m/s, clipped to [0, max_speed]; relative heading deg,
-        wrapped). Bad actions raise before any game moves.
+        wrapped to (−180, 180]). Bad actions raise before any game moves.
         """
         desired_speed, heading_error = self._commands(actions)
         frozen = self.done.copy() if self.done.any() else None
@@ -211,7 +211,8 @@ class CTFGame:
             if not np.isfinite(act).all():
                 g, a = np.argwhere(~np.isfinite(act).all(-1))[0]
                 raise ValueError(f"CTFGame.step: non-finite continuous action for game {g}, agent {a}")
-            return np.clip(act[..., 0], 0.0, self.cfg.max_speed), wrap180(act[..., 1])
+            # wrapped to (−180, 180], so that the discrete table's 180 keeps its turn direction
+            return np.clip(act[..., 0], 0.0, self.cfg.max_speed), -wrap180(-act[..., 1])
         raise TypeError("CTFGame.step: actions must be int indices or float (speed, heading), "
                         f"got {act.dtype}")
 

@@ -9,6 +9,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 from tqdm import tqdm
 
+from splash.ctf.actions import action_map, joint_actions
 from splash.ctf.config import CTFConfig
 from splash.ctf.game import CTFGame
 from splash.ctf.policy import make_policy
@@ -113,6 +114,7 @@ def run_match(cfg: CTFConfig, blue: Sequence[str], red: Sequence[str], n_games: 
             raise ValueError(f"{side}: {len(specs)} policies for a team of {cfg.team_size}")
     game = CTFGame(cfg, n_games=n_games, seed=seed)   # first: it names a bad seed as such
     policies = team_policies(cfg, 0, blue, n_games, seed) + team_policies(cfg, 1, red, n_games, seed)
+    table = action_map(cfg)
     recorder = None if trace_game is None else TraceRecorder(cfg, [trace_game])
     if recorder is not None:
         recorder.record(game)
@@ -120,7 +122,7 @@ def run_match(cfg: CTFConfig, blue: Sequence[str], red: Sequence[str], n_games: 
               leave=False) as bar:
         while not game.done.all():   # the engine ends every game by its max_steps-th step
             raw = game.observe(normalized=False)
-            game.step(np.stack([p.act(raw[:, i]) for i, p in enumerate(policies)], axis=1))
+            game.step(joint_actions(table, [p.act(raw[:, i]) for i, p in enumerate(policies)]))
             if recorder is not None:
                 recorder.record(game)
             bar.update(1)

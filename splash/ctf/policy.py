@@ -1,8 +1,12 @@
 """The policy interface the simulator tools drive, and ``make_policy`` to build one from a short spec.
 
 A policy drives one agent slot in every one of ``n_games`` games: it maps that agent's unnormalized
-observations (n_games, obs_dim) to ACTION_MAP indices (n_games,). Per-game memory is forgotten with
-``reset(games)`` when the engine resets those games.
+observations (n_games, obs_dim) to ACTION_MAP indices (n_games,) int, or to continuous commands
+(n_games, 2) float (desired speed m/s, desired relative heading deg). Per-game memory is forgotten
+with ``reset(games)`` when the engine resets those games.
+
+Options-level specs (``option:<name>``, ``demonstrator``) are built by the packages that define them,
+imported only when such a spec is asked for.
 """
 from typing import Optional, Protocol, runtime_checkable
 
@@ -14,6 +18,8 @@ from splash.ctf.heuristics import MODES, BaseAttacker, BaseDefender, HeuristicCT
 
 HEURISTICS = {"heuristic": HeuristicCTFAgent, "attacker": BaseAttacker, "defender": BaseDefender}
 SPECS = tuple(f"{kind}:{mode}" for kind in HEURISTICS for mode in MODES) + ("noop", "random")
+# specs that take a name: option:<attack|flank|avoid|retreat|guard|tag|noop>; the scripted demonstrator
+SPEC_FORMS = SPECS + ("option:<name>", "demonstrator")
 
 
 @runtime_checkable
@@ -22,7 +28,8 @@ class Policy(Protocol):
         """Forget per-game memory of all games, or of the masked / indexed ones."""
 
     def act(self, raw_obs: np.ndarray) -> np.ndarray:
-        """(n_games, obs_dim) unnormalized observations -> (n_games,) int ACTION_MAP indices."""
+        """(n_games, obs_dim) unnormalized observations -> (n_games,) int ACTION_MAP indices, or
+        (n_games, 2) float (desired speed m/s, desired relative heading deg)."""
 
 
 class NoopPolicy:
@@ -53,13 +60,14 @@ class RandomPolicy:
 
 
 def make_policy(spec: str, cfg: CTFConfig, agent: int, n_games: int, seed: int) -> Policy:
-    """Build a policy from ``spec`` (one of ``SPECS``, e.g. "heuristic:hard", "defender:easy", "noop").
+    """Build a policy from ``spec`` (one of ``SPEC_FORMS``, e.g. "heuristic:hard", "option:guard",
+    "demonstrator", "noop").
 
     Each agent slot gets its own random stream derived from (seed, agent), so two agents given the
     same seed still act independently, and a run is reproducible from its seed.
     """
     if not isinstance(spec, str):
-        raise ValueError(f"policy spec {spec!r} is not a string; expected one of: {', '.join(SPECS)}")
+        raise ValueError(f"policy spec {spec!r} is not a string; expected one of: {', '.join(SPEC_FORMS)}")
     agent_seed = int(np.random.SeedSequence([int(seed), int(agent)]).generate_state(1)[0])
     kind, _, mode = spec.strip().partition(":")
     if kind == "noop" and not mode:
@@ -68,4 +76,12 @@ def make_policy(spec: str, cfg: CTFConfig, agent: int, n_games: int, seed: int) 
         return RandomPolicy(n_games, agent_seed)
     if kind in HEURISTICS and mode in MODES:
         return HEURISTICS[kind](cfg, agent, n_games, mode=mode, seed=agent_seed)
-    raise ValueError(f"unknown policy spec {spec!r}; expected one of: {', '.join(SPECS)}")
+    if kind == "option":
+        from splash.options import FixedOption, OptionLevelPolicy
+
+        return OptionLevelPolicy(FixedOption(mode), cfg, n_games, agent)
+    if kind == "demonstrator" and not mode:
+        from splash.demos.demonstrator import demonstrator_policy
+
+        return demonstrator_policy(cfg, agent, n_games, agent_seed)
+    raise ValueError(f"unknown policy spec {spec!r}; expected one of: {', '.join(SPEC_FORMS)}")
