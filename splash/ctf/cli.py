@@ -88,6 +88,9 @@ def _trace_path(ctx: click.Context, param: click.Parameter, value: Optional[str]
 @click.option("--max-score", type=click.IntRange(min=1), default=None,
               help="Captures that end a game  [default: 10].")
 @click.option("--fixed", is_flag=True, help="Turn off the 2024 bugs that change trajectories.")
+@click.option("--varied-start", is_flag=True,
+              help="Seeded varied start: spawns jittered by up to ±W/8, ±0.45·H/(n+1) inside each "
+                   "team's half, headings by up to ±45° (CTFConfig.varied_start).")
 @click.option("--rendered-physics", is_flag=True,
               help="Step as the original does with its render mode on: 3 motion updates of 1/30 s "
                    "per 0.1 s step (how ctf.md §6.4's match scores were measured). Default: headless.")
@@ -102,14 +105,14 @@ def _trace_path(ctx: click.Context, param: click.Parameter, value: Optional[str]
 @click.option("--progress/--no-progress", default=True, show_default=True,
               help="Progress bar on stderr.")
 def play(blue: str, red: str, n_games: int, seed: int, profile: str, team_size: int,
-         max_time: Optional[float], max_score: Optional[int], fixed: bool, rendered_physics: bool,
+         max_time: Optional[float], max_score: Optional[int], fixed: bool, varied_start: bool, rendered_physics: bool,
          plot_path: Optional[str],
          animate_path: Optional[str], trace_path: Optional[str], as_json: bool, progress: bool) -> None:
     """Play a match and print wins, losses and draws (blue's side) and mean captures, grabs, tags.
 
     A game is won by reaching --max-score, or, when --max-time runs out first, by having more
-    captures; level games are draws. All games start alike, so differences between games come
-    from the policies' randomness (medium heuristics, random) and the seed.
+    captures; level games are draws. All games start alike unless --varied-start, so otherwise
+    differences between games come from the policies' randomness (medium heuristics, random).
 
     \b
     Examples:
@@ -122,7 +125,8 @@ def play(blue: str, red: str, n_games: int, seed: int, profile: str, team_size: 
     if rendered_physics:
         overrides.update(tau=1.0 / 30.0, sim_speedup=3)
     try:
-        cfg = CTFConfig(profile=profile, team_size=team_size, fixed=fixed, **overrides)
+        cfg = CTFConfig(profile=profile, team_size=team_size, fixed=fixed, varied_start=varied_start,
+                        **overrides)
     except ValueError as exc:   # e.g. --max-time nan, or too long to count in steps
         raise click.UsageError(str(exc)) from None
     blue_specs, red_specs = _side(blue, team_size, "--blue"), _side(red, team_size, "--red")

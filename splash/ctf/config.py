@@ -20,7 +20,7 @@ _PROFILE_MAX_SPEED = {"splash2024": 1.5, "heron": 2.0}
 
 _COUNTS = ("team_size", "sim_speedup", "max_score")
 _LENGTHS = ("max_time", "tau", "agent_radius", "catch_radius", "flag_keepout", "max_speed", "tag_cooldown")
-_SWITCHES = ("teleport_on_tag", "tag_on_wall_collision", "fixed")
+_SWITCHES = ("teleport_on_tag", "tag_on_wall_collision", "fixed", "varied_start")
 
 
 def readonly(a: np.ndarray) -> np.ndarray:
@@ -61,6 +61,9 @@ class CTFConfig:
     teleport_on_tag: bool = False
     tag_on_wall_collision: bool = False
     fixed: bool = False
+    # seeded varied start (CTFGame.reset): spawns and headings jittered inside each team's half, so
+    # that N games of deterministic policies are N different games (used by BC eval, demos, rollouts)
+    varied_start: bool = False
 
     def __post_init__(self) -> None:
         if self.profile not in PROFILES:

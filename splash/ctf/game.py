@@ -104,12 +104,13 @@ class CTFGame:
     # ---- reset ----------------------------------------------------------------------------------
     def reset(self, pos: Optional[np.ndarray] = None, heading: Optional[np.ndarray] = None,
               speed: Optional[np.ndarray] = None, games: Optional[np.ndarray] = None,
-              random_init: bool = False) -> None:
+              random_init: bool = False, varied: Optional[bool] = None) -> None:
         """Start the selected games afresh (all if ``games`` is None; a bool mask or index array).
 
         Default start is ctf.md §1.13; ``random_init`` draws positions uniformly in each team's own
         half (inside the boundary margin, outside its flag keep-out) and headings uniformly, from the
-        seeded ``rng``. ``pos``/``heading``/``speed`` override, shaped (g, A, 2)/(g, A)/(g, A) for the
+        seeded ``rng``. ``varied`` (default ``cfg.varied_start``) jitters the §1.13 start instead, see
+        `_varied_start`. ``pos``/``heading``/``speed`` override, shaped (g, A, 2)/(g, A)/(g, A) for the
         g selected games (or broadcastable to that). A given speed comes with the thrust that holds it.
         PID memories are kept across resets, as in the original.
         """
@@ -117,6 +118,8 @@ class CTFGame:
         g, A = len(sel), self.n_agents
         if random_init:
             new_pos, new_heading = self._random_start(g)
+        elif self.cfg.varied_start if varied is None else varied:
+            new_pos, new_heading = self._varied_start(g)
         else:
             new_pos = np.broadcast_to(self._spawn_pos, (g, A, 2))
             new_heading = np.broadcast_to(self._spawn_heading, (g, A))
@@ -141,6 +144,28 @@ class CTFGame:
             getattr(self, name)[sel] = 0
         self.made_tag[sel] = -1
         self.winner[sel] = -1
+
+    def _varied_start(self, g: int):
+        """The seeded varied start: each agent's §1.13 spawn moved uniformly by up to ±W/8 in x and
+        ±0.45·H/(n+1) in y (so the slots keep their order across the field), kept inside the
+        boundary margin and its own half and at least 2 m outside its own flag keep-out, and its
+        heading turned by up to ±45°. Drawn from the game's seeded ``rng``."""
+        cfg = self.cfg
+        x0, x1, y0, y1 = self._bounds
+        sx = cfg.scrimmage_x
+        lo = np.where(self._team == 0, max(sx, x0), x0)
+        hi = np.where(self._team == 0, x1, min(sx, x1))
+        dx, dy = cfg.width / 8.0, 0.45 * cfg.height / (self._n + 1)
+        pos = np.empty((g, self.n_agents, 2))
+        redraw = np.ones((g, self.n_agents), dtype=bool)
+        while redraw.any():  # rejection of starts near the own keep-out; rare, a few rounds at most
+            cols = np.nonzero(redraw)[1]
+            jitter = self.rng.uniform(-1.0, 1.0, (len(cols), 2)) * [dx, dy]
+            spot = self._spawn_pos[cols] + jitter
+            pos[redraw] = np.stack([np.clip(spot[:, 0], lo[cols], hi[cols]), np.clip(spot[:, 1], y0, y1)], -1)
+            redraw = np.hypot(*np.moveaxis(pos - self._own_home, -1, 0)) <= cfg.flag_keepout + 2.0
+        heading = wrap180(self._spawn_heading + self.rng.uniform(-45.0, 45.0, (g, self.n_agents)))
+        return pos, heading
 
     def _random_start(self, g: int):
         cfg = self.cfg

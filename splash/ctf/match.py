@@ -86,7 +86,8 @@ class MatchResult:
                          "tags": int(self.tags[:, team].sum())}
         out["settings"] = {"profile": self.config.profile, "team_size": self.config.team_size,
                            "max_time": self.config.max_time, "max_score": self.config.max_score,
-                           "fixed": self.config.fixed, "tau": self.config.tau,
+                           "fixed": self.config.fixed, "varied_start": self.config.varied_start,
+                           "tau": self.config.tau,
                            "sim_speedup": self.config.sim_speedup, "seed": self.seed}
         return out
 
@@ -135,7 +136,8 @@ def format_result(result: MatchResult) -> str:
     """Plain-text result table: wins/losses/draws and mean captures, grabs and tags per team."""
     cfg = result.config
     stepping = "" if cfg.sim_speedup == 1 else f" ({cfg.sim_speedup} updates of {cfg.tau:.4g} s a step)"
-    lines = [f"{result.games} game(s), profile {cfg.profile}{' (fixed)' if cfg.fixed else ''}{stepping}, "
+    lines = [f"{result.games} game(s), profile {cfg.profile}{' (fixed)' if cfg.fixed else ''}{stepping}"
+             f"{', varied start' if cfg.varied_start else ''}, "
              f"{cfg.team_size}v{cfg.team_size}, max_time {cfg.max_time:g} s, "
              f"max_score {cfg.max_score}, seed {result.seed}",
              f"{'team':<5} {'wins':>5} {'captures':>9} {'grabs':>7} {'tags':>7}   policies",

@@ -480,3 +480,26 @@ def test_bad_reset_input_is_rejected_and_keeps_the_games(kwargs, message):
     with pytest.raises(ValueError, match=message):
         game.reset(**kwargs)
     np.testing.assert_array_equal(game.pos, before)
+
+
+def test_varied_start_is_seeded_jittered_and_inside_each_half():
+    cfg = CTFConfig(varied_start=True)
+    a, b = CTFGame(cfg, n_games=200, seed=3), CTFGame(cfg, n_games=200, seed=3)
+    np.testing.assert_array_equal(a.pos, b.pos)
+    np.testing.assert_array_equal(a.heading, b.heading)
+    assert len({tuple(p) for p in a.pos[:, 0].round(6)}) == 200        # 200 different starts
+    x, y = a.pos[..., 0], a.pos[..., 1]
+    assert (x[:, :2] >= cfg.scrimmage_x).all() and (x[:, 2:] <= cfg.scrimmage_x).all()
+    assert (np.abs(x - np.where(cfg.team_of == 0, 120.0, 40.0)) <= 20.0 + 1e-9).all()
+    assert (y[:, [0, 2]] < y[:, [1, 3]]).all()                          # slots keep their order
+    spawn_heading = np.where(cfg.team_of == 0, -90.0, 90.0)
+    assert (np.abs(a.heading - spawn_heading) <= 45.0).all()
+    home = cfg.flag_home[cfg.team_of]
+    assert (np.hypot(*np.moveaxis(a.pos - home, -1, 0)) > cfg.flag_keepout + 2.0).all()
+    a.reset(games=np.array([0]))                                         # a reset draws a new start
+    assert not np.array_equal(a.pos[0], b.pos[0])
+    plain = CTFGame(CTFConfig(), n_games=2)
+    plain.reset(varied=True)
+    assert not np.array_equal(plain.pos[0], plain.pos[1])
+    a.reset(varied=False)
+    assert (a.pos == a.pos[0]).all()
