@@ -98,3 +98,150 @@ def _out_dir(path: str) -> str:
     except OSError as exc:
         raise click.ClickException(f"cannot create the output folder {path}: {exc.strerror}")
     return path
+
+
+_RATE = click.option("--rate", type=click.FloatRange(min=0.1, max=100.0), default=10.0, show_default=True,
+                     help="Grid rate (Hz) of the rebuilt game.")
+
+
+def _grid(game: RebuiltGame, rate: float):
+    from .game import grid
+    return grid(game, rate)
+
+
+@field.command()
+@_LOGDIRS
+@_GAME
+@_RATE
+@click.option("--out", "out", default="field_export", show_default=True, metavar="DIR",
+              help="Folder for export.{parquet,csv} (every logged value: time, community, variable, source, "
+                   "value, double) and grid.{parquet,csv} (every role at RATE Hz).")
+def export(logdirs: List[str], game_hash: Optional[str], rate: float, out: str) -> None:
+    """The tidy export of every logged value, and the rebuilt game on a regular grid."""
+    from .export import tidy, write_table
+    game = load_game(logdirs, game_hash)
+    folder = _out_dir(out)
+    written = write_table(tidy(game), os.path.join(folder, "export"))
+    written.update({"grid_" + k: v for k, v in write_table(_grid(game, rate), os.path.join(folder, "grid")).items()})
+    for path in written.values():
+        click.echo(path)
+
+
+@field.command()
+@_LOGDIRS
+@_GAME
+@_RATE
+@click.option("--out", "out", default="field_plots", show_default=True, metavar="DIR",
+              help="Folder for tracks.png, tracks_latlon.png (when the origin is known), timeline.png, speeds.png "
+                   "and reward.png (with --reward).")
+@click.option("--reward", "reward", default=None, metavar="FILE", help="A reward runtime file: adds the reward curve.")
+def plot(logdirs: List[str], game_hash: Optional[str], rate: float, out: str, reward: Optional[str]) -> None:
+    """Pictures: tracks with time marks and tagged states (field frame and lat/lon), events timeline,
+    commanded vs achieved speed, and the reward curve with capture lines."""
+    from . import plots
+    model = _reward(reward)
+    game = load_game(logdirs, game_hash)
+    frame = _grid(game, rate)
+    folder = _out_dir(out)
+    figures = {"tracks": plots.tracks(game, frame), "timeline": plots.timeline(game), "speeds": plots.speeds(frame)}
+    if game.geometry.origin is not None:
+        figures["tracks_latlon"] = plots.tracks(game, frame, latlon=True)
+    if model is not None:
+        figures["reward"] = plots.reward_curve(game, _score(game, frame, model, reward))
+    import matplotlib.pyplot as plt
+    for name, fig in figures.items():
+        if fig is None:
+            continue
+        path = os.path.join(folder, f"{name}.png")
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        click.echo(path)
+
+
+@field.command("trajectories")
+@_LOGDIRS
+@_GAME
+@_RATE
+@click.option("--out", "out", default="field_trajectories.npz", show_default=True, metavar="FILE",
+              help="The trajectories file (splash.trajectory format: one trajectory per team).")
+@click.option("--profile", type=click.Choice(["splash2024", "heron"]), default="splash2024", show_default=True,
+              help="Simulator profile whose observation the trajectories hold.")
+def trajectories_cmd(logdirs: List[str], game_hash: Optional[str], rate: float, out: str, profile: str) -> None:
+    """Each team's observation sequence, computed by the simulator's observation code in the field
+    frame, as the project's trajectory type (source 'field')."""
+    from splash.trajectory import save_trajectories
+
+    from .trajectories import field_config, trajectories
+    game = load_game(logdirs, game_hash)
+    trajs = trajectories(game, _grid(game, rate), field_config(game, profile=profile))
+    folder = os.path.dirname(out)
+    if folder:
+        _out_dir(folder)
+    try:
+        save_trajectories(out, trajs)
+    except OSError as exc:
+        raise click.ClickException(f"cannot write {out}: {exc.strerror or exc}")
+    for t in trajs:
+        click.echo(f"{', '.join(t.meta['roles'])}: {len(t)} steps, psi {t.psi:+d}, eta {t.eta:+d}")
+    click.echo(out)
+
+
+def _reward(path: Optional[str]):  # noqa: ANN202
+    if path is None:
+        return None
+    from splash.runtime import RuntimeFileError
+
+    from .scores import load_reward
+    try:
+        return load_reward(path)
+    except FileNotFoundError:
+        raise click.ClickException(f"{path}: no such reward file")
+    except (RuntimeFileError, OSError, ValueError) as exc:
+        raise click.ClickException(str(exc))
+
+
+def _score(game: RebuiltGame, frame, model, path: Optional[str]):  # noqa: ANN001, ANN202
+    from splash.runtime import RuntimeFileError
+
+    from .scores import score
+    try:
+        return score(game, frame, model, path or "")
+    except (RuntimeFileError, ValueError) as exc:
+        raise click.ClickException(str(exc))
+
+
+@field.command()
+@_LOGDIRS
+@_GAME
+@_RATE
+@click.option("--reward", "reward", default=None, metavar="FILE",
+              help="A reward runtime file (kind 'reward'): each team's reward over time and each agent's return.")
+@click.option("--out", "out", default="field_report", show_default=True, metavar="DIR",
+              help="Folder for report.html, events.json, export/grid .parquet and .csv, trajectories.npz, scores.csv.")
+@click.option("--json", "as_json", is_flag=True, help="Print the written files and the event counts as JSON.")
+def analyze(logdirs: List[str], game_hash: Optional[str], rate: float, reward: Optional[str], out: str,
+            as_json: bool) -> None:
+    """Everything: a self-contained HTML report (figures embedded, events table, Table I, per-agent
+    scores) that opens offline, the tidy export, the grid and the trajectories."""
+    from .report import write_analysis
+    model = _reward(reward)
+    game = load_game(logdirs, game_hash, quiet=as_json)
+    frame = _grid(game, rate)
+    scores = _score(game, frame, model, reward) if model is not None else None
+    folder = _out_dir(out)
+    try:
+        files = write_analysis(game, frame, folder, scores)
+    except OSError as exc:
+        raise click.ClickException(f"cannot write into {folder}: {exc.strerror or exc}")
+    if as_json:
+        summary = game.summary()
+        keep = ("captures", "grabs", "tags", "boundary_tags", "roles", "duration", "mission_hash")
+        payload = {k: summary[k] for k in keep}
+        payload["files"] = files
+        if scores is not None:
+            payload["returns"] = scores.returns()
+        click.echo(json.dumps(payload, indent=1))
+    else:
+        click.echo(events_text(game).splitlines()[0])
+        for name, path in files.items():
+            click.echo(f"{name:<16} {path}")
