@@ -69,6 +69,7 @@ class RebuiltGame:
         out.update({"mission_hash": self.game.mission_hash, "duration": round(self.duration, 2),
                     "start": round(self.start, 3), "end": round(self.end, 3),
                     "clock_origin": "shoreside LOGSTART" if self.shore is not None else "earliest LOGSTART",
+                    "t0": self.game.t0,
                     "logs": [log.alog for log in self.game.logs],
                     "clock_offsets": {r: round(v, 3) for r, v in self.clock_offsets.items()},
                     "warnings": list(self.warnings)})

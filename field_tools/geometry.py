@@ -3,7 +3,8 @@
 The shoreside copy's game managers give the zones and flags (``Field.from_mission``, interface 4);
 every copy gives LatOrigin/LongOrigin. Without a usable shoreside copy the 160 x 80 Popolopen
 field of the real game is assumed, with a warning. Lat/lon of a local point uses MOOS's flat-earth
-approximation around the origin, exact to centimetres over a 200 m field.
+approximation around the origin (within about 2 m of the LAT/LON pNodeReporter posts over a
+200 m field).
 """
 import math
 from dataclasses import dataclass

@@ -24,3 +24,40 @@ def reference_events():
             except ValueError:
                 continue
     return rows
+
+
+# what the small copy of the real game keeps (every game input; not the helm's chatter)
+KEEP = ("NAV_X", "NAV_Y", "NAV_HEADING", "NAV_SPEED", "DESIRED_SPEED", "MISSION_HASH", "DEPLOY", "DEPLOY_ALL",
+        "TAGGED", "HAS_FLAG", "FLAG_SUMMARY", "TAGGED_VEHICLES", "CTF_GOAL", "FLAG_RESET", "FLAG_GRAB_REQUEST",
+        "FLAG_GRAB_REPORT", "UNTAG_REQUEST", "NODE_REPORT", "NODE_REPORT_LOCAL")
+KEEP_PREFIX = ("TAGGED_", "HAS_FLAG_", "TAG_RESULT_", "NODE_REPORT_")
+
+
+def _kept(line: bytes) -> bool:
+    if line.startswith(b"%"):
+        return True
+    parts = line.split(None, 2)
+    if len(parts) < 2:
+        return False
+    var = parts[1].decode("utf-8", "replace")
+    return var in KEEP or var.startswith(KEEP_PREFIX)
+
+
+@pytest.fixture(scope="session")
+def small_game(tmp_path_factory):
+    """The real game's log folders with only the game variables, as plain .alog (fast to read)."""
+    import gzip
+    import shutil
+    root = tmp_path_factory.mktemp("small_game")
+    for folder in sorted(REAL_CTF_GAME.iterdir()):
+        if not folder.is_dir():
+            continue
+        out = root / folder.name
+        out.mkdir()
+        for item in folder.iterdir():
+            if item.name.endswith(".alog.gz"):
+                with gzip.open(item, "rb") as src, open(out / item.name[:-3], "wb") as dst:
+                    dst.writelines(line for line in src if _kept(line))
+            else:
+                shutil.copy(item, out / item.name)
+    return root

@@ -1,0 +1,144 @@
+"""Bad logs: warnings naming the file and line, results from what is good, never a traceback."""
+import gzip
+import json
+import random
+import shutil
+
+import numpy as np
+import pytest
+
+from field_tools.cli import field
+from field_tools.discover import find_games
+from field_tools.game import grid, rebuild
+from tests.moos.test_alogscan import _runner
+
+
+def _copy(small_game, tmp_path):
+    dest = tmp_path / "game"
+    shutil.copytree(small_game, dest)
+    return dest
+
+
+def _alog(root, who):
+    return next(root.glob(f"*{who.upper()}*/*.alog"))
+
+
+def _events(root, *extra):
+    result = _runner().invoke(field, ["events", str(root), "--json", *extra])
+    assert result.exit_code == 0, result.output
+    assert "Traceback" not in result.stderr
+    return json.loads(result.stdout), result.stderr
+
+
+def _game(root):
+    games, warnings = find_games([str(root)])
+    return rebuild(games[0]), warnings
+
+
+def test_the_small_copy_gives_the_real_game(small_game):
+    out, err = _events(small_game)
+    assert (out["captures"], out["grabs"], out["tags"]) == ({"blue": 2, "red": 0}, {"blue": 3, "red": 2},
+                                                            {"blue": 8, "red": 10})
+    assert err == ""
+
+
+def test_damaged_lines_are_named_and_skipped(small_game, tmp_path):
+    root = _copy(small_game, tmp_path)
+    shore = _alog(root, "shoreside")
+    lines = shore.read_bytes().split(b"\n")
+    lines.insert(100, b"this is not an alog line")
+    lines.insert(200, b"12.5")
+    shore.write_bytes(b"\n".join(lines))
+    out, err = _events(root)
+    assert f"{shore}:101" in err and f"{shore}:201" in err
+    assert out["captures"] == {"blue": 2, "red": 0} and sum(out["tags"].values()) == 18
+
+
+def test_a_cut_short_gzip_log_keeps_its_good_lines(small_game, tmp_path):
+    root = _copy(small_game, tmp_path)
+    luke = _alog(root, "red_two")
+    data = gzip.compress(luke.read_bytes())
+    gz = luke.with_name(luke.name + ".gz")
+    gz.write_bytes(data[: len(data) // 2])
+    luke.unlink()
+    out, err = _events(root)
+    assert str(gz) in err and "ends early" in err
+    assert out["roles"]["red_two"] == "luke"           # the half that is there still counts
+    assert sum(out["tags"].values()) == 18              # events come from the shoreside
+
+
+def test_without_the_shoreside_the_vehicles_give_the_game(small_game, tmp_path):
+    root = _copy(small_game, tmp_path)
+    shutil.rmtree(next(root.glob("*SHORESIDE*")))
+    out, err = _events(root)
+    assert "no shoreside log" in err
+    assert out["grabs"] == {"blue": 3, "red": 2}        # FLAG_SUMMARY owners
+    assert out["captures"] == {"blue": 2, "red": 0}     # flags lost with no tag just before them
+    assert sum(out["tags"].values()) == 18              # TAGGED_VEHICLES, tagger unknown
+    shore_logstart = 17971659804.96039                  # the clock is now the earliest vehicle LOGSTART
+    captures = [out["t0"] + e["time"] - shore_logstart for e in out["events"] if e["kind"] == "capture"]
+    assert captures == pytest.approx([477.80, 579.46], abs=0.01)
+
+
+def test_a_missing_vehicle_log_is_tracked_from_node_reports(small_game, tmp_path, real_game):
+    root = _copy(small_game, tmp_path)
+    shutil.rmtree(next(root.glob("*KIRK*")))
+    game, _ = _game(root)
+    assert "blue_one" in game.roles and game.tracks["blue_one"].source == "node reports"
+    assert any("no log of blue_one" in w for w in game.warnings)
+    ours = grid(game).query("role == 'blue_one'").set_index("time")
+    ref = grid(real_game).query("role == 'blue_one'").set_index("time")
+    common = ours.index.intersection(ref.index)
+    assert len(common) > 6000
+    err = np.hypot(ours.loc[common, "x"] - ref.loc[common, "x"], ours.loc[common, "y"] - ref.loc[common, "y"])
+    assert np.nanmedian(err) < 1.0                      # node reports at ~1 Hz vs NAV_* at 5 Hz
+
+
+def test_a_boat_clock_offset_is_found_and_corrected(small_game, tmp_path, real_game):
+    """blue_two's clock runs 30 s ahead: its LOGSTART and every TIME= of its reports say so."""
+    root = _copy(small_game, tmp_path)
+    jing = _alog(root, "blue_two")
+    text = jing.read_text()
+    start = float(text.split("%% LOGSTART", 1)[1].split()[0])
+    jing.write_text(text.replace(f"{start}", f"{start + 30.0}", 1))
+    shore = _alog(root, "shoreside")
+    out_lines = []
+    for line in shore.read_text().split("\n"):
+        if "NAME=blue_two," in line and ",TIME=" in line:
+            head, tail = line.split(",TIME=", 1)
+            value, rest = tail.split(",", 1)
+            line = f"{head},TIME={float(value) + 30.0:.2f},{rest}"
+        out_lines.append(line)
+    shore.write_text("\n".join(out_lines))
+    game, _ = _game(root)
+    assert game.clock_offsets["blue_two"] == pytest.approx(30.0, abs=0.2)
+    assert any(w.startswith("blue_two's clock runs +") and "onto the shoreside clock" in w for w in game.warnings)
+    ours = grid(game).query("role == 'blue_two'").set_index("time")
+    ref = grid(real_game).query("role == 'blue_two'").set_index("time")
+    common = ours.index.intersection(ref.index)
+    err = np.hypot(ours.loc[common, "x"] - ref.loc[common, "x"], ours.loc[common, "y"] - ref.loc[common, "y"])
+    assert np.nanmedian(err) < 0.5
+
+
+def test_duplicated_and_shuffled_lines_change_nothing(small_game, tmp_path):
+    root = _copy(small_game, tmp_path)
+    shore = _alog(root, "shoreside")
+    header, body = [], []
+    for line in shore.read_text().split("\n"):
+        (header if line.startswith("%") else body).append(line)
+    body = [b for b in body if b]
+    rng = random.Random(0)
+    body += rng.sample(body, len(body) // 3)              # pLogger-style repeats
+    rng.shuffle(body)
+    shore.write_text("\n".join(header + body) + "\n")
+    reference, _ = _events(small_game)
+    out, err = _events(root)
+    assert err == ""
+    assert [(e["time"], e["kind"], e["role"]) for e in out["events"]] == \
+        [(e["time"], e["kind"], e["role"]) for e in reference["events"]]
+
+
+def test_no_log_at_all_is_a_clear_error(tmp_path):
+    result = _runner().invoke(field, ["events", str(tmp_path)])
+    assert result.exit_code != 0 and "Traceback" not in result.output
+    assert "no .alog" in result.stderr and "no readable log" in result.stderr
