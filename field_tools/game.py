@@ -86,16 +86,17 @@ def rebuild(game: FieldGame) -> RebuiltGame:
     missions = [log.moos for log in game.logs if log.moos is not None]
     geometry, geo_warnings = geometry_from_missions(missions)
     warnings += geo_warnings
-    # the shoreside has every report once (NODE_REPORT) and relayed per recipient (clock offsets);
-    # without it, the vehicles' copies give the tracks of roles that have no log of their own
-    if shore is not None:
-        reports = _node_reports([shore], warnings, relays_every=8)
-    else:
-        reports = _node_reports(list(vehicles.values()), warnings, relays_every=1)
+    # the shoreside relays every report once per recipient: the players' names and clock offsets;
+    # roles without a log of their own are tracked from the plain reports (any log's copies)
+    logs = [shore] if shore is not None else list(vehicles.values())
+    reports = _node_reports(logs, warnings, relays=True, every=8 if shore is not None else 1)
     roles = {r: game.roles.get(r, "") for r in sorted(set(vehicles) | {r for r in reports if team_of(r)})}
-    for role in roles:
-        if role not in vehicles:
-            warnings.append(f"game {game.mission_hash}: no log of {role}; its track comes from node reports")
+    missing = [r for r in roles if r not in vehicles]
+    if missing and shore is not None:
+        for role, items in _node_reports([shore], warnings, relays=False, only=missing).items():
+            reports[role] = items + reports.get(role, [])
+    for role in missing:
+        warnings.append(f"game {game.mission_hash}: no log of {role}; its track comes from node reports")
     offsets = _clock_offsets(shore, reports, t0, warnings)
     for role, offset in offsets.items():
         if role in vehicles:
@@ -115,23 +116,22 @@ def rebuild(game: FieldGame) -> RebuiltGame:
                        start, end, warnings)
 
 
-def _node_reports(logs: List[LogRows], warnings: List[str], relays_every: int = 1,
+def _node_reports(logs: List[LogRows], warnings: List[str], relays: bool, every: int = 1,
                   only: Optional[List[str]] = None) -> Dict[str, List[Tuple[float, gamevars.NodeReport, str]]]:
-    """Per subject: (log time, report, source app) from the node reports in ``logs``.
-
-    ``relays_every`` thins uFldNodeComms relays (NODE_REPORT_<RECIPIENT>: each report again per
-    recipient), enough for clock offsets; ``only`` keeps the reports of those subjects."""
+    """Per subject: (log time, report, source app) from the node reports in ``logs``: the relayed
+    ones (NODE_REPORT_<V>: each report again per recipient, enough for names and clock offsets,
+    thinned to ``every``-th) or the plain NODE_REPORTs; ``only`` keeps those subjects' reports."""
     out: Dict[str, List[Tuple[float, gamevars.NodeReport, str]]] = {}
     bad = 0
     for rows in logs:
         for var in rows.variables:
-            if not var.startswith("NODE_REPORT") or var == "NODE_REPORT_LOCAL_FIRST":
+            relayed = var.startswith("NODE_REPORT_") and not var.startswith("NODE_REPORT_LOCAL")
+            if relayed != relays or not var.startswith("NODE_REPORT") or var.startswith("NODE_REPORT_LOCAL"):
                 continue
             all_rows = rows.rows(var)
             t, values, lines = rows.strings(var)
             sources = rows.sources(all_rows[~rows.cols.is_double[all_rows]])
-            step = relays_every if var != "NODE_REPORT" else 1
-            for time, text, line, src in list(zip(t.tolist(), values, lines.tolist(), sources))[::step]:
+            for time, text, line, src in list(zip(t.tolist(), values, lines.tolist(), sources))[::every]:
                 if only is not None and not any(f"NAME={name}," in text for name in only):
                     continue
                 try:

@@ -5,12 +5,31 @@ from tests.data import REAL_CTF_GAME
 
 
 @pytest.fixture(scope="session")
-def real_game():
+def real_events():
+    """``splash field events logs/real_ctf_game --json``, run once; (parsed JSON, stderr)."""
+    import json
+
+    from field_tools.cli import field
+    from tests.moos.test_alogscan import _runner
+    result = _runner().invoke(field, ["events", str(REAL_CTF_GAME), "--json"])
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout), result.stderr
+
+
+def rebuilt(root):
     from field_tools.discover import find_games
     from field_tools.game import rebuild
-    games, warnings = find_games([str(REAL_CTF_GAME)])
-    assert warnings == [] and len(games) == 1
-    return rebuild(games[0])
+    games, warnings = find_games([str(root)])
+    assert len(games) == 1
+    return rebuild(games[0]), warnings
+
+
+@pytest.fixture(scope="session")
+def small_rebuilt(small_game):
+    """The small copy of the real game, rebuilt (same events and tracks as the real logs)."""
+    game, warnings = rebuilt(small_game)
+    assert warnings == [] and game.warnings == []
+    return game
 
 
 def reference_events():

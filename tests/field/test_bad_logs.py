@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from field_tools.cli import field
-from field_tools.discover import find_games
-from field_tools.game import grid, rebuild
+from field_tools.game import grid
+from tests.field.conftest import rebuilt
 from tests.moos.test_alogscan import _runner
 
 
@@ -31,8 +31,7 @@ def _events(root, *extra):
 
 
 def _game(root):
-    games, warnings = find_games([str(root)])
-    return rebuild(games[0]), warnings
+    return rebuilt(root)
 
 
 def test_the_small_copy_gives_the_real_game(small_game):
@@ -80,21 +79,21 @@ def test_without_the_shoreside_the_vehicles_give_the_game(small_game, tmp_path):
     assert captures == pytest.approx([477.80, 579.46], abs=0.01)
 
 
-def test_a_missing_vehicle_log_is_tracked_from_node_reports(small_game, tmp_path, real_game):
+def test_a_missing_vehicle_log_is_tracked_from_node_reports(small_game, tmp_path, small_rebuilt):
     root = _copy(small_game, tmp_path)
     shutil.rmtree(next(root.glob("*KIRK*")))
     game, _ = _game(root)
     assert "blue_one" in game.roles and game.tracks["blue_one"].source == "node reports"
     assert any("no log of blue_one" in w for w in game.warnings)
     ours = grid(game).query("role == 'blue_one'").set_index("time")
-    ref = grid(real_game).query("role == 'blue_one'").set_index("time")
+    ref = grid(small_rebuilt).query("role == 'blue_one'").set_index("time")
     common = ours.index.intersection(ref.index)
     assert len(common) > 6000
     err = np.hypot(ours.loc[common, "x"] - ref.loc[common, "x"], ours.loc[common, "y"] - ref.loc[common, "y"])
     assert np.nanmedian(err) < 1.0                      # node reports at ~1 Hz vs NAV_* at 5 Hz
 
 
-def test_a_boat_clock_offset_is_found_and_corrected(small_game, tmp_path, real_game):
+def test_a_boat_clock_offset_is_found_and_corrected(small_game, tmp_path, small_rebuilt):
     """blue_two's clock runs 30 s ahead: its LOGSTART and every TIME= of its reports say so."""
     root = _copy(small_game, tmp_path)
     jing = _alog(root, "blue_two")
@@ -114,7 +113,7 @@ def test_a_boat_clock_offset_is_found_and_corrected(small_game, tmp_path, real_g
     assert game.clock_offsets["blue_two"] == pytest.approx(30.0, abs=0.2)
     assert any(w.startswith("blue_two's clock runs +") and "onto the shoreside clock" in w for w in game.warnings)
     ours = grid(game).query("role == 'blue_two'").set_index("time")
-    ref = grid(real_game).query("role == 'blue_two'").set_index("time")
+    ref = grid(small_rebuilt).query("role == 'blue_two'").set_index("time")
     common = ours.index.intersection(ref.index)
     err = np.hypot(ours.loc[common, "x"] - ref.loc[common, "x"], ours.loc[common, "y"] - ref.loc[common, "y"])
     assert np.nanmedian(err) < 0.5
