@@ -23,6 +23,8 @@ KINDS = ("grab", "denied_grab", "tag", "boundary_tag", "untag", "capture", "flag
 _MATCH_S = 1.0
 # a tagged carrier's HAS_FLAG=false follows its FLAG_RESET by 0.2-0.5 s (§3.6)
 _EXPLAIN_S = 1.5
+# a helm speed this far (m/s) below a commanded RLA_SPEED no older than CAP_FRESH_S, for CAP_MIN_S
+CAP_MARGIN, CAP_FRESH_S, CAP_MIN_S = 0.3, 2.0, 1.0
 
 
 @dataclass
@@ -181,6 +183,7 @@ class EventBuilder:
         resets = self._flag_resets()
         events += resets
         events += self._captures(has_flag, events, resets)
+        events += self._interventions(tagged)
         events.sort(key=lambda e: (e.time, KINDS.index(e.kind)))
         return events, tagged, has_flag
 
@@ -284,6 +287,39 @@ class EventBuilder:
             return None
         return [Event(t, "capture", g.vname, g.vteam or team_of(g.vname), f"{g.vname} captured the {g.flag} flag", where)
                 for t, g, where, _ in self._parsed(self.shore, "CTF_GOAL", gamevars.parse_goal)]
+
+
+    def _interventions(self, tagged: StateSeries) -> List[Event]:
+        """Safety interventions on the vehicles: the policy app's POLICY_EVENT posts, and the helm
+        holding the boat below the commanded speed (BHV_MaxSpeed near contacts, field.md A.2.1)."""
+        out = []
+        for role, rows in self.vehicles.items():
+            for t, text, where, _ in self._parsed(rows, "POLICY_EVENT", str):
+                out.append(Event(t, "intervention", role, team_of(role), f"{role}: {text.strip()}", where))
+            out += _speed_caps(role, rows, tagged)
+        return out
+
+
+def _speed_caps(role: str, rows: LogRows, tagged: StateSeries) -> List[Event]:
+    """Runs of at least CAP_MIN_S where the helm's DESIRED_SPEED stays CAP_MARGIN below a fresh
+    RLA_SPEED while the boat is untagged (tagged, the RL behaviour is off by design)."""
+    tc, commanded = rows.doubles("RLA_SPEED")
+    td, desired = rows.doubles("DESIRED_SPEED")
+    if len(tc) == 0 or len(td) == 0:
+        return []
+    k = np.searchsorted(tc, td, side="right") - 1
+    fresh = (k >= 0) & (td - tc[np.maximum(k, 0)] <= CAP_FRESH_S)
+    asked = np.where(fresh, commanded[np.maximum(k, 0)], np.nan)
+    capped = fresh & (desired < asked - CAP_MARGIN) & ~tagged.value_at(role, td)
+    out = []
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], capped.astype(int), [0]])))
+    for start, stop in zip(edges[::2], edges[1::2]):
+        length = td[stop - 1] - td[start]
+        if length >= CAP_MIN_S:
+            out.append(Event(float(td[start]), "intervention", role, team_of(role),
+                             f"{role}: helm held the speed at {desired[start]:.2f} m/s below the commanded "
+                             f"{asked[start]:.2f} m/s for {length:.1f} s"))
+    return out
 
 
 def _reset_target(text: str) -> str:

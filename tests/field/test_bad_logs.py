@@ -141,3 +141,25 @@ def test_no_log_at_all_is_a_clear_error(tmp_path):
     result = _runner().invoke(field, ["events", str(tmp_path)])
     assert result.exit_code != 0 and "Traceback" not in result.output
     assert "no .alog" in result.stderr and "no readable log" in result.stderr
+
+
+def test_safety_interventions_from_the_vehicle_logs(small_game, tmp_path):
+    """pSplashAgent's POLICY_EVENT posts, and the helm holding the boat under the commanded speed."""
+    from moos_missions.moos.alog import format_line
+    root = _copy(small_game, tmp_path)
+    kirk = _alog(root, "blue_one")
+    kept = [line for line in kirk.read_text().split("\n") if " DESIRED_SPEED " not in line]
+    kirk.write_text("\n".join(kept))     # this helm is ours: only the speeds below
+    lines = [format_line(300.0, "POLICY_EVENT", "pSplashAgent", "safe command: NAV_X stale (2.1 s)")]
+    for k in range(40):                     # 380-390 s (untagged): asked 2.0 m/s, the helm gives 0.5 for 3 s
+        t = 380.0 + 0.25 * k
+        lines.append(format_line(t, "RLA_SPEED", "pSplashAgent", 2.0))
+        lines.append(format_line(t + 0.01, "DESIRED_SPEED", "pHelmIvP", 0.5 if 4 <= k < 16 else 2.0))
+    with open(kirk, "a") as fh:
+        fh.writelines(lines)
+    out, _ = _events(root)
+    found = [e for e in out["events"] if e["kind"] == "intervention"]
+    offset = out["t0"] - 17971659820.11429      # kirk's times are from its own LOGSTART
+    assert [(round(e["time"] + offset, 2), e["role"]) for e in found] == [(300.0, "blue_one"), (381.01, "blue_one")]
+    assert "NAV_X stale" in found[0]["detail"] and out["interventions"] == {"blue": 2, "red": 0}
+    assert "0.50 m/s below the commanded 2.00 m/s for 2.8 s" in found[1]["detail"]
