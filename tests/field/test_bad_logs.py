@@ -163,3 +163,40 @@ def test_safety_interventions_from_the_vehicle_logs(small_game, tmp_path):
     assert [(round(e["time"] + offset, 2), e["role"]) for e in found] == [(300.0, "blue_one"), (381.01, "blue_one")]
     assert "NAV_X stale" in found[0]["detail"] and out["interventions"] == {"blue": 2, "red": 0}
     assert "0.50 m/s below the commanded 2.00 m/s for 2.8 s" in found[1]["detail"]
+
+
+def _edit_shore(root, drop=(), add=()):
+    """Drop the shoreside lines of the variables in ``drop``; append ``add`` (time, var, src, value)."""
+    from moos_missions.moos.alog import format_line
+    shore = _alog(root, "shoreside")
+    kept = [line for line in shore.read_text().split("\n") if not any(f" {v} " in line for v in drop)]
+    shore.write_text("\n".join(kept).rstrip("\n") + "\n" + "".join(format_line(*row) for row in add))
+
+
+def test_newer_managers_score_variables_give_the_captures(small_game, tmp_path):
+    root = _copy(small_game, tmp_path)
+    _edit_shore(root, drop=["CTF_GOAL"], add=[(477.81, "BLUE_SCORES", "uFldFlagManager", 1.0),
+                                              (579.47, "BLUE_SCORES", "uFldFlagManager", 2.0),
+                                              (0.5, "RED_SCORES", "uFldFlagManager", 0.0)])
+    out, _ = _events(root)
+    captures = [(round(e["time"], 2), e["role"]) for e in out["events"] if e["kind"] == "capture"]
+    assert captures == [(477.81, "blue_one"), (579.47, "blue_one")]   # the carrier that let go then
+
+
+def test_without_goal_posts_captures_are_inferred_from_the_flags(small_game, tmp_path):
+    root = _copy(small_game, tmp_path)
+    _edit_shore(root, drop=["CTF_GOAL"])
+    out, _ = _events(root)
+    captures = [(round(e["time"], 2), e["role"]) for e in out["events"] if e["kind"] == "capture"]
+    assert captures == [(477.8, "blue_one"), (579.46, "blue_one")]    # 3 other flag losses follow tags
+    assert out["grabs"] == {"blue": 3, "red": 2}
+
+
+def test_a_tag_with_no_tag_result_is_a_boundary_tag(small_game, tmp_path):
+    root = _copy(small_game, tmp_path)
+    _edit_shore(root, add=[(600.0, "TAGGED_RED_ONE", "uFldTagManager", "true"),
+                           (630.0, "TAGGED_RED_ONE", "uFldTagManager", "false")])
+    out, _ = _events(root)
+    assert out["boundary_tags"] == {"blue": 0, "red": 1} and sum(out["tags"].values()) == 18
+    kinds = [(e["time"], e["kind"], e["role"]) for e in out["events"] if e["role"] == "red_one"]
+    assert (600.0, "boundary_tag", "red_one") in kinds and (630.0, "untag", "red_one") in kinds
