@@ -12,10 +12,20 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-PROFILES = ("splash2024", "heron")
+# profile -> what its dynamics are faithful to (one line each; shown by `splash sim play --help`)
+PROFILE_DOCS = {
+    "splash2024": "the 2024-IRL pyquaticus rules and in-env dynamics the SPLASH paper used (§2.1)",
+    "heron": "MOOS-IvP 24.8 uSimMarineV22 + pMarinePIDV22 with the Heron settings (what our missions run "
+             "with --sim)",
+    "heron-pyquaticus": "pyquaticus 2025's Heron model (ctf.md §2.2), the `heron` of before issue 16",
+    "heron-legacy": "the deprecated uSimMarine + pMarinePID pair with the Heron settings (charles-2025 "
+                    "--sim)",
+}
+PROFILES = tuple(PROFILE_DOCS)
+HERON_PROFILES = ("heron", "heron-pyquaticus", "heron-legacy")
 
 # profile -> default top speed (m/s): 2024 sim global max_speed; Heron dynamics max (ctf.md §2.2)
-_PROFILE_MAX_SPEED = {"splash2024": 1.5, "heron": 2.0}
+_PROFILE_MAX_SPEED = {"splash2024": 1.5, **{name: 2.0 for name in HERON_PROFILES}}
 
 
 _COUNTS = ("team_size", "sim_speedup", "max_score")

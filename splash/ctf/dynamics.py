@@ -1,19 +1,23 @@
 """Vehicle dynamics: desired speed and heading error -> new speed and heading, for arrays of agents.
 
-Both models are simplified uSimMarine + pMarinePID chains (ctf.md §2). ``step_2024`` is the SPLASH-era
-model with its two trajectory-changing quirks kept on purpose (subtractive turn loss, accel clamp
-applied to the new speed instead of the old one); ``fixed=True`` turns them off. ``step_heron`` is the
-MOOS-faithful Heron model used for sim-to-real checks. Controller memories (thrust, PID previous
-errors) live in a `DynamicsMemory` of arrays so one call advances every agent of every game. The
-heading comes back as a change (a few degrees, unwrapped) so the caller can average old and new
-heading without trigonometry.
+All models are uSimMarine + pMarinePID chains (ctf.md §2). ``step_2024`` is the SPLASH-era model with
+its two trajectory-changing quirks kept on purpose (subtractive turn loss, accel clamp applied to the
+new speed instead of the old one); ``fixed=True`` turns them off. ``step_pyquaticus`` is pyquaticus
+2025's Heron model (profile ``heron-pyquaticus``). ``step_moos`` is what the MOOS-IvP apps themselves
+do (profile ``heron``: uSimMarineV22 + pMarinePIDV22; ``heron-legacy``: the deprecated pair): the turn
+rate scaled with speed, the yaw derivative averaged over its last samples, the PID reading NAV_* that
+the simulator posts every second update with the speed snapped to 0.01 m/s. Controller memories
+(thrust, PID errors, what the PID last read) live in a `DynamicsMemory` of arrays so one call advances
+every agent of every game. The heading comes back as a change (a few degrees, unwrapped) so the caller
+can average old and new heading without trigonometry.
 """
 from dataclasses import dataclass
-from typing import List, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 
 from splash.ctf.config import CTFConfig
+from splash.ctf.observation import wrap180
 
 
 @dataclass(frozen=True)
@@ -43,6 +47,7 @@ class USVParams:
     speed_pid: PIDGains
     heading_pid: PIDGains
     thrust_gain: float = 1.0  # 2024 "speed_factor": thrust grows by this times the speed-PID output
+    moos: Optional["MOOSApps"] = None  # what the MOOS apps add (step_moos models only)
 
     def thrust_to_speed(self, thrust: np.ndarray) -> np.ndarray:
         return np.interp(thrust, self.map_thrust, self.map_speed)
@@ -66,22 +71,63 @@ def params_2024(max_speed: float = 1.5) -> USVParams:
     )
 
 
+@dataclass(frozen=True)
+class MOOSApps:
+    """What the MOOS-IvP apps do around the thrust map and PID gains (AppTick 10 for both apps).
+
+    ``turn_full_speed``: uSimMarineV22's turn-speed map, the turn rate grows linearly from 0 at rest to
+    ``turn_rate`` at this speed (0 = no map: full rate at any speed). ``deriv_samples``: the yaw loop's
+    derivative is the mean of its last N difference quotients. ``nav_every``: NAV_* are posted after
+    every N-th simulator update and the PID reads the latest posted, NAV_SPEED snapped to
+    ``nav_speed_step``. ``yaw_needs_thrust``: pMarinePIDV22 runs the yaw loop only while thrust > 0
+    (the deprecated pMarinePID runs it always). ``stop_cuts_thrust``: the deprecated pMarinePID sets
+    thrust (and so rudder) to 0 while the desired speed is 0, instead of letting the speed loop wind down.
+    """
+
+    turn_full_speed: float = 5.0
+    deriv_samples: int = 9
+    nav_every: int = 2
+    nav_speed_step: float = 0.01
+    yaw_needs_thrust: bool = True
+    stop_cuts_thrust: bool = False
+
+
+def _heron_constants(max_speed: float) -> dict:
+    """The Heron's thrust map, limits and gains, shared by every Heron model (ctf.md §2.2)."""
+    return dict(map_thrust=(0.0, 40.0, 100.0), map_speed=(0.0, 1.0, 2.0),
+                max_thrust=100.0, max_rudder=100.0, turn_loss=0.85, turn_rate=60.0,
+                max_acc=0.0, max_dec=0.5, max_speed=max_speed)
+
+
 def params_heron(max_speed: float = 2.0) -> USVParams:
-    """The 2025 Heron model (ctf.md §2.2): slow spin-up, 0.5 m/s² braking, no acceleration limit."""
+    """uSimMarineV22 + pMarinePIDV22 with the Heron settings (profile ``heron``), yaw Ki 0."""
+    return USVParams(**_heron_constants(max_speed), speed_pid=PIDGains(kp=1.0, integral_limit=0.07),
+                     heading_pid=PIDGains(kp=0.9, kd=0.6, integral_limit=0.3), moos=MOOSApps())
+
+
+def params_heron_legacy(max_speed: float = 2.0) -> USVParams:
+    """The deprecated uSimMarine + pMarinePID with the Heron settings (profile ``heron-legacy``)."""
+    return USVParams(**_heron_constants(max_speed), speed_pid=PIDGains(kp=1.0, integral_limit=0.07),
+                     heading_pid=PIDGains(kp=0.9, kd=0.6, integral_limit=0.3),
+                     moos=MOOSApps(turn_full_speed=0.0, yaw_needs_thrust=False, stop_cuts_thrust=True))
+
+
+def params_heron_pyquaticus(max_speed: float = 2.0) -> USVParams:
+    """pyquaticus 2025's Heron model (ctf.md §2.2): slow spin-up, 0.5 m/s² braking, no acceleration limit."""
     return USVParams(
-        map_thrust=(0.0, 40.0, 100.0), map_speed=(0.0, 1.0, 2.0),
-        max_thrust=100.0, max_rudder=100.0, turn_loss=0.85, turn_rate=60.0,
-        max_acc=0.0, max_dec=0.5, max_speed=max_speed,
+        **_heron_constants(max_speed),
         speed_pid=PIDGains(kp=1.0, integral_limit=0.07, zero_first_derivative=True),
         heading_pid=PIDGains(kp=0.9, kd=0.6, integral_limit=0.3, zero_first_derivative=True),
     )
 
 
+_PARAMS = {"heron": params_heron, "heron-legacy": params_heron_legacy,
+           "heron-pyquaticus": params_heron_pyquaticus}
+
+
 def params_for(cfg: CTFConfig) -> USVParams:
     """The vehicle model of the configuration's profile."""
-    if cfg.profile == "heron":
-        return params_heron(cfg.max_speed)
-    return params_2024(cfg.max_speed)
+    return _PARAMS.get(cfg.profile, params_2024)(cfg.max_speed)
 
 
 class PIDMemory:
@@ -112,18 +158,96 @@ class PIDMemory:
         return out
 
 
+class MarinePIDMemory:
+    """pMarinePIDV22's yaw loop (MOOS ScalarPID) for every agent.
+
+    Unlike `PIDMemory` the loop runs only where asked (pMarinePIDV22 skips it while thrust is 0), the
+    time step is the time since the agent's loop last ran, and the derivative is the mean of the last
+    ``samples`` difference quotients, newest first in ``history`` (the first run has none: D = 0).
+    That mean is what keeps the rudder saturated for seconds after a heading step.
+    """
+
+    def __init__(self, gains: PIDGains, samples: int, shape: Tuple[int, ...]) -> None:
+        self.gains = gains
+        self.prev_error = np.zeros(shape)
+        self.integral = np.zeros(shape)
+        self.since = np.zeros(shape)                  # s since the loop last ran
+        self.history = np.zeros(shape + (samples,))   # difference quotients, newest first
+        self.count = np.zeros(shape, dtype=np.int64)  # runs so far (the history holds min(count-1, N))
+
+    def arrays(self) -> List[np.ndarray]:
+        return [self.prev_error, self.integral, self.since, self.history, self.count]
+
+    def clear(self, sel: np.ndarray) -> None:
+        """Forget the selected agents' past (a fresh controller)."""
+        for a in self.arrays():
+            a[sel] = 0
+
+    def output(self, error: np.ndarray, dt: float, run: np.ndarray, limit: float) -> np.ndarray:
+        """Loop output where ``run`` (0 elsewhere), clamped to ±limit; memories advance where it runs."""
+        g = self.gains
+        self.since += dt
+        first = self.count == 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            quotient = (error - self.prev_error) / self.since
+        push = run & ~first
+        shifted = np.concatenate([quotient[..., None], self.history[..., :-1]], axis=-1)
+        self.history[push] = shifted[push]
+        n = np.minimum(self.count, self.history.shape[-1])  # samples after this run's push
+        deriv = np.where(push, self.history.sum(-1) / np.maximum(n, 1), 0.0)
+        out = g.kp * error + g.kd * deriv
+        if g.ki:  # the first run has no time step yet, so adds nothing
+            integral = np.clip(self.integral + g.ki * error * np.where(first, 0.0, self.since),
+                               -g.integral_limit, g.integral_limit)
+            self.integral[run] = integral[run]
+            out += self.integral
+        self.prev_error[run] = error[run]
+        self.since[run] = 0.0
+        self.count[run] += 1
+        return np.where(run, np.clip(out, -limit, limit), 0.0)
+
+
 class DynamicsMemory:
-    """Controller state kept between motion updates: thrust and the two PID loops (per agent)."""
+    """Controller state kept between motion updates: thrust and the two PID loops (per agent).
+
+    For the MOOS models (``params.moos``) also what the PID last read: ``nav_heading`` (compass deg)
+    and ``nav_speed`` (snapped), and ``updates``, the motion updates made so far (NAV_* posting phase).
+    """
 
     def __init__(self, params: USVParams, shape: Tuple[int, ...]) -> None:
         self.thrust = np.zeros(shape)
         self.speed_pid = PIDMemory(params.speed_pid, shape)
-        self.heading_pid = PIDMemory(params.heading_pid, shape)
+        self.moos = params.moos
+        if self.moos is None:
+            self.heading_pid = PIDMemory(params.heading_pid, shape)
+        else:
+            self.heading_pid = MarinePIDMemory(params.heading_pid, self.moos.deriv_samples, shape)
+            self.nav_heading = np.zeros(shape)
+            self.nav_speed = np.zeros(shape)
+            self.updates = np.zeros(shape, dtype=np.int64)
 
     def arrays(self) -> List[np.ndarray]:
         """Every memory array (for snapshots of selected games)."""
-        loops = (self.speed_pid, self.heading_pid)
-        return [self.thrust] + [a for p in loops for a in (p.prev_error, p.integral, p.primed)]
+        speed = [self.speed_pid.prev_error, self.speed_pid.integral, self.speed_pid.primed]
+        if self.moos is not None:
+            return [self.thrust, *speed, *self.heading_pid.arrays(), self.nav_heading, self.nav_speed,
+                    self.updates]
+        heading = [self.heading_pid.prev_error, self.heading_pid.integral, self.heading_pid.primed]
+        return [self.thrust, *speed, *heading]
+
+    def restart(self, sel: np.ndarray, params: USVParams, heading: np.ndarray, speed: np.ndarray) -> None:
+        """Selected agents start again at (heading, speed) with the thrust that holds that speed.
+
+        The pyquaticus-style models keep their PID memories across a restart, as the original does;
+        the MOOS models start with fresh controllers that have just read the new pose, as the apps
+        would after a restart of the vehicle.
+        """
+        self.thrust[sel] = params.speed_to_thrust(speed)
+        if self.moos is not None:
+            self.heading_pid.clear(sel)
+            self.nav_heading[sel] = heading
+            self.nav_speed[sel] = _snap(speed, self.moos.nav_speed_step)
+            self.updates[sel] = 0
 
 
 def turn_loss(params: USVParams, rudder: np.ndarray) -> np.ndarray:
@@ -170,9 +294,9 @@ def step_2024(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired
     return new, turn
 
 
-def step_heron(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired_speed: np.ndarray,
+def step_pyquaticus(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired_speed: np.ndarray,
                heading_error: np.ndarray, dt: float) -> Tuple[np.ndarray, np.ndarray]:
-    """One Heron motion update (ctf.md §2.2): returns (new speed in [0, max], heading change in deg)."""
+    """One pyquaticus 2025 Heron update (ctf.md §2.2): (new speed in [0, max], heading change in deg)."""
     thrust = mem.thrust + mem.speed_pid.output(desired_speed - speed, dt)
     thrust[thrust < 0.01] = 0.0
     np.minimum(thrust, params.max_thrust, out=thrust)
@@ -186,6 +310,54 @@ def step_heron(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desire
         np.maximum(new, speed - params.max_dec * dt, out=new)
     np.clip(new, 0.0, params.max_speed, out=new)
     turn = _turn(params, rudder, thrust, dt)
+    turn[new == 0.0] = 0.0
+    return new, turn
+
+
+
+def _snap(value: np.ndarray, step: float) -> np.ndarray:
+    """``value`` rounded to the nearest multiple of ``step`` (MOOS snapToStep; step 0 = unchanged)."""
+    return np.floor(np.asarray(value) / step + 0.5) * step if step > 0 else np.asarray(value, dtype=float)
+
+
+def step_moos(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired_speed: np.ndarray,
+              heading_error: np.ndarray, dt: float, heading: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """One update of the MOOS apps (PID tick, then simulator tick): (new speed, heading change in deg).
+
+    ``heading`` is the true heading (compass deg) the ``heading_error`` is relative to, so the desired
+    heading is heading + error; the PID steers toward it from the NAV_HEADING it last read, and adds
+    speed_kp·(desired − NAV_SPEED) to the thrust. The new speed is the mapped one (after turn loss and
+    braking); the caller moves by the mean of old and new and keeps that mean, as uSimMarineV22 does.
+    """
+    apps = params.moos
+    posted = (mem.updates == 0) | ((mem.updates - 1) % apps.nav_every == 0)  # the last update posted NAV_*
+    mem.nav_heading[posted] = heading[posted]
+    mem.nav_speed[posted] = _snap(speed[posted], apps.nav_speed_step)
+    mem.updates += 1
+    desired_heading = heading + heading_error
+    # pMarinePID: speed loop (P only for the Heron), then the yaw loop toward the desired heading
+    thrust = mem.thrust + params.speed_pid.kp * (desired_speed - mem.nav_speed)
+    thrust[thrust < 0.01] = 0.0
+    np.minimum(thrust, params.max_thrust, out=thrust)
+    if apps.stop_cuts_thrust:  # the cut thrust is also what the loop reads back next time
+        thrust[np.abs(desired_speed) <= 0.001] = 0.0
+    mem.thrust[...] = thrust
+    # wrap180's [−180, 180): an error of exactly 180° turns left, as MOOS's (−180, 180] of current − desired
+    error = wrap180(desired_heading - mem.nav_heading)
+    run = thrust > 0.0 if apps.yaw_needs_thrust else np.ones(np.shape(thrust), dtype=bool)
+    rudder = mem.heading_pid.output(error, dt, run, params.max_rudder)
+    rudder[thrust <= 0.0] = 0.0
+    # uSimMarineV22: speed from the thrust map with turn loss and braking, then the turn
+    new = params.thrust_to_speed(thrust) * (1.0 - turn_loss(params, rudder))
+    if params.max_acc > 0:
+        np.minimum(new, speed + params.max_acc * dt, out=new)
+    if params.max_dec > 0:
+        np.maximum(new, speed - params.max_dec * dt, out=new)
+    np.clip(new, 0.0, params.max_speed, out=new)
+    rate = params.turn_rate
+    if apps.turn_full_speed > 0:
+        rate = rate * np.minimum(new / apps.turn_full_speed, 1.0)
+    turn = rudder * thrust * (rate / 100.0 * dt / 50.0)
     turn[new == 0.0] = 0.0
     return new, turn
 

@@ -17,8 +17,8 @@ from typing import Optional
 import numpy as np
 
 from splash.ctf.actions import action_map, actions_to_commands
-from splash.ctf.config import CTFConfig
-from splash.ctf.dynamics import DynamicsMemory, params_for, step_2024, step_heron
+from splash.ctf.config import HERON_PROFILES, CTFConfig
+from splash.ctf.dynamics import DynamicsMemory, params_for, step_2024, step_moos, step_pyquaticus
 from splash.ctf.observation import compass, compute_obs, normalize, wrap180
 
 # state arrays a frozen (finished) game keeps through a step
@@ -57,8 +57,9 @@ class CTFGame:
         self._opp_team = 1 - self._team                        # whose flag each agent attacks
         self._table = action_map(cfg)
         self._params = params_for(cfg)
-        self._heron = cfg.profile == "heron"
-        self._dynamics = step_heron if self._heron else partial(step_2024, fixed=cfg.fixed)
+        self._heron = cfg.profile in HERON_PROFILES
+        self._moos = self._params.moos is not None   # step_moos also reads the heading
+        self._dynamics = step_pyquaticus if self._heron else partial(step_2024, fixed=cfg.fixed)
         self._mem = DynamicsMemory(self._params, (G, A))
         w, h = cfg.world_size
         r = cfg.agent_radius
@@ -130,7 +131,7 @@ class CTFGame:
         self.prev_pos[sel] = new_pos
         self.heading[sel] = new_heading
         self.speed[sel] = new_speed
-        self._mem.thrust[sel] = self._params.speed_to_thrust(new_speed)
+        self._mem.restart(sel, self._params, new_heading, new_speed)
         x = new_pos[..., 0]
         self.on_side[sel] = np.where(self._team == 0, x >= self.cfg.scrimmage_x, x <= self.cfg.scrimmage_x)
         self.cooldown[sel] = self.cfg.tag_cooldown
@@ -233,8 +234,12 @@ class CTFGame:
             desired_speed[gi, ai] = cfg.max_speed
             heading_error[gi, ai] = wrap180(compass(to_home) - self.heading[gi, ai])
         speed = self.speed
-        new_speed, turn = self._dynamics(self._params, self._mem, speed, desired_speed, heading_error,
-                                         cfg.tau)
+        if self._moos:
+            new_speed, turn = step_moos(self._params, self._mem, speed, desired_speed, heading_error,
+                                        cfg.tau, self.heading)
+        else:
+            new_speed, turn = self._dynamics(self._params, self._mem, speed, desired_speed, heading_error,
+                                             cfg.tau)
         start = pos.copy()
         self._keep_out(start, new_speed, turn, oob)
         if any_oob:  # what a bounce restores, taken before the state moves on
@@ -248,7 +253,7 @@ class CTFGame:
         pos[..., 1] = start[..., 1] + travel * np.cos(mean)
         self.prev_pos[...] = start
         self.heading[...] = wrap180(self.heading + turn)
-        if self._heron:  # the 2025 model keeps the size of the averaged velocity as its speed (§2.3)
+        if self._heron:  # Heron models (pyquaticus 2025, uSimMarine) keep the averaged velocity as speed
             new_speed = 0.5 * (new_speed + speed)
         np.clip(new_speed, 0.0, cfg.max_speed, out=self.speed)
         if any_oob:
