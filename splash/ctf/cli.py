@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, List, Optional
 
 import click
 
-from splash.ctf.config import PROFILES, CTFConfig
+from splash.ctf.config import PROFILE_DOCS, PROFILES, CTFConfig
 
 if TYPE_CHECKING:
     from splash.ctf.trace import Trace
@@ -68,7 +68,12 @@ def _trace_path(ctx: click.Context, param: click.Parameter, value: Optional[str]
     return value
 
 
-@sim.command(short_help="Play a match between policies and print its result table.")
+# `splash sim play --help` lists every profile with what its dynamics are faithful to
+_PROFILES_EPILOG = "\b\nProfiles (--profile), each faithful to:\n" + "\n".join(
+    f"  {name:<17}{doc}" for name, doc in PROFILE_DOCS.items())
+
+
+@sim.command(short_help="Play a match between policies and print its result table.", epilog=_PROFILES_EPILOG)
 @click.option("--blue", default="heuristic:hard", show_default=True, metavar="SPEC[,SPEC...]",
               help="Blue policies: one spec for the whole team or one per agent, comma-separated. "
                    "Specs: heuristic|attacker|defender:easy|medium|hard, noop, random.")
@@ -79,7 +84,8 @@ def _trace_path(ctx: click.Context, param: click.Parameter, value: Optional[str]
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="Seed of the whole match (an integer >= 0).")
 @click.option("--profile", type=click.Choice(PROFILES), default=PROFILES[0], show_default=True,
-              help="splash2024: the 2024-IRL rules and dynamics; heron: same rules, Heron dynamics.")
+              help="Rules and vehicle dynamics: the 2024-IRL rules with the profile's vehicle model "
+                   "(see Profiles below).")
 @click.option("--team-size", type=click.IntRange(min=1), default=2, show_default=True,
               help="Agents per team.")
 @click.option("--max-time", type=click.FloatRange(min=0, min_open=True), default=None,

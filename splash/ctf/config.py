@@ -14,12 +14,10 @@ import numpy as np
 
 # profile -> what its dynamics are faithful to (one line each; shown by `splash sim play --help`)
 PROFILE_DOCS = {
-    "splash2024": "the 2024-IRL pyquaticus rules and in-env dynamics the SPLASH paper used (§2.1)",
-    "heron": "MOOS-IvP 24.8 uSimMarineV22 + pMarinePIDV22 with the Heron settings (what our missions run "
-             "with --sim)",
-    "heron-pyquaticus": "pyquaticus 2025's Heron model (ctf.md §2.2), the `heron` of before issue 16",
-    "heron-legacy": "the deprecated uSimMarine + pMarinePID pair with the Heron settings (charles-2025 "
-                    "--sim)",
+    "splash2024": "pyquaticus 2024-IRL, the SPLASH paper's simulator, its quirks kept (ctf.md §2.1)",
+    "heron": "MOOS-IvP 24.8 uSimMarineV22 + pMarinePIDV22 with the Heron settings",
+    "heron-pyquaticus": "pyquaticus 2025's Heron model (ctf.md §2.2; `heron` before issue 16)",
+    "heron-legacy": "deprecated uSimMarine + pMarinePID, Heron settings (charles-2025 --sim)",
 }
 PROFILES = tuple(PROFILE_DOCS)
 HERON_PROFILES = ("heron", "heron-pyquaticus", "heron-legacy")

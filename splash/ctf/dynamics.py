@@ -361,3 +361,59 @@ def step_moos(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired
     turn[new == 0.0] = 0.0
     return new, turn
 
+
+
+class HeronVehicles:
+    """Simulated Herons driven as a MOOS helm drives them (uSimMarineV22 + pMarinePIDV22, or the
+    deprecated pair): DESIRED_SPEED (m/s) and DESIRED_HEADING (compass deg) in, NAV_* out.
+
+    For a simulated MOOS vehicle app: call `advance` once per AppTick with the MOOS time since the
+    last call (0.1 s at AppTick 10); `nav()` gives what uSimMarineV22 posts and `nav_posted` whether
+    it posts after this update (every second one). It runs the same `step_moos` as the engine's
+    ``heron`` profile, so the app and the simulated games agree. Frame: x east, y north (m).
+    """
+
+    def __init__(self, n: int = 1, x: float = 0.0, y: float = 0.0, heading: float = 0.0,
+                 speed: float = 0.0, profile: str = "heron") -> None:
+        if profile not in ("heron", "heron-legacy"):
+            raise ValueError(f"HeronVehicles: profile {profile!r} is not a MOOS Heron profile "
+                             "('heron' or 'heron-legacy')")
+        self.params = _PARAMS[profile]()
+        self.x, self.y = np.full(n, float(x)), np.full(n, float(y))
+        self.heading = np.full(n, float(heading)) % 360.0
+        self.speed = np.full(n, float(speed))
+        if (self.speed < 0).any() or (self.speed > self.params.max_speed).any():
+            raise ValueError(f"HeronVehicles: speed must be in [0, {self.params.max_speed:g}] m/s")
+        self.mem = DynamicsMemory(self.params, (n,))
+        self.mem.restart(np.arange(n), self.params, self.heading, self.speed)
+
+    @property
+    def nav_posted(self) -> bool:
+        """Whether uSimMarineV22 posts NAV_* after the update just made (the first, then every second)."""
+        return bool((self.mem.updates[0] - 1) % self.params.moos.nav_every == 0)
+
+    @property
+    def thrust(self) -> np.ndarray:
+        """(n,) DESIRED_THRUST the PID sent in the last update (percent)."""
+        return self.mem.thrust
+
+    def advance(self, desired_speed: np.ndarray, desired_heading: np.ndarray, dt: float = 0.1) -> None:
+        """One PID + simulator update of every vehicle by ``dt`` seconds (scalars broadcast)."""
+        if not dt > 0:
+            raise ValueError(f"HeronVehicles.advance: dt must be > 0 s, got {dt!r}")
+        shape = self.heading.shape
+        want_speed = np.clip(np.broadcast_to(np.asarray(desired_speed, dtype=float), shape), 0.0,
+                             self.params.max_speed)
+        error = wrap180(np.broadcast_to(np.asarray(desired_heading, dtype=float), shape) - self.heading)
+        new, turn = step_moos(self.params, self.mem, self.speed, want_speed, error, dt, self.heading)
+        mean = np.radians(self.heading + 0.5 * turn)
+        travel = dt * 0.5 * (new + self.speed)
+        self.x += travel * np.sin(mean)
+        self.y += travel * np.cos(mean)
+        self.heading = (self.heading + turn) % 360.0
+        self.speed = 0.5 * (new + self.speed)
+
+    def nav(self) -> dict:
+        """NAV_X, NAV_Y, NAV_HEADING ([0, 360)) and NAV_SPEED (snapped to 0.01 m/s) as (n,) arrays."""
+        return {"NAV_X": self.x.copy(), "NAV_Y": self.y.copy(), "NAV_HEADING": self.heading.copy(),
+                "NAV_SPEED": _snap(self.speed, self.params.moos.nav_speed_step)}

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from splash.ctf import CTFConfig, CTFGame
-from splash.ctf.dynamics import (DynamicsMemory, PIDGains, PIDMemory, params_2024, params_heron,
-                                 step_2024, step_heron)
+from splash.ctf.dynamics import (DynamicsMemory, PIDGains, PIDMemory, params_2024, params_heron_pyquaticus,
+                                 step_2024, step_pyquaticus)
 
 DT = 0.1
 
@@ -74,28 +74,28 @@ def test_2024_slow_boats_do_not_turn():
 
 
 def test_heron_first_call_has_no_derivative_kick_and_rudder_needs_thrust():
-    p = params_heron()
+    p = params_heron_pyquaticus()
     mem = DynamicsMemory(p, (1,))
-    s, turn = call(step_heron, p, mem, 0.0, 2.0, 90.0)
+    s, turn = call(step_pyquaticus, p, mem, 0.0, 2.0, 90.0)
     # T = 0 + 1.0·2.0 = 2; δ = 0.9·90 = 81 (no D on the first call); s = map(2)·(1 − 0.85·0.81)
     assert mem.thrust[0] == pytest.approx(2.0)
     assert s == pytest.approx(0.05 * (1 - 0.85 * 0.81))
     assert turn == pytest.approx(81 * 0.6 * 0.1 * 2.0 / 50)
     # second call with a new error: D = 0.6·(45 − 90)/0.1 = −270 -> δ = 40.5 − 270 -> clipped −100
-    _, turn2 = call(step_heron, p, mem, s, 2.0, 45.0)
+    _, turn2 = call(step_pyquaticus, p, mem, s, 2.0, 45.0)
     thrust2 = 2.0 + (2.0 - s)
     assert mem.thrust[0] == pytest.approx(thrust2)
     assert turn2 == pytest.approx(-100 * 0.6 * 0.1 * thrust2 / 50)
     # no thrust: no rudder, no turn
     mem = DynamicsMemory(p, (1,))
-    s, turn = call(step_heron, p, mem, 0.0, 0.0, 90.0)
+    s, turn = call(step_pyquaticus, p, mem, 0.0, 0.0, 90.0)
     assert (s, turn, mem.thrust[0]) == (0.0, 0.0, 0.0)
 
 
 def test_heron_brakes_at_most_half_a_metre_per_second_squared():
     """The decel limit caps the mapped speed at 0.05 m/s below the stored one per update; the
     stored speed is the mean of the two (the averaged velocity), so it falls 0.025 per update."""
-    game = CTFGame(CTFConfig(team_size=1, profile="heron"), n_games=1)
+    game = CTFGame(CTFConfig(team_size=1, profile="heron-pyquaticus"), n_games=1)
     game.reset(pos=[[(20.0, 10.0), (30.0, 60.0)]], heading=[[0.0, 90.0]])
     for _ in range(100):
         game.step(np.array([[4, 16]]))

@@ -90,7 +90,7 @@ def test_noop_stops_in_one_step_after_a_short_coast():
 
 
 def test_heron_spin_up_is_slow():
-    trace = run(lone_blue(profile="heron", pos=(20.0, 10.0)), 4, 100)
+    trace = run(lone_blue(profile="heron-pyquaticus", pos=(20.0, 10.0)), 4, 100)
     speeds = np.array([t[1] for t in trace])
     # below T = 40 the thrust map is v = T/40; the speed PID adds (2 − v) to the thrust each update,
     # and the stored speed is the mean of the old speed and the mapped one (the averaged velocity)
@@ -110,7 +110,7 @@ def test_heron_spin_up_is_slow():
 
 @pytest.mark.parametrize("action, settled", [(2, 2.0 * (1 - 0.85 * 0.81)), (1, 0.3), (0, 0.3)])
 def test_heron_large_heading_errors_spin_nearly_in_place(action, settled):
-    trace = run(lone_blue(profile="heron", pos=(80.0, 40.0)), action, 300)
+    trace = run(lone_blue(profile="heron-pyquaticus", pos=(80.0, 40.0)), action, 300)
     # thrust saturates at 100 -> map 2.0; rudder 0.9·e clipped to 100; speed = 2·(1 − 0.85·|δ|/100)
     assert trace[-1][3] == pytest.approx(100.0)
     assert trace[-1][1] == pytest.approx(settled, abs=1e-9)
