@@ -163,7 +163,8 @@ class MarinePIDMemory:
 
     Unlike `PIDMemory` the loop runs only where asked (pMarinePIDV22 skips it while thrust is 0), the
     time step is the time since the agent's loop last ran, and the derivative is the mean of the last
-    ``samples`` difference quotients, newest first in ``history`` (the first run has none: D = 0).
+    ``samples`` difference quotients (kept in a ring buffer with their running sum; the first run has
+    none: D = 0).
     That mean is what keeps the rudder saturated for seconds after a heading step.
     """
 
@@ -172,11 +173,12 @@ class MarinePIDMemory:
         self.prev_error = np.zeros(shape)
         self.integral = np.zeros(shape)
         self.since = np.zeros(shape)                  # s since the loop last ran
-        self.history = np.zeros(shape + (samples,))   # difference quotients, newest first
+        self.history = np.zeros(shape + (samples,))   # difference quotients, a ring buffer per agent
+        self.total = np.zeros(shape)                  # their sum
         self.count = np.zeros(shape, dtype=np.int64)  # runs so far (the history holds min(count-1, N))
 
     def arrays(self) -> List[np.ndarray]:
-        return [self.prev_error, self.integral, self.since, self.history, self.count]
+        return [self.prev_error, self.integral, self.since, self.history, self.total, self.count]
 
     def clear(self, sel: np.ndarray) -> None:
         """Forget the selected agents' past (a fresh controller)."""
@@ -184,27 +186,40 @@ class MarinePIDMemory:
             a[sel] = 0
 
     def output(self, error: np.ndarray, dt: float, run: np.ndarray, limit: float) -> np.ndarray:
-        """Loop output where ``run`` (0 elsewhere), clamped to ±limit; memories advance where it runs."""
+        """Loop output where ``run`` (0 elsewhere), clamped to ±limit; memories advance where it runs.
+
+        Cost is one gather and one scatter of the running agents' samples, whatever ``samples`` is.
+        """
         g = self.gains
         self.since += dt
-        first = self.count == 0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            quotient = (error - self.prev_error) / self.since
-        push = run & ~first
-        shifted = np.concatenate([quotient[..., None], self.history[..., :-1]], axis=-1)
-        self.history[push] = shifted[push]
-        n = np.minimum(self.count, self.history.shape[-1])  # samples after this run's push
-        deriv = np.where(push, self.history.sum(-1) / np.maximum(n, 1), 0.0)
+        every = bool(run.all())
+        push = run & (self.count > 0)   # the first run has no quotient (and an empty, all-zero history)
+        n = self.history.shape[-1]
+        if push.any():
+            flat = np.arange(push.size) if push.all() else np.flatnonzero(push)
+            quotient = ((error - self.prev_error) / self.since).ravel()[flat]
+            rows = self.history.reshape(-1, n)
+            slot = (self.count.ravel()[flat] - 1) % n      # ring buffer: overwrite the oldest sample
+            self.total.ravel()[flat] += quotient - rows[flat, slot]
+            rows[flat, slot] = quotient
+        deriv = self.total / np.clip(self.count, 1, n)
         out = g.kp * error + g.kd * deriv
         if g.ki:  # the first run has no time step yet, so adds nothing
-            integral = np.clip(self.integral + g.ki * error * np.where(first, 0.0, self.since),
-                               -g.integral_limit, g.integral_limit)
-            self.integral[run] = integral[run]
+            step = np.where(self.count > 0, self.since, 0.0)
+            integral = np.clip(self.integral + g.ki * error * step, -g.integral_limit, g.integral_limit)
+            np.copyto(self.integral, integral, where=run)
             out += self.integral
-        self.prev_error[run] = error[run]
-        self.since[run] = 0.0
-        self.count[run] += 1
-        return np.where(run, np.clip(out, -limit, limit), 0.0)
+        np.clip(out, -limit, limit, out=out)
+        if every:
+            self.prev_error[...] = error
+            self.since[...] = 0.0
+            self.count += 1
+        else:
+            out[~run] = 0.0
+            np.copyto(self.prev_error, error, where=run)
+            self.since[run] = 0.0
+            self.count += run
+        return out
 
 
 class DynamicsMemory:
@@ -331,8 +346,9 @@ def step_moos(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired
     """
     apps = params.moos
     posted = (mem.updates == 0) | ((mem.updates - 1) % apps.nav_every == 0)  # the last update posted NAV_*
-    mem.nav_heading[posted] = heading[posted]
-    mem.nav_speed[posted] = _snap(speed[posted], apps.nav_speed_step)
+    if posted.any():
+        np.copyto(mem.nav_heading, heading, where=posted)
+        np.copyto(mem.nav_speed, _snap(speed, apps.nav_speed_step), where=posted)
     mem.updates += 1
     desired_heading = heading + heading_error
     # pMarinePID: speed loop (P only for the Heron), then the yaw loop toward the desired heading
