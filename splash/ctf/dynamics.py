@@ -164,8 +164,7 @@ class MarinePIDMemory:
     Unlike `PIDMemory` the loop runs only where asked (pMarinePIDV22 skips it while thrust is 0), the
     time step is the time since the agent's loop last ran, and the derivative is the mean of the last
     ``samples`` difference quotients (kept in a ring buffer with their running sum; the first run has
-    none: D = 0).
-    That mean is what keeps the rudder saturated for seconds after a heading step.
+    none: D = 0). That mean is what keeps the rudder saturated for seconds after a heading step.
     """
 
     def __init__(self, gains: PIDGains, samples: int, shape: Tuple[int, ...]) -> None:
@@ -309,8 +308,19 @@ def step_2024(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired
     return new, turn
 
 
+def _mapped_speed(params: USVParams, thrust: np.ndarray, rudder: np.ndarray, speed: np.ndarray,
+                  dt: float) -> np.ndarray:
+    """Thrust-map speed times (1 − turn loss), accel/decel limited relative to ``speed``, in [0, max]."""
+    new = params.thrust_to_speed(thrust) * (1.0 - turn_loss(params, rudder))
+    if params.max_acc > 0:
+        np.minimum(new, speed + params.max_acc * dt, out=new)
+    if params.max_dec > 0:
+        np.maximum(new, speed - params.max_dec * dt, out=new)
+    return np.clip(new, 0.0, params.max_speed, out=new)
+
+
 def step_pyquaticus(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired_speed: np.ndarray,
-               heading_error: np.ndarray, dt: float) -> Tuple[np.ndarray, np.ndarray]:
+                    heading_error: np.ndarray, dt: float) -> Tuple[np.ndarray, np.ndarray]:
     """One pyquaticus 2025 Heron update (ctf.md §2.2): (new speed in [0, max], heading change in deg)."""
     thrust = mem.thrust + mem.speed_pid.output(desired_speed - speed, dt)
     thrust[thrust < 0.01] = 0.0
@@ -318,16 +328,10 @@ def step_pyquaticus(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, d
     rudder = np.clip(mem.heading_pid.output(heading_error, dt), -params.max_rudder, params.max_rudder)
     rudder[thrust <= 0.0] = 0.0
     mem.thrust[...] = thrust
-    new = params.thrust_to_speed(thrust) * (1.0 - turn_loss(params, rudder))
-    if params.max_acc > 0:
-        np.minimum(new, speed + params.max_acc * dt, out=new)
-    if params.max_dec > 0:
-        np.maximum(new, speed - params.max_dec * dt, out=new)
-    np.clip(new, 0.0, params.max_speed, out=new)
+    new = _mapped_speed(params, thrust, rudder, speed, dt)
     turn = _turn(params, rudder, thrust, dt)
     turn[new == 0.0] = 0.0
     return new, turn
-
 
 
 def _snap(value: np.ndarray, step: float) -> np.ndarray:
@@ -341,7 +345,7 @@ def step_moos(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired
 
     ``heading`` is the true heading (compass deg) the ``heading_error`` is relative to, so the desired
     heading is heading + error; the PID steers toward it from the NAV_HEADING it last read, and adds
-    speed_kp·(desired − NAV_SPEED) to the thrust. The new speed is the mapped one (after turn loss and
+    the speed loop's output on (desired − NAV_SPEED) to the thrust. The new speed is the mapped one (after turn loss and
     braking); the caller moves by the mean of old and new and keeps that mean, as uSimMarineV22 does.
     """
     apps = params.moos
@@ -351,8 +355,8 @@ def step_moos(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired
         np.copyto(mem.nav_speed, _snap(speed, apps.nav_speed_step), where=posted)
     mem.updates += 1
     desired_heading = heading + heading_error
-    # pMarinePID: speed loop (P only for the Heron), then the yaw loop toward the desired heading
-    thrust = mem.thrust + params.speed_pid.kp * (desired_speed - mem.nav_speed)
+    # pMarinePID: the speed loop adds to the thrust, then the yaw loop steers toward the desired heading
+    thrust = mem.thrust + mem.speed_pid.output(desired_speed - mem.nav_speed, dt)
     thrust[thrust < 0.01] = 0.0
     np.minimum(thrust, params.max_thrust, out=thrust)
     if apps.stop_cuts_thrust:  # the cut thrust is also what the loop reads back next time
@@ -364,12 +368,7 @@ def step_moos(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired
     rudder = mem.heading_pid.output(error, dt, run, params.max_rudder)
     rudder[thrust <= 0.0] = 0.0
     # uSimMarineV22: speed from the thrust map with turn loss and braking, then the turn
-    new = params.thrust_to_speed(thrust) * (1.0 - turn_loss(params, rudder))
-    if params.max_acc > 0:
-        np.minimum(new, speed + params.max_acc * dt, out=new)
-    if params.max_dec > 0:
-        np.maximum(new, speed - params.max_dec * dt, out=new)
-    np.clip(new, 0.0, params.max_speed, out=new)
+    new = _mapped_speed(params, thrust, rudder, speed, dt)
     rate = params.turn_rate
     if apps.turn_full_speed > 0:
         rate = rate * np.minimum(new / apps.turn_full_speed, 1.0)
