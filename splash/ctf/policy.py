@@ -14,6 +14,8 @@ from splash.ctf.heuristics import MODES, BaseAttacker, BaseDefender, HeuristicCT
 
 HEURISTICS = {"heuristic": HeuristicCTFAgent, "attacker": BaseAttacker, "defender": BaseDefender}
 SPECS = tuple(f"{kind}:{mode}" for kind in HEURISTICS for mode in MODES) + ("noop", "random")
+# a runtime policy file (splash.runtime): greedy, or drawing from the network's distribution
+FILE_SPECS = ("bc:<file>", "bc-sample:<file>")
 
 
 @runtime_checkable
@@ -68,4 +70,7 @@ def make_policy(spec: str, cfg: CTFConfig, agent: int, n_games: int, seed: int) 
         return RandomPolicy(n_games, agent_seed)
     if kind in HEURISTICS and mode in MODES:
         return HEURISTICS[kind](cfg, agent, n_games, mode=mode, seed=agent_seed)
-    raise ValueError(f"unknown policy spec {spec!r}; expected one of: {', '.join(SPECS)}")
+    if kind in ("bc", "bc-sample") and mode:
+        from splash.runtime.policy import bc_policy   # imported on use: splash.runtime reads splash.ctf
+        return bc_policy(mode, cfg, n_games, sample=kind == "bc-sample", seed=agent_seed)
+    raise ValueError(f"unknown policy spec {spec!r}; expected one of: {', '.join(SPECS + FILE_SPECS)}")

@@ -1,0 +1,78 @@
+"""Policies that act from a runtime file (the ``bc:<file>`` spec): what a boat runs, numpy only.
+
+An options policy picks an option per game (argmax of its logits, or a draw from their softmax with
+``sample``) and executes it through `splash.options` (a continuous speed / relative-heading command);
+a vanilla policy picks one of the paper's 4 low-level actions and returns its ACTION_MAP index.
+Inputs are normalized with the bounds stored in the file, not the caller's configuration, so the
+network always sees the scale it was trained on; the entry order (team size) must be the caller's.
+"""
+from typing import Optional
+
+import numpy as np
+
+from splash.ctf.config import CTFConfig
+from splash.runtime.layout import layout_mismatch, obs_layout
+from splash.runtime.model_file import RuntimeFileError, RuntimeModel, load_model
+
+# the paper's 4-action set (splash.md §2): do nothing, forward, +135 deg, -135 deg at full speed
+VANILLA_ACTIONS = (16, 4, 1, 7)
+POLICY_KINDS = ("options_policy", "vanilla_policy")
+
+
+def softmax(logits: np.ndarray) -> np.ndarray:
+    """Row-wise softmax of (N, K) logits."""
+    z = np.exp(logits - logits.max(axis=1, keepdims=True))
+    return z / z.sum(axis=1, keepdims=True)
+
+
+def choose(logits: np.ndarray, rng: Optional[np.random.Generator] = None) -> np.ndarray:
+    """(N,) class per row: the argmax, or with ``rng`` one draw from the softmax of each row."""
+    if rng is None:
+        return np.argmax(logits, axis=1)
+    cum = np.cumsum(softmax(logits), axis=1)
+    u = rng.random((len(logits), 1)) * cum[:, -1:]
+    return np.minimum((u >= cum).sum(axis=1), logits.shape[1] - 1)
+
+
+def load_policy_model(path: str, cfg: CTFConfig) -> RuntimeModel:
+    """A policy runtime file whose observation entries are ``cfg``'s (the bounds may differ: see above)."""
+    model = load_model(path)
+    if model.kind not in POLICY_KINDS:
+        raise RuntimeFileError(path, "kind", f"kind is {model.kind!r}, expected one of {POLICY_KINDS}")
+    problem = layout_mismatch(model.obs_layout, obs_layout(cfg), fields=("names", "team_size"))
+    if problem:
+        raise RuntimeFileError(path, "obs_layout", problem)
+    return model
+
+
+class VanillaBCPolicy:
+    """Vanilla BC: each step one of `VANILLA_ACTIONS` from the network's 4 logits."""
+
+    def __init__(self, model: RuntimeModel, n_games: int, sample: bool = False, seed: int = 0):
+        self.model, self.n_games = model, n_games
+        self.rng = np.random.default_rng(seed) if sample else None
+        self._actions = np.asarray(VANILLA_ACTIONS, dtype=np.intp)
+
+    def reset(self, games: Optional[np.ndarray] = None) -> None:
+        """No memory to forget."""
+
+    def act(self, raw_obs: np.ndarray) -> np.ndarray:
+        logits = self.model.forward(self.model.normalize(raw_obs))
+        return self._actions[choose(logits, self.rng)]
+
+
+def bc_policy(path: str, cfg: CTFConfig, n_games: int, sample: bool = False, seed: int = 0):
+    """The policy of a runtime file: options-BC through `splash.options`, or vanilla BC."""
+    model = load_policy_model(path, cfg)
+    if model.kind == "vanilla_policy":
+        return VanillaBCPolicy(model, n_games, sample=sample, seed=seed)
+    from splash.options import OptionLevelPolicy   # options are boat code too; imported on use
+
+    rng = np.random.default_rng(seed) if sample else None
+
+    def chooser(raw_obs: np.ndarray, norm_obs: np.ndarray) -> np.ndarray:
+        return choose(model.forward(model.normalize(raw_obs)), rng)
+
+    policy = OptionLevelPolicy(chooser, cfg)
+    policy.model = model
+    return policy
