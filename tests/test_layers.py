@@ -16,8 +16,8 @@ FORBIDDEN = {
 }
 
 # what runs on a Heron backseat: Python 3.9, numpy as the only heavy dependency
-BOAT_PATHS = ["splash/ctf", "moos_missions",
-              "splash/runtime"]
+BOAT_PATHS = ["splash/ctf", "moos_missions"]
+BOAT_PATHS += ["splash/runtime"]   # h7b: the numpy runtime of trained networks runs on the backseat
 BOAT_HEAVY_DEPS = {"torch", "pandas", "scipy", "gymnasium", "pettingzoo", "sklearn"}
 # modules inside boat paths that never run on a boat (plots, the RL env wrapper) and may import more
 BOAT_EXEMPT = {"splash/ctf/render.py", "splash/ctf/env.py"}

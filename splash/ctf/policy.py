@@ -72,5 +72,5 @@ def make_policy(spec: str, cfg: CTFConfig, agent: int, n_games: int, seed: int) 
         return HEURISTICS[kind](cfg, agent, n_games, mode=mode, seed=agent_seed)
     if kind in ("bc", "bc-sample") and mode:
         from splash.runtime.policy import bc_policy   # imported on use: splash.runtime reads splash.ctf
-        return bc_policy(mode, cfg, n_games, sample=kind == "bc-sample", seed=agent_seed)
+        return bc_policy(mode, cfg, n_games, sample=kind == "bc-sample", seed=agent_seed, agent=agent)
     raise ValueError(f"unknown policy spec {spec!r}; expected one of: {', '.join(SPECS + FILE_SPECS)}")

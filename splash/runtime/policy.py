@@ -61,18 +61,26 @@ class VanillaBCPolicy:
         return self._actions[choose(logits, self.rng)]
 
 
-def bc_policy(path: str, cfg: CTFConfig, n_games: int, sample: bool = False, seed: int = 0):
+class BCOptionChooser:
+    """Options-BC's choice of option: argmax (or a draw) over the network's 7 logits."""
+
+    def __init__(self, model: RuntimeModel, cfg: CTFConfig, sample: bool = False, seed: int = 0):
+        self.model = model
+        self.rng = np.random.default_rng(seed) if sample else None
+        # the caller's normalized observation is the network's when the bounds agree (the usual case)
+        self._own_scale = layout_mismatch(model.obs_layout, obs_layout(cfg), fields=("low", "high")) is not None
+
+    def __call__(self, raw_obs: np.ndarray, norm_obs: np.ndarray) -> np.ndarray:
+        x = self.model.normalize(raw_obs) if self._own_scale else norm_obs
+        return choose(self.model.forward(x), self.rng)
+
+
+def bc_policy(path: str, cfg: CTFConfig, n_games: int, sample: bool = False, seed: int = 0,
+              agent: Optional[int] = None):
     """The policy of a runtime file: options-BC through `splash.options`, or vanilla BC."""
     model = load_policy_model(path, cfg)
     if model.kind == "vanilla_policy":
         return VanillaBCPolicy(model, n_games, sample=sample, seed=seed)
     from splash.options import OptionLevelPolicy   # options are boat code too; imported on use
 
-    rng = np.random.default_rng(seed) if sample else None
-
-    def chooser(raw_obs: np.ndarray, norm_obs: np.ndarray) -> np.ndarray:
-        return choose(model.forward(model.normalize(raw_obs)), rng)
-
-    policy = OptionLevelPolicy(chooser, cfg)
-    policy.model = model
-    return policy
+    return OptionLevelPolicy(BCOptionChooser(model, cfg, sample, seed), cfg, n_games, agent)
