@@ -73,7 +73,10 @@ def params_2024(max_speed: float = 1.5) -> USVParams:
 
 @dataclass(frozen=True)
 class MOOSApps:
-    """What the MOOS-IvP apps do around the thrust map and PID gains (AppTick 10 for both apps).
+    """What the MOOS-IvP apps do around the thrust map and PID gains.
+
+    Both apps tick once per motion update: AppTick 10 at the engine's tau of 0.1 s (the reference
+    runs' setting); the render-mode stepping of 1/30 s makes them tick at 30 Hz.
 
     ``turn_full_speed``: uSimMarineV22's turn-speed map, the turn rate grows linearly from 0 at rest to
     ``turn_rate`` at this speed (0 = no map: full rate at any speed). ``deriv_samples``: the yaw loop's

@@ -309,3 +309,16 @@ def test_heron_vehicles_follow_the_reference_run_like_the_engine():
     assert posted[:4] == [True, False, True, False]
     with pytest.raises(ValueError, match="heron-pyquaticus"):
         HeronVehicles(profile="heron-pyquaticus")
+
+
+def test_every_profile_says_what_it_is_faithful_to_in_sim_play_help():
+    from click.testing import CliRunner
+
+    from splash.cli import main
+    from splash.ctf.config import PROFILE_DOCS, PROFILES
+
+    result = CliRunner().invoke(main, ["sim", "play", "--help"], terminal_width=200)
+    assert result.exit_code == 0
+    assert set(PROFILE_DOCS) == set(PROFILES)
+    for name, doc in PROFILE_DOCS.items():
+        assert f"{name:<17}{doc}" in result.output
