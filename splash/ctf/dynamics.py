@@ -392,11 +392,13 @@ class HeronVehicles:
     """
 
     def __init__(self, n: int = 1, x: float = 0.0, y: float = 0.0, heading: float = 0.0,
-                 speed: float = 0.0, profile: str = "heron") -> None:
+                 speed: float = 0.0, profile: str = "heron", max_speed: float = 2.0) -> None:
         if profile not in ("heron", "heron-legacy"):
             raise ValueError(f"HeronVehicles: profile {profile!r} is not a MOOS Heron profile "
                              "('heron' or 'heron-legacy')")
-        self.params = _PARAMS[profile]()
+        if not max_speed > 0:
+            raise ValueError(f"HeronVehicles: max_speed must be > 0 m/s, got {max_speed!r}")
+        self.params = _PARAMS[profile](float(max_speed))
         self.x, self.y = np.full(n, float(x)), np.full(n, float(y))
         self.heading = np.full(n, float(heading)) % 360.0
         self.speed = np.full(n, float(speed))

@@ -322,3 +322,16 @@ def test_every_profile_says_what_it_is_faithful_to_in_sim_play_help():
     assert set(PROFILE_DOCS) == set(PROFILES)
     for name, doc in PROFILE_DOCS.items():
         assert f"{name:<17}{doc}" in result.output
+
+
+def test_heron_vehicles_refuse_bad_settings_by_name():
+    with pytest.raises(ValueError, match="max_speed"):
+        HeronVehicles(max_speed=0.0)
+    with pytest.raises(ValueError, match="speed"):
+        HeronVehicles(speed=3.0)
+    with pytest.raises(ValueError, match="dt"):
+        HeronVehicles().advance(1.0, 0.0, dt=0.0)
+    slow = HeronVehicles(max_speed=1.0)
+    for _ in range(300):
+        slow.advance(2.0, 0.0)
+    assert slow.speed[0] <= 1.0 + 1e-12   # the command is clipped to the top speed
