@@ -5,6 +5,8 @@ fixed facts, not choices: 20 own entries, then 7 per other agent (teammates, the
 id order). The heuristics and the MOOS bridge read entries by name through ``obs_index`` /
 ``obs_dict`` / ``other_blocks`` rather than by magic offsets.
 """
+import sys
+import threading
 from functools import lru_cache
 from typing import Dict, List, Optional, Tuple
 
@@ -70,12 +72,65 @@ def obs_bounds(cfg: CTFConfig) -> Tuple[np.ndarray, np.ndarray]:
     return box[:, 0].copy(), box[:, 1].copy()
 
 
+class _ReusedOutputs:
+    """Batch-sized result arrays, reused once nothing but this pool refers to them.
+
+    A fresh multi-megabyte array costs more in page faults than normalizing it (the allocator gives
+    such blocks back to the system when they are freed, so every call faults them in again); that
+    made ``observe(normalized=True)`` about twice ``observe(normalized=False)`` at 1024 games. An
+    array is handed out again only when its reference count says that the pool holds the only
+    reference (any caller's variable, list entry or view of it counts), so no caller ever sees its
+    result change. The free count is measured once on this interpreter rather than assumed.
+    """
+
+    SLOTS = 4
+    MIN_BYTES, MAX_BYTES = 1 << 18, 1 << 25   # smaller ones the allocator recycles; larger ones we don't keep
+
+    def __init__(self) -> None:
+        self._arrays: List[np.ndarray] = []
+        self._lock = threading.Lock()
+        self._free_refs = self._ref_counts([np.empty(0)])[0] if hasattr(sys, "getrefcount") else None
+
+    @staticmethod
+    def _ref_counts(arrays: List[np.ndarray]) -> List[int]:
+        return list(map(sys.getrefcount, arrays))
+
+    def empty(self, shape: Tuple[int, ...]) -> np.ndarray:
+        """An uninitialized float64 array of ``shape`` that no caller holds."""
+        nbytes = 8 * int(np.prod(shape))
+        if self._free_refs is None or not self.MIN_BYTES <= nbytes <= self.MAX_BYTES:
+            return np.empty(shape)
+        with self._lock:
+            for arr, refs in zip(self._arrays, self._ref_counts(self._arrays)):
+                if refs == self._free_refs and arr.shape == shape:
+                    return arr
+            arr = np.empty(shape)
+            self._arrays = self._arrays[-(self.SLOTS - 1):] + [arr]
+            return arr
+
+
+_OUTPUTS = _ReusedOutputs()
+
+
 def normalize(cfg: CTFConfig, raw: np.ndarray, out: Optional[np.ndarray] = None) -> np.ndarray:
     """Raw observation (..., obs_dim) -> [−1, 1] scale; out-of-range values pass through unclipped (2024).
 
-    ``out`` (may be ``raw`` itself) saves the batch-sized allocation, which costs more than the maths.
+    ``out`` (may be ``raw`` itself) writes the result there; otherwise a new array is returned (of
+    batch size, one recycled from a result every caller has dropped: see `_ReusedOutputs`).
     """
     mid, half = _affine(cfg, np.shape(raw))
+    if out is None:
+        out = _OUTPUTS.empty(np.broadcast_shapes(np.shape(raw), mid.shape))
+    if isinstance(raw, np.ndarray) and raw.dtype == np.float64 and raw.flags.c_contiguous \
+            and isinstance(out, np.ndarray) and out.flags.c_contiguous and out.shape == raw.shape:
+        # numpy loops once per broadcast row: rows of k observations instead of one run faster
+        rows = raw.size // cfg.obs_dim
+        k = next(k for k in (64, 16, 4, 1) if rows % k == 0)
+        mid, half = _tiled_centre_and_half_width(cfg, k)
+        raw, view = raw.reshape(-1, k * cfg.obs_dim), out.reshape(-1, k * cfg.obs_dim)
+        np.subtract(raw, mid, out=view)
+        np.divide(view, half, out=view)
+        return out
     out = np.subtract(raw, mid, out=out, dtype=float)
     return np.divide(out, half, out=out)
 
@@ -97,6 +152,12 @@ def _affine(cfg: CTFConfig, shape: Tuple[int, ...]) -> Tuple[np.ndarray, np.ndar
 def _centre_and_half_width(cfg: CTFConfig) -> Tuple[np.ndarray, np.ndarray]:
     low, high = obs_bounds(cfg)
     return readonly((high + low) / 2.0), readonly((high - low) / 2.0)
+
+
+@lru_cache(maxsize=None)
+def _tiled_centre_and_half_width(cfg: CTFConfig, k: int) -> Tuple[np.ndarray, np.ndarray]:
+    mid, half = _centre_and_half_width(cfg)
+    return readonly(np.tile(mid, k)), readonly(np.tile(half, k))
 
 
 def wrap180(deg: np.ndarray) -> np.ndarray:
