@@ -96,11 +96,14 @@ def train(demos: Tuple[str, ...], kind: str, seed: int, out: str, epochs: int, a
               help="Game length in seconds (the demonstrations').")
 @click.option("--max-score", type=click.IntRange(min=1), default=2, show_default=True,
               help="Captures that end a game (the demonstrations').")
+@click.option("--varied-start/--fixed-start", default=True, show_default=True,
+              help="Each game from its own seeded varied start, or all from the fixed 2024 spawn "
+                   "(a greedy policy against a deterministic heuristic then plays one game N times).")
 @click.option("--json", "as_json", is_flag=True,
               help="One JSON object: games, wins, losses, draws, mean_score and the settings.")
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
 def eval_cmd(policy: str, games: int, opponent: str, seed: int, profile: str, sample: bool,
-             max_time: float, max_score: int, as_json: bool, progress: bool) -> None:
+             max_time: float, max_score: int, varied_start: bool, as_json: bool, progress: bool) -> None:
     """Play POLICY (a runtime file, every blue agent) against --opponent and print the result.
 
     Score = blue captures - red captures. Defaults are the demonstrations' settings.
@@ -113,7 +116,7 @@ def eval_cmd(policy: str, games: int, opponent: str, seed: int, profile: str, sa
 
     try:
         ev = evaluate_bc(policy, games=games, opponent=opponent, seed=seed, profile=profile, sample=sample,
-                         max_time=max_time, max_score=max_score, progress=progress)
+                         max_time=max_time, max_score=max_score, varied=varied_start, progress=progress)
     except ValueError as exc:
         raise click.UsageError(str(exc)) from None
     click.echo(json.dumps(ev.summary()) if as_json else format_evaluation(ev))

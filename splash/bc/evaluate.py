@@ -37,16 +37,19 @@ class BCEvaluation:
                 "draws": self.result.draws, "mean_score": float(self.score.mean()),
                 "policy": self.policy, "kind": self.kind, "sha256": self.sha256, "opponent": self.opponent,
                 "choice": "sample" if self.sample else "greedy", "seed": self.result.seed,
-                "profile": cfg.profile, "max_time": cfg.max_time, "max_score": cfg.max_score}
+                "profile": cfg.profile, "max_time": cfg.max_time, "max_score": cfg.max_score,
+                "varied_start": cfg.varied_start}
 
 
 def evaluate_bc(policy: str, games: int = 100, opponent: str = "heuristic:easy", seed: int = 0,
                 profile: str = "splash2024", sample: bool = False, max_time: float = EVAL_MAX_TIME,
-                max_score: int = EVAL_MAX_SCORE, progress: bool = False) -> BCEvaluation:
-    """Play ``games`` games of the policy file (every blue agent) against ``opponent`` (red)."""
+                max_score: int = EVAL_MAX_SCORE, varied: bool = True, progress: bool = False) -> BCEvaluation:
+    """Play ``games`` games of the policy file (every blue agent) against ``opponent`` (red), each from
+    its own seeded varied start (unless ``varied`` is False: then all from the fixed 2024 spawn)."""
     model = load_model(policy)
     team_size = int(model.obs_layout["team_size"])
-    cfg = CTFConfig(profile=profile, team_size=team_size, max_time=max_time, max_score=max_score)
+    cfg = CTFConfig(profile=profile, team_size=team_size, max_time=max_time, max_score=max_score,
+                    varied_start=varied)
     spec = f"{'bc-sample' if sample else 'bc'}:{policy}"
     red = side_specs(opponent, team_size, "opponent")
     result = run_match(cfg, [spec] * team_size, red, n_games=games, seed=seed, progress=progress)
@@ -57,6 +60,7 @@ def format_evaluation(ev: BCEvaluation) -> str:
     """Plain-text table of one evaluation."""
     s = ev.summary()
     head = (f"{s['games']} games: {s['policy']} ({s['kind']}, {s['choice']}) vs {s['opponent']}, "
-            f"profile {s['profile']}, {s['max_time']:g} s, max {s['max_score']} captures, seed {s['seed']}")
+            f"profile {s['profile']}, {s['max_time']:g} s, max {s['max_score']} captures, seed {s['seed']}"
+            f"{', varied start' if s['varied_start'] else ', fixed start'}")
     return "\n".join([head, f"{'wins':>5} {'losses':>7} {'draws':>6} {'mean_score':>11}",
                       f"{s['wins']:>5} {s['losses']:>7} {s['draws']:>6} {s['mean_score']:>11.2f}"])

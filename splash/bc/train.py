@@ -10,15 +10,15 @@ import dataclasses
 import hashlib
 import json
 import os
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
-from splash.runtime.model_file import platform_versions, save_model
+from splash.options import LOW_LEVEL_ACTIONS, OPTIONS
 from splash.runtime.layout import obs_layout
-from splash.runtime.policy import VANILLA_ACTIONS
+from splash.runtime.model_file import platform_versions, save_model
 
 KIND_NAMES = {"options": "options_policy", "vanilla": "vanilla_policy"}
 
@@ -33,18 +33,13 @@ class BCSettings:
     epochs: int = 10
 
 
-def option_names() -> List[str]:
-    from splash.options import OPTIONS
-    return list(OPTIONS)
-
-
 def bc_dataset(trajs: Sequence, kind: str) -> Tuple[np.ndarray, np.ndarray]:
     """(X (n, D) float32 normalized observations, y (n,) int64 class) pooled over every agent row of
     every trajectory; rows without a label (-1: the final state, unknown choices) are left out."""
     if kind not in KIND_NAMES:
         raise ValueError(f"kind {kind!r} is not one of {sorted(KIND_NAMES)}")
     to_class = np.full(17, -1, dtype=np.int64)
-    to_class[list(VANILLA_ACTIONS)] = np.arange(len(VANILLA_ACTIONS))
+    to_class[list(LOW_LEVEL_ACTIONS)] = np.arange(len(LOW_LEVEL_ACTIONS))
     xs, ys = [], []
     for k, traj in enumerate(trajs):
         obs = np.asarray(traj.obs, dtype=np.float32)
@@ -52,12 +47,12 @@ def bc_dataset(trajs: Sequence, kind: str) -> Tuple[np.ndarray, np.ndarray]:
         known = labels >= 0
         if kind == "vanilla":
             if (labels[known] >= 17).any() or (to_class[labels[known]] < 0).any():
-                bad = sorted(set(labels[known].tolist()) - set(VANILLA_ACTIONS))
-                raise ValueError(f"trajectory {k}: actions {bad} are not in the 4-action set {VANILLA_ACTIONS}")
+                bad = sorted(set(labels[known].tolist()) - set(LOW_LEVEL_ACTIONS))
+                raise ValueError(f"trajectory {k}: actions {bad} are not in the 4-action set {LOW_LEVEL_ACTIONS}")
             labels = np.where(known, to_class[np.maximum(labels, 0)], -1)
-        elif (labels[known] >= len(option_names())).any():
+        elif (labels[known] >= len(list(OPTIONS))).any():
             raise ValueError(f"trajectory {k}: option index {int(labels.max())} is not one of the "
-                             f"{len(option_names())} options")
+                             f"{len(list(OPTIONS))} options")
         xs.append(obs[known])
         ys.append(labels[known])
     if not xs or not sum(len(y) for y in ys):
@@ -130,7 +125,7 @@ def files_sha256(paths: Sequence[str]) -> str:
 
 def save_bc(out: str, kind: str, net: torch.nn.Sequential, cfg, provenance: Dict) -> str:
     """Write a BC network as a runtime file with its class names and provenance; returns its SHA-256."""
-    classes = {"options": option_names()} if kind == "options" else {"actions": list(VANILLA_ACTIONS)}
+    classes = {"options": list(OPTIONS)} if kind == "options" else {"actions": list(LOW_LEVEL_ACTIONS)}
     meta = dict(classes, provenance=dict(provenance, versions=dict(platform_versions(), torch=torch.__version__)))
     acts = ["tanh"] * (len([m for m in net if isinstance(m, torch.nn.Linear)]) - 1)
     folder = os.path.dirname(os.path.abspath(out))
@@ -147,7 +142,7 @@ def train_from_trajectories(trajs: Sequence, kind: str, seed: int, out: str, sou
                          "BC needs one observation layout")
     cfg = trajs[0].config()
     x, y = bc_dataset(trajs, kind)
-    n_classes = len(option_names()) if kind == "options" else len(VANILLA_ACTIONS)
+    n_classes = len(list(OPTIONS)) if kind == "options" else len(LOW_LEVEL_ACTIONS)
     net, history = train_bc(x, y, n_classes, seed=seed, settings=settings, progress=progress)
     provenance = {"demos": [os.path.basename(p) for p in sources], "demos_sha256": files_sha256(sources),
                   "trajectories": len(trajs), "rows": int(len(y)), "seed": int(seed),

@@ -170,6 +170,8 @@ def load_model(path: PathLike, kind: Optional[str] = None,
 
 
 def _read_entries(path: PathLike) -> Dict[str, np.ndarray]:
+    if os.path.isfile(path) and not zipfile.is_zipfile(path):
+        raise RuntimeFileError(path, "format", "not a runtime file (not an .npz archive, or cut short)")
     try:
         with np.load(path, allow_pickle=False) as npz:
             return {name: npz[name] for name in npz.files}

@@ -11,11 +11,10 @@ from typing import Optional
 import numpy as np
 
 from splash.ctf.config import CTFConfig
+from splash.options import LOW_LEVEL_ACTIONS, OptionLevelPolicy
 from splash.runtime.layout import layout_mismatch, obs_layout
 from splash.runtime.model_file import RuntimeFileError, RuntimeModel, load_model
 
-# the paper's 4-action set (splash.md §2): do nothing, forward, +135 deg, -135 deg at full speed
-VANILLA_ACTIONS = (16, 4, 1, 7)
 POLICY_KINDS = ("options_policy", "vanilla_policy")
 
 
@@ -46,12 +45,12 @@ def load_policy_model(path: str, cfg: CTFConfig) -> RuntimeModel:
 
 
 class VanillaBCPolicy:
-    """Vanilla BC: each step one of `VANILLA_ACTIONS` from the network's 4 logits."""
+    """Vanilla BC: each step one of `LOW_LEVEL_ACTIONS` from the network's 4 logits."""
 
     def __init__(self, model: RuntimeModel, n_games: int, sample: bool = False, seed: int = 0):
         self.model, self.n_games = model, n_games
         self.rng = np.random.default_rng(seed) if sample else None
-        self._actions = np.asarray(VANILLA_ACTIONS, dtype=np.intp)
+        self._actions = np.asarray(LOW_LEVEL_ACTIONS, dtype=np.intp)
 
     def reset(self, games: Optional[np.ndarray] = None) -> None:
         """No memory to forget."""
@@ -81,6 +80,4 @@ def bc_policy(path: str, cfg: CTFConfig, n_games: int, sample: bool = False, see
     model = load_policy_model(path, cfg)
     if model.kind == "vanilla_policy":
         return VanillaBCPolicy(model, n_games, sample=sample, seed=seed)
-    from splash.options import OptionLevelPolicy   # options are boat code too; imported on use
-
     return OptionLevelPolicy(BCOptionChooser(model, cfg, sample, seed), cfg, n_games, agent)

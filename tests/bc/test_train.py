@@ -7,8 +7,9 @@ from splash.bc.train import BCSettings, make_mlp, mlp_layers, save_bc, train_bc
 from splash.ctf import CTFConfig
 from splash.ctf.match import run_match
 from splash.ctf.policy import make_policy
+from splash.options import LOW_LEVEL_ACTIONS
 from splash.runtime import load_model, obs_layout
-from splash.runtime.policy import VANILLA_ACTIONS, choose
+from splash.runtime.policy import choose
 
 CFG = CTFConfig(max_time=20.0, max_score=2)
 FAST = BCSettings(epochs=2)
@@ -45,7 +46,7 @@ def test_runtime_equals_torch(tmp_path):
     path = tmp_path / "vanilla.npz"
     digest = save_bc(str(path), "vanilla", net, CFG, {"seed": 0})
     model = load_model(path, kind="vanilla_policy", obs_layout=obs_layout(CFG))
-    assert model.sha256 == digest and model.meta["actions"] == list(VANILLA_ACTIONS)
+    assert model.sha256 == digest and model.meta["actions"] == list(LOW_LEVEL_ACTIONS)
     assert model.meta["provenance"]["versions"]["torch"] == torch.__version__
     probe = np.random.default_rng(9).uniform(-1.5, 1.5, size=(257, CFG.obs_dim)).astype(np.float32)
     with torch.no_grad():
@@ -61,9 +62,9 @@ def test_vanilla_spec_plays_the_4_actions(tmp_path):
     raw = np.random.default_rng(1).uniform(-50, 50, size=(64, CFG.obs_dim))
     greedy = make_policy(f"bc:{path}", CFG, 0, 64, seed=0).act(raw)
     model = load_model(path)
-    assert np.array_equal(greedy, np.asarray(VANILLA_ACTIONS)[model.forward(model.normalize(raw)).argmax(1)])
+    assert np.array_equal(greedy, np.asarray(LOW_LEVEL_ACTIONS)[model.forward(model.normalize(raw)).argmax(1)])
     sampled = make_policy(f"bc-sample:{path}", CFG, 0, 64, seed=0).act(raw)
-    assert set(sampled.tolist()) <= set(VANILLA_ACTIONS)
+    assert set(sampled.tolist()) <= set(LOW_LEVEL_ACTIONS)
     result = run_match(CFG, [f"bc:{path}"] * 2, ["heuristic:easy"] * 2, n_games=3, seed=0)
     assert result.games == 3
 

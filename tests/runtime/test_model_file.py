@@ -89,7 +89,7 @@ def test_missing_and_foreign_files(tmp_path):
     _fails(tmp_path / "nope.npz", "format", "no such file")
     text = tmp_path / "text.npz"
     text.write_text("W0 = 1\n")
-    _fails(text, "format", "cannot read it as .npz")
+    _fails(text, "format", "not an .npz archive")
     other = tmp_path / "other.npz"
     np.savez(other, pos=np.zeros(3))
     _fails(other, "format", "no 'header' entry")
@@ -121,6 +121,8 @@ def test_changed_weight_is_a_hash_mismatch(model_path):
 def test_truncated_file(model_path):
     data = model_path.read_bytes()
     model_path.write_bytes(data[: len(data) // 2])
+    _fails(model_path, "format", "not a runtime file")
+    model_path.write_bytes(data[:-40])   # the zip directory damaged
     _fails(model_path, "format", "not a runtime file")
 
 
