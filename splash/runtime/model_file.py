@@ -40,13 +40,16 @@ class RuntimeFileError(ValueError):
 
 
 class RuntimeModel:
-    """A loaded network: ``forward`` is a numpy MLP pass, in float64, on normalized observations."""
+    """A loaded network: ``forward`` is a numpy MLP pass on normalized observations, in the precision
+    the weights were stored in (float32 for networks trained in torch's default: 3x faster than
+    float64 at a batch of 1024, and what torch computed)."""
 
     def __init__(self, kind: str, layers: Sequence[Layer], activations: Sequence[str],
                  obs_layout: Dict[str, object], meta: Dict[str, object], sha256: str):
         self.kind, self.activations = kind, tuple(activations)
         self.obs_layout, self.meta, self.sha256 = obs_layout, meta, sha256
-        self._layers = [(np.asarray(w, np.float64), np.asarray(b, np.float64)) for w, b in layers]
+        self.dtype = np.dtype(np.float32 if all(w.dtype == np.float32 for w, _ in layers) else np.float64)
+        self._layers = [(np.asarray(w, self.dtype), np.asarray(b, self.dtype)) for w, b in layers]
         low, high = np.asarray(obs_layout["low"], float), np.asarray(obs_layout["high"], float)
         self._mid, self._half = (high + low) / 2.0, (high - low) / 2.0
         self._act = [np.tanh if a == "tanh" else _relu for a in self.activations]
@@ -65,17 +68,19 @@ class RuntimeModel:
 
     def forward(self, x: np.ndarray) -> np.ndarray:
         """(N, in_dim) normalized observations -> (N, out_dim) outputs (logits, or reward for (N, 1))."""
-        h = np.asarray(x, dtype=np.float64)
+        h = np.asarray(x, dtype=self.dtype)
         if h.ndim != 2 or h.shape[1] != self.in_dim:
             raise ValueError(f"forward: input has shape {h.shape}, expected (N, {self.in_dim})")
-        for (w, b), act in zip(self._layers[:-1], self._act):
-            h = act(h @ w + b)
-        w, b = self._layers[-1]
-        return h @ w + b
+        for k, (w, b) in enumerate(self._layers):
+            h = h @ w
+            h += b
+            if k < len(self._act):
+                self._act[k](h, out=h)
+        return h
 
 
-def _relu(x: np.ndarray) -> np.ndarray:
-    return np.maximum(x, 0.0, out=x)
+def _relu(x: np.ndarray, out: np.ndarray) -> np.ndarray:
+    return np.maximum(x, 0.0, out=out)
 
 
 def platform_versions() -> Dict[str, str]:

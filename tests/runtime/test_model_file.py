@@ -46,7 +46,12 @@ def test_round_trip_forward_is_the_mlp(model_path):
     x = np.random.default_rng(1).uniform(-1, 1, size=(5, 41))
     (w0, b0), (w1, b1), (w2, b2) = [(w.astype(float), b.astype(float)) for w, b in _layers()]
     expected = np.maximum(np.tanh(x @ w0 + b0) @ w1 + b1, 0) @ w2 + b2
-    np.testing.assert_allclose(model.forward(x), expected, rtol=1e-12, atol=1e-12)
+    assert model.dtype == np.float32      # stored float32: computed in float32
+    np.testing.assert_allclose(model.forward(x), expected, rtol=1e-5, atol=1e-4)
+    path64 = model_path.with_name("p64.npz")
+    save_model(path64, "options_policy", [(w.astype(float), b.astype(float)) for w, b in _layers()],
+               ["tanh", "relu"], obs_layout(CFG))
+    np.testing.assert_allclose(load_model(path64).forward(x), expected, rtol=1e-12, atol=1e-12)
     with pytest.raises(ValueError, match=r"expected \(N, 41\)"):
         model.forward(x[:, :40])
 
