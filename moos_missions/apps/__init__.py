@@ -1,0 +1,1 @@
+"""The MOOS apps we ship (each a MOOSApp: --help, --example, --interface)."""
