@@ -313,7 +313,7 @@ class SplashAgent(MOOSApp):
             if self.state == "acting":
                 self.state = "stale"
                 self.post_safe("stale inputs: " + ", ".join(self.problems))
-            self._post_status(now)
+            self._post_policy_status(now)
             return
         if self.state == "stale":
             self.report_event("inputs fresh again: acting")
@@ -356,7 +356,7 @@ class SplashAgent(MOOSApp):
                 self.post("SPLASH_REWARD", value)
             else:
                 self.report_run_warning("reward network gave %r: not posted" % value)
-        self._post_status(now)
+        self._post_policy_status(now)
 
     def _option_name(self) -> str:
         last = getattr(self.policy, "last_option", None)
@@ -448,7 +448,7 @@ class SplashAgent(MOOSApp):
                    for name, age in sorted(ages.items())]
         return fields
 
-    def _post_status(self, now: float) -> None:
+    def _post_policy_status(self, now: float) -> None:
         if now - self._last_status >= STATUS_PERIOD or self.state != self._status_state:
             self._last_status, self._status_state = now, self.state
             self.post("POLICY_STATUS", ",".join("%s=%s" % kv for kv in self.status_fields(now)))
@@ -479,3 +479,7 @@ class SplashAgent(MOOSApp):
 def main() -> None:
     """Console script ``pSplashAgent`` (as pAntler launches it: MISSION [MOOSNAME])."""
     SplashAgent.main()
+
+
+if __name__ == "__main__":
+    main()
