@@ -89,6 +89,7 @@ class SplashAgent(MOOSApp):
     default_app_tick = 10
     settings = (
         Setting("vname", "blue_one", "this vehicle's role name (default: the mission's Community)"),
+        Setting("boat", "abe", "(optional) the boat's own name, for the log (roles name the game variables)"),
         Setting("players", "blue_one,blue_two,red_one,red_two", "every player's role name; team size from it"),
         Setting("policy", "heuristic:hard", "a make_policy spec: heuristic|attacker|defender:easy|medium|hard, "
                                             "option:<name>, demonstrator, bc:<runtime file>, noop, random"),
@@ -187,6 +188,7 @@ class SplashAgent(MOOSApp):
             return value
 
         self.vname = (c.get("vname") or self.community or "").strip().lower()
+        self.boat = (c.get("boat") or "").strip()
         if not self.vname:
             raise ValueError("%s: no vname and no Community: say which vehicle this is" % where)
         players = [p.strip() for p in (c.get("players") or "blue_one,blue_two,red_one,red_two").split(",")
@@ -258,8 +260,9 @@ class SplashAgent(MOOSApp):
 
     def on_startup(self) -> bool:
         reward_sha = getattr(self.reward_model, "sha256", None)
-        self.post("POLICY_MODEL", "spec=%s,sha256=%s%s" % (self.spec, self.model_sha,
-                                                           ",reward_sha256=%s" % reward_sha if reward_sha else ""))
+        self.post("POLICY_MODEL", "spec=%s,sha256=%s%s%s" % (
+            self.spec, self.model_sha, ",reward_sha256=%s" % reward_sha if reward_sha else "",
+            ",boat=%s" % self.boat if self.boat else ""))
         self.report_event("policy %s (sha256 %s), %s mode, vehicle %s on %s"
                           % (self.spec, self.model_sha[:12], self.mode, self.vname, self.field.name))
         return True

@@ -270,3 +270,21 @@ def test_cli_help_example_interface_and_clean_errors(tmp_path):
     mission.write_text("Community = red_two\nProcessConfig = pSplashAgent\n{\n field = popolopen\n mode = x\n}\n")
     result = runner.invoke(mission_group, ["agent", str(mission)])
     assert result.exit_code == 1 and "mode = x is not one of" in result.output and "Traceback" not in result.output
+
+
+def test_runs_without_torch():
+    """Boat code: the app imports, configures and acts with torch unimportable."""
+    import subprocess
+    import sys
+    code = ("import sys; sys.modules['torch'] = None\n"
+            "from tests.apps.agent_helpers import make_app, game_state, mail_of, commands\n"
+            "field, cfg, game = game_state()\n"
+            "app = make_app('  boat = abe\\n')\n"
+            "app.on_new_mail(mail_of(field, game, app._pymoos.now)); app.iterate()\n"
+            "assert commands(app), app.problems\n"
+            "assert 'torch' not in [m for m in sys.modules if sys.modules[m] is not None]\n"
+            "print(app.comms.posts[0])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=str(__import__("pathlib").Path(__file__).resolve().parents[2]))
+    assert out.returncode == 0, out.stderr
+    assert "boat=abe" in out.stdout
