@@ -194,7 +194,7 @@ def test_signal_or_ktm_posts_the_safe_command_once_and_exits(tmp_path, how):
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 env=dict(os.environ, SPLASH_PYMOOS="python"))
         try:
-            watcher.wait("RLA_SPEED", lambda v: v > 0, timeout=10.0)
+            watcher.wait("RLA_SPEED", lambda v: v > 0, timeout=30.0)   # a loaded machine starts slowly
             feeder.stop()
             feeder = None
             time.sleep(0.05)
@@ -203,7 +203,7 @@ def test_signal_or_ktm_posts_the_safe_command_once_and_exits(tmp_path, how):
                 ktm.send(pattern="pSplash*", group=KTM_GROUP, port=ktm_port, interface="127.0.0.1", wait=0.3)
             else:
                 proc.send_signal(getattr(signal, how))
-            rc = proc.wait(timeout=10)
+            rc = proc.wait(timeout=30)
         finally:
             if feeder is not None:
                 feeder.stop()
