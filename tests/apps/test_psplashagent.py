@@ -288,3 +288,26 @@ def test_runs_without_torch():
                          cwd=str(__import__("pathlib").Path(__file__).resolve().parents[2]))
     assert out.returncode == 0, out.stderr
     assert "boat=abe" in out.stdout
+
+
+@pytest.mark.parametrize("spec", ["option:attack", "option:guard", "demonstrator"])
+def test_options_level_specs_post_their_option(spec):
+    """An options policy: the option's intra-option policy gives the command; its name is posted."""
+    if spec == "demonstrator":
+        pytest.importorskip("splash.demos.demonstrator")      # lands with the demonstrations
+    from splash.options import OPTIONS, option_commands
+    field, cfg, game = game_state("charles-2025", steps=20)
+    app = make_app(policy=spec, field="charles-2025")
+    for _ in range(4):
+        _feed(app, field, game)
+        option = posted(app, "SPLASH_OPTION")[-1]
+        assert option in OPTIONS or option == "auto_return"
+        if option != "auto_return":
+            own = app.tracker.observation(app._pymoos.now)[:1]
+            speed, rel = option_commands(cfg, np.array([OPTIONS.index(option)]), own)
+            got_speed, got_heading = commands(app)[-1]
+            assert got_speed == pytest.approx(min(max(float(speed[0]), 0.0), app.max_speed))
+            want = (float(field.heading_to_moos(game.heading[0, 0])) + float(rel[0])) % 360
+            assert angle_diff(got_heading, want) < 0.02
+    if spec.startswith("option:"):
+        assert set(posted(app, "SPLASH_OPTION")) <= {spec.split(":")[1], "auto_return"}
