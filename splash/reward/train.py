@@ -1,0 +1,166 @@
+"""Trainers of the SPLASH objective and of D-REX, one optimization loop fed by batch plans.
+
+A batch is (state indices, unit offsets, pairs as unit indices, ψ per unit): the loop evaluates R_θ
+once per state of the batch and applies ``pair_losses`` to its pairs. The plans differ only in what a
+step holds (splash.md §10):
+* ``paper``: 32 pairs, i.e. up to 64 trajectories, per step (Adam 1e-5, 10 epochs - the paper);
+* ``fast``: a random subset of units from every bin, and every valid pair among them, per step; an
+  epoch ends once as many pair visits as there are pairs have been made, so both trainers make the
+  same pair visits, the fast one with ~300x fewer forward passes per visit.
+D-REX snippets go through the same loop as segments of units (splash.md §8).
+"""
+import time
+from dataclasses import asdict, dataclass
+from typing import Dict, Iterator, NamedTuple, Optional
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from splash.pairs import AgentBank, PairSet
+from splash.reward.loss import LossConfig, pair_losses, unit_stats
+from splash.reward.net import RewardNet, make_net
+
+TRAINERS = ("paper", "fast")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimization settings; ``lr`` None = the trainer's default (paper 1e-5, fast 3e-4)."""
+
+    trainer: str = "fast"
+    epochs: float = 10.0
+    lr: Optional[float] = None
+    batch_pairs: int = 32          # paper trainer / D-REX paper batch
+    units_per_bin: int = 32        # fast trainer: units drawn from every bin per step
+    drex_fast_batch: int = 2048    # fast D-REX: snippet pairs per step
+    seed: int = 0
+    max_steps: Optional[int] = None  # stop early (to time a measured fraction of a long run)
+
+    def __post_init__(self) -> None:
+        if self.trainer not in TRAINERS:
+            raise ValueError(f"trainer: {self.trainer!r} is not one of {TRAINERS}")
+        if self.epochs <= 0:
+            raise ValueError(f"epochs: {self.epochs} must be > 0")
+
+    @property
+    def learning_rate(self) -> float:
+        if self.lr is not None:
+            return self.lr
+        return 1e-5 if self.trainer == "paper" else 3e-4
+
+    def to_dict(self) -> Dict[str, object]:
+        return dict(asdict(self), learning_rate=self.learning_rate)
+
+
+class Batch(NamedTuple):
+    idx: np.ndarray       # (S,) rows of the bank's states, units concatenated
+    offsets: np.ndarray   # (K + 1,)
+    worse: np.ndarray     # (P,) into the K batch units
+    better: np.ndarray
+    psi: np.ndarray       # (K,)
+
+
+def _unit_batch(bank: AgentBank, units: np.ndarray, worse: np.ndarray, better: np.ndarray) -> Batch:
+    """Batch over distinct ``units`` with pairs given as bank unit ids."""
+    _, offsets, idx = bank.gather(units)
+    pos = np.full(bank.n, -1, dtype=np.int64)
+    pos[units] = np.arange(len(units))
+    return Batch(idx, offsets, pos[worse], pos[better], bank.psi[units])
+
+
+def paper_plan(bank: AgentBank, pairs: PairSet, cfg: TrainConfig, rng: np.random.Generator) -> Iterator[Batch]:
+    """Shuffled minibatches of ``batch_pairs`` pairs, every pair once per epoch."""
+    n = len(pairs)
+    total = int(round(cfg.epochs * n))
+    done = 0
+    while done < total:
+        order = rng.permutation(n)
+        for s in range(0, n, cfg.batch_pairs):
+            take = order[s:s + min(cfg.batch_pairs, total - done)]
+            if not take.size:
+                break
+            w, b = pairs.worse[take], pairs.better[take]
+            units = np.unique(np.concatenate([w, b]))
+            yield _unit_batch(bank, units, w, b)
+            done += len(take)
+            if done >= total:
+                return
+
+
+def fast_plan(bank: AgentBank, pairs: PairSet, cfg: TrainConfig, rng: np.random.Generator) -> Iterator[Batch]:
+    """Random ``units_per_bin`` units of each bin and all their valid pairs per step, until the pair
+    visits reach ``epochs`` × the number of pairs."""
+    used = np.zeros(bank.n, dtype=bool)
+    used[pairs.worse] = used[pairs.better] = True
+    by_bin = [np.flatnonzero(used & (bank.bin == b)) for b in sorted(set(bank.bin[used]))]
+    total = int(round(cfg.epochs * len(pairs)))
+    done = 0
+    member = np.zeros(bank.n, dtype=bool)
+    while done < total:
+        units = np.concatenate([rng.choice(u, min(cfg.units_per_bin, len(u)), replace=False) for u in by_bin])
+        member[:] = False
+        member[units] = True
+        sel = np.flatnonzero(member[pairs.worse] & member[pairs.better])
+        if not sel.size:
+            continue
+        yield _unit_batch(bank, np.sort(units), pairs.worse[sel], pairs.better[sel])
+        done += len(sel)
+
+
+def plan_steps(bank: AgentBank, pairs: PairSet, cfg: TrainConfig) -> int:
+    """Expected number of optimizer steps of a plan (for progress bars and dry runs)."""
+    if cfg.trainer == "paper":
+        return int(np.ceil(cfg.epochs * len(pairs) / cfg.batch_pairs))
+    used = np.zeros(bank.n, dtype=bool)
+    used[pairs.worse] = used[pairs.better] = True
+    frac = 1.0
+    for b in set(bank.bin[used]):
+        n_b = int((used & (bank.bin == b)).sum())
+        frac = min(frac, min(cfg.units_per_bin, n_b) / n_b)
+    return max(1, int(np.ceil(cfg.epochs / (frac * frac))))
+
+
+def fit(net: RewardNet, states: np.ndarray, batches: Iterator[Batch], loss_cfg: LossConfig, lr: float,
+        n_steps: int, max_steps: Optional[int] = None, desc: str = "train", progress: bool = True) -> Dict[str, object]:
+    """Adam over the batches; returns the history (steps, pair visits, state evaluations, losses, time)."""
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    states_t = torch.from_numpy(np.ascontiguousarray(states, dtype=np.float32))
+    hist = {"steps": 0, "pair_visits": 0, "state_evaluations": 0, "loss": []}
+    t0 = time.perf_counter()
+    limit = n_steps if max_steps is None else min(n_steps, max_steps)
+    with tqdm(total=limit, desc=desc, unit="step", disable=not progress, leave=False) as bar:
+        for batch in batches:
+            x = states_t[torch.from_numpy(batch.idx)]
+            r = net(x)
+            stats = unit_stats(r, torch.from_numpy(batch.offsets))
+            terms = pair_losses(stats, torch.from_numpy(batch.worse), torch.from_numpy(batch.better),
+                                torch.from_numpy(batch.psi.astype(np.float32)), loss_cfg)
+            loss = terms["total"].mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            hist["steps"] += 1
+            hist["pair_visits"] += len(batch.worse)
+            hist["state_evaluations"] += len(batch.idx)
+            if hist["steps"] % max(1, limit // 200) == 0:
+                hist["loss"].append(float(loss))
+            bar.update(1)
+            if max_steps is not None and hist["steps"] >= max_steps:
+                break
+    hist["seconds"] = time.perf_counter() - t0
+    return hist
+
+
+def train_splash(bank: AgentBank, pairs: PairSet, loss_cfg: LossConfig = LossConfig(),
+                 cfg: TrainConfig = TrainConfig(), progress: bool = True, desc: str = "splash"):
+    """Train a SPLASH reward on ``pairs`` (indices into ``bank``); returns (net, history)."""
+    if not len(pairs):
+        raise ValueError("no training pairs: every pair was pruned or the bank has a single bin")
+    rng = np.random.default_rng(cfg.seed)
+    net = make_net(bank.states.shape[1], cfg.seed)
+    plan = paper_plan if cfg.trainer == "paper" else fast_plan
+    hist = fit(net, bank.states, plan(bank, pairs, cfg, rng), loss_cfg, cfg.learning_rate,
+               plan_steps(bank, pairs, cfg), cfg.max_steps, desc=desc, progress=progress)
+    hist.update(trainer=cfg.to_dict(), loss_config=loss_cfg.to_dict(), pairs=len(pairs))
+    return net, hist
