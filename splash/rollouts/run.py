@@ -1,5 +1,6 @@
-"""Noise-injected rollouts (splash.md §5): every game of a bin stepped together in the array engine,
-bins spread over worker processes, each rollout from its own seeded varied start.
+"""Noise-injected rollouts (splash.md §5): the games of several bins stepped together in one array
+engine per worker process (the per-step Python cost of the policies is shared by all of them), each
+rollout from its own seeded varied start.
 
 A bin is recorded every ``stride`` (4) steps plus its final state: the SPLASH trajectories are these
 rows downsampled to every 40 steps, and D-REX cuts its snippets (every 4th step kept) from the fine
@@ -20,8 +21,6 @@ from splash.ctf.config import CTFConfig
 from splash.ctf.game import CTFGame
 from splash.ctf.match import team_policies
 from splash.ctf.policy import make_policy
-from splash.options import OPTION_INDEX, FixedOption, OptionLevelPolicy
-from splash.pairs import NOOP_BIN
 from splash.rollouts.noise import noisy_policy
 from splash.trajectory import Trajectory, outcome_of, save_trajectories, state_snapshot
 
@@ -37,7 +36,6 @@ class BinSpec:
     name: str
     eps: Optional[float]
     games: int
-    seed: int
     role: str = "train"
     max_eta: Optional[int] = 2
 
@@ -48,26 +46,18 @@ def bin_seed(seed: int, name: str, batch: int = 0) -> int:
     return int(np.random.SeedSequence(words).generate_state(1)[0])
 
 
-def _blue_policies(cfg: CTFConfig, spec: str, eps: Optional[float], n: int, seed: int):
-    rng = np.random.default_rng(seed)
-    out = []
-    for agent in range(cfg.team_size):
-        if eps is None:
-            out.append(OptionLevelPolicy(FixedOption("noop"), cfg, n, agent))
-            continue
-        base = make_policy(spec, cfg, agent, n, seed)
-        out.append(noisy_policy(base, eps, cfg, n, agent, np.random.default_rng(rng.integers(1 << 62))))
-    return out
-
-
-def play_batch(cfg: CTFConfig, spec: str, red: Sequence[str], eps: Optional[float], n: int, seed: int,
-               stride: int = STRIDE, progress: bool = False, desc: str = "") -> List[Trajectory]:
-    """``n`` games at once, blue = ``spec`` with ε-greedy option noise (no-op if ``eps`` is None), red =
-    ``red``; one fine Trajectory (every ``stride`` steps + the final state) per game, blue's side."""
+def play_games(cfg: CTFConfig, spec: str, red: Sequence[str], eps: np.ndarray, noop: np.ndarray, seed: int,
+               stride: int = STRIDE, progress: bool = False, desc: str = "rollouts") -> List[Trajectory]:
+    """len(eps) games at once in one engine from seeded varied starts: blue = ``spec`` with ε-greedy
+    option noise ``eps[g]`` (the no-op option throughout where ``noop[g]``), red = ``red``; one fine
+    Trajectory (every ``stride`` steps + the final state) per game, from blue's side."""
+    n = len(eps)
     game = CTFGame(cfg, n_games=n, seed=seed)
     game.reset(varied=True)
     nb = cfg.team_size
-    blue = _blue_policies(cfg, spec, eps, n, seed)
+    rng = np.random.default_rng(seed)
+    blue = [noisy_policy(make_policy(spec, cfg, a, n, seed), eps, cfg, n, a,
+                         np.random.default_rng(rng.integers(1 << 62)), noop) for a in range(nb)]
     policies = blue + team_policies(cfg, 1, list(red), n, seed)
     table = action_map(cfg)
     starts = [state_snapshot(game, g) for g in range(n)]
@@ -98,69 +88,89 @@ def play_batch(cfg: CTFConfig, spec: str, red: Sequence[str], eps: Optional[floa
     trajs = []
     for k in range(n):
         t = count[k]
-        res = outcome_of(game.captures[k], 0)
         trajs.append(Trajectory.build(
             cfg, raw[:t, k], option[:t, k].astype(np.int64), np.full((t, nb), -1), times[:t, k],
             seed=int(seed), game=k, team=0, agents=list(range(nb)), initial_state=starts[k],
             captures={"blue": int(game.captures[k, 0]), "red": int(game.captures[k, 1])}, source="rollout",
-            eps=eps, bin=NOOP_BIN if eps is None else None, policy=spec if eps is not None else "option:noop",
-            red=list(red), downsample=stride, **res))
+            eps=None if noop[k] else float(eps[k]), policy="option:noop" if noop[k] else spec,
+            red=list(red), downsample=stride, **outcome_of(game.captures[k], 0)))
     return trajs
 
 
-def run_bin(cfg: CTFConfig, spec: str, red: Sequence[str], b: BinSpec, stride: int = STRIDE,
-            progress: bool = False) -> Dict[str, object]:
-    """Roll out one bin (topping training bins up past discarded η > max_eta games); returns the fine
-    trajectories and a summary."""
-    kept: List[Trajectory] = []
-    discarded = played = batch = 0
-    while len(kept) < b.games:
-        if batch >= MAX_BATCHES:
-            raise RuntimeError(f"bin {b.name}: only {len(kept)} of {b.games} rollouts with eta <= {b.max_eta} "
-                               f"after {played} games; lower the bin's games or raise max_eta")
-        need = b.games - len(kept)
-        n = need if batch == 0 else max(need, min(b.games, 2 * need))
-        seed = bin_seed(b.seed, b.name, batch)
-        for tr in play_batch(cfg, spec, red, b.eps, n, seed, stride, progress, desc=f"bin {b.name}"):
+def run_bins(cfg: CTFConfig, spec: str, red: Sequence[str], bins: Sequence[BinSpec], seed: int,
+             stride: int = STRIDE, progress: bool = False) -> Dict[str, object]:
+    """All ``bins`` in one engine; training bins topped up (in further joint batches) past discarded
+    η > max_eta games. Returns the fine trajectories per bin and a summary per bin."""
+    kept: Dict[str, List[Trajectory]] = {b.name: [] for b in bins}
+    info = {b.name: {"played": 0, "discarded_eta": 0} for b in bins}
+    for batch in range(MAX_BATCHES):
+        need = {b.name: b.games - len(kept[b.name]) for b in bins}
+        todo = [b for b in bins if need[b.name] > 0]
+        if not todo:
+            break
+        # a first batch of exactly the bins' sizes; top-ups play twice what is missing (at most a bin)
+        sizes = [need[b.name] if batch == 0 else min(b.games, 2 * need[b.name]) for b in todo]
+        eps = np.concatenate([np.full(k, 0.0 if b.eps is None else b.eps) for b, k in zip(todo, sizes)])
+        noop = np.concatenate([np.full(k, b.eps is None) for b, k in zip(todo, sizes)])
+        which = np.repeat(np.arange(len(todo)), sizes)
+        bseed = bin_seed(seed, "+".join(b.name for b in todo), batch)
+        trajs = play_games(cfg, spec, red, eps, noop, bseed, stride, progress,
+                           desc=f"bins {','.join(b.name for b in todo)}")
+        for tr, w in zip(trajs, which):
+            b = todo[w]
             tr.meta["bin"] = b.name
+            info[b.name]["played"] += 1
             if b.role == "train" and b.max_eta is not None and tr.eta > b.max_eta:
-                discarded += 1
-            elif len(kept) < b.games:
-                kept.append(tr)
-        played += n
-        batch += 1
-    summary = dict(asdict(b), played=played, discarded_eta=discarded,
-                   mean_eta=float(np.mean([t.eta for t in kept])),
-                   wins=int(sum(t.psi > 0 for t in kept)), losses=int(sum(t.psi < 0 for t in kept)))
-    return {"trajectories": kept, "summary": summary}
+                info[b.name]["discarded_eta"] += 1
+            elif len(kept[b.name]) < b.games:
+                kept[b.name].append(tr)
+    short = [b.name for b in bins if len(kept[b.name]) < b.games]
+    if short:
+        raise RuntimeError(f"bins {short}: fewer than the asked rollouts with eta <= max_eta after "
+                           f"{MAX_BATCHES} batches; ask for fewer games or raise max_eta")
+    summaries = []
+    for b in bins:
+        k = kept[b.name]
+        summaries.append(dict(asdict(b), **info[b.name], mean_eta=float(np.mean([t.eta for t in k])),
+                              wins=int(sum(t.psi > 0 for t in k)), losses=int(sum(t.psi < 0 for t in k))))
+    return {"trajectories": kept, "summaries": summaries}
 
 
-def _bin_job(args) -> Dict[str, object]:
-    cfg, spec, red, b, out_dir, stride = args
-    res = run_bin(cfg, spec, red, b, stride)
-    fine = res["trajectories"]
-    save_trajectories(os.path.join(out_dir, f"{b.name}.npz"), [t.downsample(DOWNSAMPLE // stride) for t in fine])
-    if b.role == "train":
-        save_trajectories(os.path.join(out_dir, f"{b.name}.fine.npz"), fine)
-    return res["summary"]
+def _worker_job(args) -> List[Dict[str, object]]:
+    cfg, spec, red, bins, seed, out_dir, stride = args
+    res = run_bins(cfg, spec, red, bins, seed, stride)
+    for b in bins:
+        fine = res["trajectories"][b.name]
+        save_trajectories(os.path.join(out_dir, f"{b.name}.npz"), [t.downsample(DOWNSAMPLE // stride) for t in fine])
+        if b.role == "train":
+            save_trajectories(os.path.join(out_dir, f"{b.name}.fine.npz"), fine)
+    return res["summaries"]
 
 
 def run_rollouts(cfg: CTFConfig, spec: str, red: Sequence[str], bins: Sequence[BinSpec], out_dir: str,
-                 workers: int = 2, progress: bool = True, stride: int = STRIDE) -> List[Dict[str, object]]:
-    """Every bin, ``workers`` processes at once; per bin ``<name>.npz`` (every 40 steps) and, for
-    training bins, ``<name>.fine.npz`` (every ``stride`` steps) in ``out_dir``. Returns the summaries."""
+                 seed: int = 0, workers: int = 2, progress: bool = True, stride: int = STRIDE) -> List[Dict[str, object]]:
+    """Every bin; the bins dealt round-robin to ``workers`` processes, each stepping its bins' games in
+    one engine. Per bin ``<name>.npz`` (every 40 steps) and, for training bins, ``<name>.fine.npz``
+    (every ``stride`` steps) in ``out_dir``. Returns the summaries in ``bins`` order."""
     os.makedirs(out_dir, exist_ok=True)
     make_policy(spec, cfg, 0, 1, 0)          # a bad spec or file fails here, before any worker starts
-    jobs = [(cfg, spec, list(red), b, out_dir, stride) for b in bins]
-    summaries = []
-    with tqdm(total=len(jobs), desc="rollouts", unit="bin", disable=not progress) as bar:
-        if workers <= 1:
-            for job in jobs:
-                summaries.append(_bin_job(job))
-                bar.update(1)
+    workers = max(1, min(workers, len(bins)))
+    # deal by size so both workers get a similar number of games
+    order = sorted(range(len(bins)), key=lambda i: -bins[i].games)
+    shares = [[bins[i] for i in order[w::workers]] for w in range(workers)]
+    jobs = [(cfg, spec, list(red), share, seed, out_dir, stride) for share in shares]
+    done: Dict[str, Dict[str, object]] = {}
+    with tqdm(total=len(jobs), desc=f"rollouts ({workers} worker(s))", unit="worker", disable=not progress) as bar:
+        if workers == 1:
+            results = [_worker_job(jobs[0])]
+            bar.update(1)
         else:
-            with multiprocessing.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-                for s in pool.imap(_bin_job, jobs):
-                    summaries.append(s)
+            results = []
+            with multiprocessing.get_context("spawn").Pool(workers) as pool:
+                for r in pool.imap_unordered(_worker_job, jobs):
+                    results.append(r)
                     bar.update(1)
-    return summaries
+    for r in results:
+        for s in r:
+            done[s["name"]] = s
+    return [done[b.name] for b in bins]

@@ -1,0 +1,353 @@
+"""``splash reward``: the paper's experiment in one command, and each of its stages on its own."""
+import json
+import os
+import sys
+import time
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import click
+import numpy as np
+
+from splash.ctf.config import PROFILES, CTFConfig
+
+CONTEXT = {"help_option_names": ["-h", "--help"]}
+
+
+def _fail(exc: Exception) -> None:
+    raise click.ClickException(str(exc)) from None
+
+
+def _dump(obj) -> str:
+    return json.dumps(obj, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+
+
+@click.group(context_settings=CONTEXT)
+def reward() -> None:
+    """Learn rewards from options-level demonstrations: SPLASH (and D-REX for comparison).
+
+    The pipeline (splash.md §5-§10): noise-injected rollouts of an options-level policy -> preference
+    pairs (80/20 split, cross product between bins, score/success pruning) -> a reward net trained
+    with the SPLASH loss -> evaluation and figures. 'experiment' runs it all; 'rollouts', 'pairs',
+    'train', 'evaluate' and 'score' are its stages, so you can stop anywhere or bring your own data.
+    """
+
+
+# ---- experiment ---------------------------------------------------------------------------------
+@reward.command(short_help="Run the whole experiment: rollouts, pairs, SPLASH + ablations, D-REX, evaluation.")
+@click.option("--preset", type=click.Choice(["paper", "small"]), default="small", show_default=True,
+              help="paper: 4 noise bins + no-op x 100 rollouts, unseen 0/0.1/0.25, 750 s; small: a few-minute version.")
+@click.option("--demos", type=click.Path(exists=True), help="Folder (or file) of demonstration trajectories.")
+@click.option("--out", type=click.Path(file_okay=False), help="Output folder.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--policy", metavar="SPEC", help="Options-level policy to roll out (default: options-BC trained "
+              "on the demonstrations, written to OUT/options_bc.npz).")
+@click.option("--red", metavar="SPEC[,SPEC]", help="Red team (default: the demonstrations' red, else heuristic:easy).")
+@click.option("--trainer", type=click.Choice(["fast", "paper"]), default="fast", show_default=True)
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True, help="Rollout processes.")
+@click.option("--dry-run", is_flag=True, help="Print the plan (bins, rollouts, split, pairs, estimated time) only.")
+@click.option("--json", "as_json", is_flag=True, help="Print the result (or plan) as JSON.")
+@click.option("--progress/--no-progress", default=True, show_default=True)
+def experiment(preset, demos, out, seed, policy, red, trainer, workers, dry_run, as_json, progress) -> None:
+    """Writes OUT/metrics.json, OUT/metrics.md, OUT/pairs.json, OUT/timings.json, the figures, the
+    rollouts (OUT/rollouts) and one runtime reward file per method (OUT/models/<method>.npz)."""
+    from splash.reward import experiment as ex
+
+    if dry_run:
+        p = ex.plan(preset, seed)
+        click.echo(_dump(p) if as_json else "\n".join(f"{k}: {v}" for k, v in p.items()))
+        return
+    if not demos or not out:
+        raise click.UsageError("--demos and --out are needed (or --dry-run)")
+    try:
+        metrics = run_experiment(preset, demos, out, seed, policy, red, trainer, workers, progress)
+    except (ValueError, RuntimeError, OSError) as exc:
+        _fail(exc)
+    if as_json:
+        click.echo(_dump(metrics))
+    else:
+        with open(os.path.join(out, "metrics.md")) as f:
+            click.echo(f.read())
+
+
+def _red_of(demos, red: Optional[str], team_size: int) -> List[str]:
+    from splash.ctf.match import side_specs
+
+    if red:
+        return side_specs(red, team_size, "red")
+    found = demos[0].meta.get("red") if demos else None
+    if isinstance(found, list) and len(found) == team_size:
+        return [str(s) for s in found]
+    return side_specs(found if isinstance(found, str) else "heuristic:easy", team_size, "red")
+
+
+def run_experiment(preset: str, demos_dir: str, out: str, seed: int, policy: Optional[str], red: Optional[str],
+                   trainer: str, workers: int, progress: bool) -> Dict[str, object]:
+    """The experiment behind the command; returns metrics.json's content."""
+    from splash.reward import experiment as ex
+
+    p = ex.PRESETS[preset]
+    timings: Dict[str, float] = {}
+    t0 = time.perf_counter()
+    demos = ex.load_dir(demos_dir)
+    ex.check_demos(demos, demos_dir)
+    cfg = ex.experiment_config(demos, p)
+    os.makedirs(out, exist_ok=True)
+    if policy is None:
+        from splash.bc.train import train_from_trajectories
+
+        path = os.path.join(out, "options_bc.npz")
+        train_from_trajectories(demos, "options", seed, path)
+        policy = f"bc:{path}"
+        timings["options_bc"] = time.perf_counter() - t0
+    reds = _red_of(demos, red, cfg.team_size)
+    t = time.perf_counter()
+    roll_dir = os.path.join(out, "rollouts")
+    ex.rollout_stage(cfg, policy, reds, p, seed, roll_dir, workers, progress)
+    timings["rollouts"] = time.perf_counter() - t
+    t = time.perf_counter()
+    trajs, roles = ex.load_rollouts(roll_dir)
+    bank = ex.role_bank(trajs, roles, "train")
+    train, pruned, full, counts = ex.pair_stage(bank, p, seed)
+    ex.save_pairs(os.path.join(out, "pairs.npz"), bank, train, pruned, full, counts)
+    with open(os.path.join(out, "pairs.json"), "w") as f:
+        json.dump(counts, f, indent=1)
+    if counts["empty_bins_after_pruning"]:
+        click.echo(f"warning: bins {counts['empty_bins_after_pruning']} have no pair left after pruning", err=True)
+    timings["pairs"] = time.perf_counter() - t
+    t = time.perf_counter()
+    fine = ex.fine_bank(roll_dir, trajs, roles)
+    timings["load_fine"] = time.perf_counter() - t
+    hist = ex.train_methods(bank, fine, train, pruned, full, cfg, os.path.join(out, "models"), seed, p.epochs,
+                            trainer, progress=progress)
+    for m, h in hist.items():
+        timings[f"train_{m}"] = h["wall_seconds"]
+    t = time.perf_counter()
+    banks = {"validation": bank.subset(np.flatnonzero(~train)),
+             "unseen": ex.role_bank(trajs, roles, "unseen"), "demos": ex.demo_bank(demos)}
+    metrics = ex.evaluate_models({m: h["file"] for m, h in hist.items()}, banks, bank.subset(np.flatnonzero(train)), out)
+    timings["evaluate"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t0
+    header = (f"# SPLASH experiment, preset {preset}, seed {seed}, policy {policy}, red {','.join(reds)}, "
+              f"trainer {trainer}")
+    with open(os.path.join(out, "metrics.json"), "w") as f:
+        f.write(_dump(metrics))
+    with open(os.path.join(out, "metrics.md"), "w") as f:
+        f.write(ex.metrics_markdown(metrics, header))
+    with open(os.path.join(out, "timings.json"), "w") as f:
+        json.dump({k: round(v, 2) for k, v in timings.items()}, f, indent=1)
+    with open(os.path.join(out, "training.json"), "w") as f:
+        f.write(_dump({m: {k: v for k, v in h.items() if k != "loss"} for m, h in hist.items()}))
+    return metrics
+
+
+# ---- stages ---------------------------------------------------------------------------------------
+@reward.command(short_help="Noise-injected rollouts of an options-level policy, one file per bin.")
+@click.option("--policy", metavar="SPEC", required=True,
+              help="Options-level policy: bc:<options-BC file>, demonstrator, option:<name>.")
+@click.option("--red", metavar="SPEC[,SPEC]", default="heuristic:easy", show_default=True, help="Red team.")
+@click.option("--out", type=click.Path(file_okay=False), required=True, help="Rollouts folder to write.")
+@click.option("--preset", type=click.Choice(["paper", "small"]), default="paper", show_default=True,
+              help="Bins, rollouts per bin, max time and score.")
+@click.option("--games", type=click.IntRange(min=1), help="Rollouts per bin (overrides the preset).")
+@click.option("--profile", type=click.Choice(PROFILES), default=PROFILES[0], show_default=True)
+@click.option("--team-size", type=click.IntRange(1, 3), default=2, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--json", "as_json", is_flag=True)
+@click.option("--progress/--no-progress", default=True, show_default=True)
+def rollouts(policy, red, out, preset, games, profile, team_size, seed, workers, as_json, progress) -> None:
+    """Writes OUT/<bin>.npz (every 40 steps), OUT/<bin>.fine.npz (training bins, every 4 steps) and
+    OUT/rollouts.json. Training bins keep only rollouts with eta <= 2, topped up to the asked number."""
+    from dataclasses import replace
+
+    from splash.ctf.match import side_specs
+    from splash.reward import experiment as ex
+
+    p = ex.PRESETS[preset]
+    if games:
+        p = replace(p, games=games, unseen_games=games)
+    try:
+        cfg = CTFConfig(profile=profile, team_size=team_size, max_time=p.max_time, max_score=p.max_score)
+        summaries = ex.rollout_stage(cfg, policy, side_specs(red, team_size, "red"), p, seed, out, workers, progress)
+    except (ValueError, RuntimeError, OSError) as exc:
+        _fail(exc)
+    if as_json:
+        click.echo(_dump(summaries))
+        return
+    click.echo(f"{'bin':>6} {'role':>6} {'kept':>5} {'played':>6} {'discarded':>9} {'mean eta':>8} {'W/L':>7}")
+    for s in summaries:
+        click.echo(f"{s['name']:>6} {s['role']:>6} {s['games']:>5} {s['played']:>6} {s['discarded_eta']:>9} "
+                   f"{s['mean_eta']:>8.2f} {s['wins']:>3}/{s['losses']:<3}")
+
+
+def _train_bank(rollout_dir: str):
+    from splash.reward import experiment as ex
+
+    trajs, roles = ex.load_rollouts(rollout_dir)
+    return trajs, roles, ex.role_bank(trajs, roles, "train")
+
+
+@reward.command(short_help="Split and build the preference pairs of a rollouts folder; counts per pruning rule.")
+@click.argument("rollouts_dir", metavar="ROLLOUTS", type=click.Path(exists=True, file_okay=False))
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the split.")
+@click.option("--train-frac", type=click.FloatRange(0, 1, min_open=True), default=0.8, show_default=True)
+@click.option("--out", type=click.Path(dir_okay=False), help="Pairs file (default ROLLOUTS/pairs.npz).")
+@click.option("--json", "as_json", is_flag=True)
+def pairs(rollouts_dir, seed, train_frac, out, as_json) -> None:
+    """Writes the pairs file (split + pruned and unpruned pairs) and prints the counts before and
+    after each pruning rule (psi: success, eta: score)."""
+    from dataclasses import replace
+
+    from splash.reward import experiment as ex
+
+    try:
+        _, _, bank = _train_bank(rollouts_dir)
+        train, pruned, full, counts = ex.pair_stage(bank, replace(ex.Preset(), train_frac=train_frac), seed)
+        out = out or os.path.join(rollouts_dir, "pairs.npz")
+        ex.save_pairs(out, bank, train, pruned, full, counts)
+    except (ValueError, OSError) as exc:
+        _fail(exc)
+    if counts["empty_bins_after_pruning"]:
+        click.echo(f"warning: bins {counts['empty_bins_after_pruning']} have no pair left after pruning", err=True)
+    if not len(pruned):
+        _fail(ValueError(f"{rollouts_dir}: no training pair is left after pruning"))
+    click.echo(_dump(counts) if as_json else "\n".join(f"{k}: {v}" for k, v in counts.items()))
+
+
+@reward.command(short_help="Train a SPLASH (or D-REX) reward on a rollouts folder; write a runtime reward file.")
+@click.argument("rollouts_dir", metavar="ROLLOUTS", type=click.Path(exists=True, file_okay=False))
+@click.option("--pairs", "pairs_file", type=click.Path(exists=True, dir_okay=False),
+              help="Pairs file (default ROLLOUTS/pairs.npz; made with 'splash reward pairs').")
+@click.option("--method", type=click.Choice(["splash", "drex"]), default="splash", show_default=True)
+@click.option("--no-pruning", is_flag=True, help="Ablation: train on the unpruned pairs.")
+@click.option("--no-if", is_flag=True, help="Ablation: no initial-final term.")
+@click.option("--no-dr", is_flag=True, help="Ablation: no first/second difference regularization.")
+@click.option("--if-form", type=click.Choice(["bounded", "literal"]), default="bounded", show_default=True,
+              help="literal: the paper's eq. 7 as printed (unbounded below for lost games).")
+@click.option("--trainer", type=click.Choice(["fast", "paper"]), default="fast", show_default=True,
+              help="paper: 32 pairs a step, Adam 1e-5; fast: every valid pair among a step's units.")
+@click.option("--epochs", type=click.FloatRange(min=0, min_open=True), default=10.0, show_default=True)
+@click.option("--lr", type=click.FloatRange(min=0, min_open=True), help="Learning rate (default per trainer).")
+@click.option("--max-steps", type=click.IntRange(min=1), help="Stop after this many steps (timing a fraction).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--out", type=click.Path(dir_okay=False), required=True, help="Runtime reward file to write.")
+@click.option("--json", "as_json", is_flag=True)
+@click.option("--progress/--no-progress", default=True, show_default=True)
+def train(rollouts_dir, pairs_file, method, no_pruning, no_if, no_dr, if_form, trainer, epochs, lr, max_steps,
+          seed, out, as_json, progress) -> None:
+    """D-REX uses as many snippet pairs as there are training pairs before pruning (splash.md §8)."""
+    from splash.reward import experiment as ex
+    from splash.reward.drex import snippet_pairs, train_drex
+    from splash.reward.loss import LossConfig
+    from splash.reward.net import export_reward
+    from splash.reward.train import TrainConfig, train_splash
+
+    if method == "drex" and (no_pruning or no_if or no_dr or if_form != "bounded"):
+        raise click.UsageError("the ablation switches are SPLASH's; D-REX has no pruning, IF or dR to switch off")
+    try:
+        trajs, roles, bank = _train_bank(rollouts_dir)
+        train_mask, pruned, full = ex.load_pairs(pairs_file or os.path.join(rollouts_dir, "pairs.npz"), bank)
+        tcfg = TrainConfig(trainer=trainer, epochs=epochs, lr=lr, seed=seed, max_steps=max_steps)
+        if method == "drex":
+            fine = ex.fine_bank(rollouts_dir, trajs, roles)
+            snips = snippet_pairs(fine, train_mask, len(full), np.random.default_rng(seed + 1))
+            net, hist = train_drex(fine, snips, tcfg, progress)
+        else:
+            lcfg = LossConfig(initial_final=not no_if, dr=not no_dr, if_form=if_form)
+            net, hist = train_splash(bank, full if no_pruning else pruned, lcfg, tcfg, progress)
+        cfg = next(iter(trajs.values()))[0].config()
+        hist["sha256"] = export_reward(net, out, cfg, {"method": method, "seed": seed, "trainer": hist["trainer"],
+                                                       "loss": hist["loss_config"], "pairs": hist["pairs"]})
+    except (ValueError, RuntimeError, OSError) as exc:
+        _fail(exc)
+    hist["file"] = out
+    if as_json:
+        click.echo(_dump({k: v for k, v in hist.items() if k != "loss"}))
+    else:
+        click.echo(f"{method}: {hist['steps']} steps, {hist['pair_visits']} pair visits, "
+                   f"{hist['seconds']:.1f} s -> {out} (sha256 {hist['sha256'][:12]})")
+
+
+def _model_args(items: Sequence[str]) -> Dict[str, str]:
+    out = {}
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep:
+            name, path = os.path.splitext(os.path.basename(item))[0], item
+        if not os.path.isfile(path):
+            raise click.BadParameter(f"{path}: no such file", param_hint="--model")
+        out[name] = path
+    return out
+
+
+@reward.command(short_help="Evaluate runtime reward files (splash.md §9): correlations, accuracies, figures.")
+@click.option("--rollouts", "rollouts_dir", type=click.Path(exists=True, file_okay=False), required=True)
+@click.option("--pairs", "pairs_file", type=click.Path(exists=True, dir_okay=False),
+              help="Pairs file whose split is used (default ROLLOUTS/pairs.npz).")
+@click.option("--demos", type=click.Path(exists=True), help="Demonstrations (folder or file).")
+@click.option("--model", "models", multiple=True, required=True, metavar="[NAME=]FILE",
+              help="A runtime reward file; repeat for several.")
+@click.option("--out", type=click.Path(file_okay=False), required=True, help="Folder for metrics and figures.")
+@click.option("--json", "as_json", is_flag=True)
+def evaluate(rollouts_dir, pairs_file, demos, models, out, as_json) -> None:
+    """Writes OUT/metrics.json, OUT/metrics.md and the Fig. 3 / Fig. 4 plots."""
+    from splash.reward import experiment as ex
+
+    named = _model_args(models)
+    try:
+        trajs, roles, bank = _train_bank(rollouts_dir)
+        train_mask, _, _ = ex.load_pairs(pairs_file or os.path.join(rollouts_dir, "pairs.npz"), bank)
+        banks = {"validation": bank.subset(np.flatnonzero(~train_mask))}
+        if "unseen" in roles.values():
+            banks["unseen"] = ex.role_bank(trajs, roles, "unseen")
+        if demos:
+            d = ex.load_dir(demos)
+            ex.check_demos(d, demos)
+            banks["demos"] = ex.demo_bank(d)
+        metrics = ex.evaluate_models(named, banks, bank.subset(np.flatnonzero(train_mask)), out)
+    except (ValueError, OSError) as exc:
+        _fail(exc)
+    md = ex.metrics_markdown(metrics, f"# reward evaluation of {rollouts_dir}")
+    with open(os.path.join(out, "metrics.json"), "w") as f:
+        f.write(_dump(metrics))
+    with open(os.path.join(out, "metrics.md"), "w") as f:
+        f.write(md)
+    click.echo(_dump(metrics) if as_json else md)
+
+
+@reward.command(short_help="Score trajectories with a runtime reward file: returns and reward over time.")
+@click.argument("model", type=click.Path(exists=True, dir_okay=False))
+@click.argument("trajectories", nargs=-1, required=True, type=click.Path(exists=True, dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Per trajectory: return, eta, psi and the team reward over time.")
+def score(model, trajectories, as_json) -> None:
+    """Numpy only, as on a boat: the team reward is the mean of its agents' rewards at each row."""
+    from splash.runtime import load_model
+    from splash.trajectory import load_trajectories
+
+    try:
+        m = load_model(model, kind="reward")
+    except ValueError as exc:
+        _fail(exc)
+    rows = []
+    for path in trajectories:
+        try:
+            trajs = load_trajectories(path)
+        except ValueError as exc:
+            _fail(exc)
+        for k, tr in enumerate(trajs):
+            T, A, D = tr.obs.shape
+            if D != len(m.obs_layout.get("names", [None] * D)):
+                _fail(ValueError(f"{path}: trajectory {k} has {D} observation entries, {model} expects "
+                                 f"{len(m.obs_layout['names'])}"))
+            r = np.asarray(m.forward(tr.obs.reshape(T * A, D)), dtype=float).reshape(T, A)
+            team = r.mean(axis=1)
+            rows.append({"file": path, "index": k, "states": T, "return": float(team.mean()),
+                         "eta": tr.meta.get("eta"), "psi": tr.meta.get("psi"), "time": tr.time.tolist(),
+                         "reward": team.tolist()})
+    if as_json:
+        click.echo(_dump(rows))
+        return
+    click.echo(f"{'file':<40} {'#':>3} {'states':>6} {'return':>9} {'eta':>4} {'psi':>4}")
+    for r in rows:
+        click.echo(f"{r['file'][-40:]:<40} {r['index']:>3} {r['states']:>6} {r['return']:>9.4f} "
+                   f"{str(r['eta']):>4} {str(r['psi']):>4}")
