@@ -9,6 +9,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 from tqdm import tqdm
 
+from splash.ctf.actions import action_map, joint_actions
 from splash.ctf.config import CTFConfig
 from splash.ctf.game import CTFGame
 from splash.ctf.policy import make_policy
@@ -85,7 +86,8 @@ class MatchResult:
                          "tags": int(self.tags[:, team].sum())}
         out["settings"] = {"profile": self.config.profile, "team_size": self.config.team_size,
                            "max_time": self.config.max_time, "max_score": self.config.max_score,
-                           "fixed": self.config.fixed, "tau": self.config.tau,
+                           "fixed": self.config.fixed, "varied_start": self.config.varied_start,
+                           "tau": self.config.tau,
                            "sim_speedup": self.config.sim_speedup, "seed": self.seed}
         return out
 
@@ -113,6 +115,7 @@ def run_match(cfg: CTFConfig, blue: Sequence[str], red: Sequence[str], n_games: 
             raise ValueError(f"{side}: {len(specs)} policies for a team of {cfg.team_size}")
     game = CTFGame(cfg, n_games=n_games, seed=seed)   # first: it names a bad seed as such
     policies = team_policies(cfg, 0, blue, n_games, seed) + team_policies(cfg, 1, red, n_games, seed)
+    table = action_map(cfg)
     recorder = None if trace_game is None else TraceRecorder(cfg, [trace_game])
     if recorder is not None:
         recorder.record(game)
@@ -120,7 +123,7 @@ def run_match(cfg: CTFConfig, blue: Sequence[str], red: Sequence[str], n_games: 
               leave=False) as bar:
         while not game.done.all():   # the engine ends every game by its max_steps-th step
             raw = game.observe(normalized=False)
-            game.step(np.stack([p.act(raw[:, i]) for i, p in enumerate(policies)], axis=1))
+            game.step(joint_actions(table, [p.act(raw[:, i]) for i, p in enumerate(policies)]))
             if recorder is not None:
                 recorder.record(game)
             bar.update(1)
@@ -133,7 +136,8 @@ def format_result(result: MatchResult) -> str:
     """Plain-text result table: wins/losses/draws and mean captures, grabs and tags per team."""
     cfg = result.config
     stepping = "" if cfg.sim_speedup == 1 else f" ({cfg.sim_speedup} updates of {cfg.tau:.4g} s a step)"
-    lines = [f"{result.games} game(s), profile {cfg.profile}{' (fixed)' if cfg.fixed else ''}{stepping}, "
+    lines = [f"{result.games} game(s), profile {cfg.profile}{' (fixed)' if cfg.fixed else ''}{stepping}"
+             f"{', varied start' if cfg.varied_start else ''}, "
              f"{cfg.team_size}v{cfg.team_size}, max_time {cfg.max_time:g} s, "
              f"max_score {cfg.max_score}, seed {result.seed}",
              f"{'team':<5} {'wins':>5} {'captures':>9} {'grabs':>7} {'tags':>7}   policies",
