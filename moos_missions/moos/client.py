@@ -212,10 +212,11 @@ class AsyncClient:
 
     # ---- posting ---------------------------------------------------------------------------
 
-    def post(self, msg: MOOSMsg, count_id: bool = True) -> bool:
+    def post(self, msg: MOOSMsg, count_id: bool = True, keep_source: bool = False) -> bool:
         """Stamp, encode and queue a message for the writer (the client's Post).
 
-        Sets ``src`` to our name, the next id (unless ``count_id`` is False, as for server
+        Sets ``src`` to our name (unless ``keep_source``, as pShare forwards mail under its
+        writer's name), the next id (unless ``count_id`` is False, as for server
         requests) and MOOSTime when ``time`` is -1. False while not connected, and when the outbox
         stays full: at once under the "reject" policy, after ``outbox_block_timeout`` s under
         "block". A message is either queued or the caller is told; it is never dropped silently.
@@ -234,7 +235,8 @@ class AsyncClient:
                     self._work.wait_for(self._outbox_has_room, self.outbox_block_timeout)
                 if len(outbox) >= self.outbox_limit or not self._connected.is_set():
                     return False
-            msg.src = self.name
+            if not keep_source or not msg.src:
+                msg.src = self.name
             if msg.time == -1.0:
                 msg.time = moostime.moos_time()
             if count_id:
