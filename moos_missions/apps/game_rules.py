@@ -12,33 +12,13 @@ import math
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence, Tuple
 
+from moos_missions.missions.gamevars import GameVarError, format_number, parse_node_report
+
 Post = Tuple[str, object]
 Point = Tuple[float, float]
 
 HEARTBEAT_PERIOD = 15.0  # MOOS s between UFMG_HEARTBEAT posts
 ONFIELD_PERIOD = 10.0  # MOOS s between ONFIELD_<V> re-posts
-
-
-def parse_pts(text: str) -> List[Point]:
-    """``pts={80,0:80,80:160,80:160,0},label=...`` (or the bare point list) -> vertices."""
-    body = text.strip()
-    if "pts=" in body:
-        body = body.split("pts=", 1)[1]
-    body = body.strip()
-    if body.startswith("{"):
-        body = body[1:body.index("}")]
-    points = []
-    for vertex in body.split(":"):
-        if vertex.strip():
-            x, y = vertex.split(",")[:2]
-            points.append((float(x), float(y)))
-    if len(points) < 3:
-        raise ValueError("polygon %r: needs at least 3 vertices" % text)
-    return points
-
-
-def format_pts(points: Sequence[Point]) -> str:
-    return "pts={%s}" % ":".join("%s,%s" % (_num(x), _num(y)) for x, y in points)
 
 
 def inside(poly: Sequence[Point], x: float, y: float) -> bool:
@@ -58,8 +38,7 @@ def inside(poly: Sequence[Point], x: float, y: float) -> bool:
 
 def _num(value: float) -> str:
     """Numbers as the managers print them: trimmed, at most 2 decimals (140, 132.46)."""
-    text = "%.2f" % value
-    return text.rstrip("0").rstrip(".") if "." in text else text
+    return format_number(round(value, 2))
 
 
 @dataclass
@@ -72,16 +51,14 @@ class Node:
     y: float = 0.0
 
 
-def node_from_report(fields: Dict[str, str]) -> Optional[Node]:
-    """A Node from a parsed NODE_REPORT (keys upper case); None without a NAME, GROUP, X or Y."""
+def node_from_report(text: str) -> Optional[Node]:
+    """A Node from a NODE_REPORT string; None if it does not parse or has no GROUP (the managers
+    know a vehicle only from reports that carry its team)."""
     try:
-        name, team = fields["NAME"].strip().lower(), fields["GROUP"].strip().lower()
-        x, y = float(fields["X"]), float(fields["Y"])
-    except (KeyError, ValueError):
+        report = parse_node_report(text)
+    except GameVarError:
         return None
-    if not name or not team:
-        return None
-    return Node(name, team, x, y)
+    return Node(report.name, report.group, report.x, report.y) if report.group else None
 
 
 class TagRules:
@@ -106,8 +83,8 @@ class TagRules:
 
     # -- inputs --------------------------------------------------------------------------------
 
-    def node_report(self, fields: Dict[str, str]) -> List[Post]:
-        node = node_from_report(fields)
+    def node_report(self, text: str) -> List[Post]:
+        node = node_from_report(text)
         if node is None:
             return []
         known = self.nodes.get(node.name)
@@ -273,8 +250,8 @@ class FlagRules:
 
     # -- inputs --------------------------------------------------------------------------------
 
-    def node_report(self, fields: Dict[str, str]) -> List[Post]:
-        node = node_from_report(fields)
+    def node_report(self, text: str) -> List[Post]:
+        node = node_from_report(text)
         if node is not None:
             self.nodes[node.name] = node
         return []

@@ -9,7 +9,8 @@ from typing import Dict, List
 
 import pytest
 
-from moos_missions.apps.game_rules import Flag, FlagRules, TagRules, inside, parse_pts
+from moos_missions.apps.game_rules import Flag, FlagRules, TagRules, inside
+from moos_missions.missions.gamevars import parse_pts
 from moos_missions.moos.alog import iter_records
 from tests.data import REAL_CTF_GAME
 
@@ -60,7 +61,7 @@ def test_tag_replies_match_the_real_tag_manager(shore):
             r = inputs[i]
             i += 1
             if r.var == "NODE_REPORT":
-                rules.node_report(kv(r.value))
+                rules.node_report(r.value)
             elif r.var == "UNTAG_REQUEST":
                 rules.untag(kv(r.value)["vname"], t)
             else:
@@ -95,7 +96,7 @@ def test_flag_replies_match_the_real_flag_manager(shore):
             r = inputs[i][1]
             i += 1
             if r.var == "NODE_REPORT":
-                rules.node_report(kv(r.value))
+                rules.node_report(r.value)
             elif r.var == "TAGGED_VEHICLES":
                 rules.tagged_vehicles(r.value)
             elif r.var == "FLAG_RESET" and r.src == "uFldTagManager":
