@@ -1,0 +1,214 @@
+"""A whole simulated MOOS capture-the-flag game on one machine (``splash mission game``).
+
+One shoreside and one community per player, each a MOOSDB of ours with its apps as threads in this
+process, talking TCP on 127.0.0.1 only: the vehicles' pShare/uFldNodeBroker and the shore's
+uFldShoreBroker make the real handshake and routes, the game managers judge, pLogger logs every
+community into its own ``LOG_<BOAT>_<ROLE>_...`` / ``LOG_SHORESIDE_...`` directory, and the
+shore's uTimerScript stand-in presses DEPLOY after a few seconds and PAUSE when the game time is
+up. Start poses are the simulator's (``CTFGame.reset`` for the seed) mapped onto the field, so the
+same seed starts both engines alike. Everything started is stopped in ``finally``: a Ctrl-C
+leaves no thread, socket or process behind.
+"""
+import contextlib
+import importlib
+import os
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
+
+from moos_missions.apps.game_managers import FlagManager, TagManager
+from moos_missions.apps.share import GameClock, MissionHash, NodeBroker, NodeComms, Share, ShoreBroker
+from moos_missions.apps.vehicle import HelmSplash, NodeReporter, NodeReportParse, RangeEvent, SimHeron
+from moos_missions.moos.db import MOOSDB
+from moos_missions.moos.logger import Logger
+from moos_missions.moos.mission import MissionFile
+from moos_missions.moos.nsplug import render
+
+from .field import FIELDS, Field, slot_order
+from .gamevars import format_pts
+
+TEMPLATES = os.path.join(os.path.dirname(__file__), "templates")
+ROLES = ("blue_one", "blue_two", "blue_three", "red_one", "red_two", "red_three")
+BOATS = ("abe", "ben", "cal", "deb", "eve", "fin")
+DEPLOY_AT = 5.0  # MOOS s after start: DEPLOY (every community up and the handshakes done)
+HOST = "127.0.0.1"
+HANDSHAKE_LIMIT = 30.0  # wall s allowed on top of the game for start-up and the broker handshake
+
+
+def free_ports(n: int) -> List[int]:
+    """``n`` distinct free TCP ports on 127.0.0.1 (bound and released)."""
+    socks, ports = [], []
+    try:
+        for _ in range(n):
+            s = socket.socket()
+            s.bind((HOST, 0))
+            socks.append(s)
+            ports.append(s.getsockname()[1])
+    finally:
+        for s in socks:
+            s.close()
+    return ports
+
+
+def player_app() -> type:
+    """pSplashAgent (issue 9) when it is installed, else the stand-in pPolicyPlayer."""
+    try:
+        module = importlib.import_module("moos_missions.apps.psplashagent")
+        return getattr(module, "PSplashAgent")
+    except (ImportError, AttributeError):
+        from moos_missions.apps.policy_player import PolicyPlayer
+        return PolicyPlayer
+
+
+@dataclass
+class Community:
+    """One MOOSDB and its apps (threads); ``start``/``stop`` are idempotent."""
+
+    name: str
+    port: int
+    mission: MissionFile
+    app_classes: Sequence[type]
+    apps: List[Any] = field(default_factory=list)
+    threads: List[threading.Thread] = field(default_factory=list)
+    _db_cm: Any = None
+
+    def start_db(self) -> None:
+        self._db_cm = MOOSDB(port=self.port, community=self.name, host=HOST).running_in_thread()
+        self._db_cm.__enter__()
+
+    def start_apps(self) -> None:
+        for cls in self.app_classes:
+            app = cls(self.mission, moos_name=cls.app_name)
+            thread = threading.Thread(target=app.run, name="%s/%s" % (self.name, cls.app_name), daemon=True)
+            self.apps.append(app)
+            self.threads.append(thread)
+            thread.start()
+
+    def app(self, cls: type) -> Any:
+        return next(a for a in self.apps if isinstance(a, cls))
+
+    def stop_apps(self, timeout: float = 5.0) -> None:
+        for app in self.apps:
+            app.stop()
+        for thread in self.threads:
+            thread.join(timeout)
+
+    def stop_db(self) -> None:
+        if self._db_cm is not None:
+            self._db_cm.__exit__(None, None, None)
+            self._db_cm = None
+
+
+def _macros(fld: Field) -> Dict[str, str]:
+    red = [tuple(p) for p in fld.red_zone]
+    blue = [tuple(p) for p in fld.blue_zone]
+    return {"RED_ZONE": format_pts(red), "BLUE_ZONE": format_pts(blue),
+            "RED_FLAG": "x=%g,y=%g" % fld.red_flag, "BLUE_FLAG": "x=%g,y=%g" % fld.blue_flag,
+            "REGION": format_pts(fld.region())}
+
+
+def start_poses(fld: Field, team_size: int, seed: int) -> Dict[str, Tuple[float, float, float]]:
+    """The simulator's start for ``seed`` (x, y, compass heading) in MOOS coordinates, by role."""
+    from splash.ctf.game import CTFGame
+    cfg = fld.sim_config(team_size, "heron")
+    game = CTFGame(cfg, 1, seed)
+    game.reset()
+    sx, sy = game.pos[0, :, 0], game.pos[0, :, 1]
+    mx, my = fld.to_moos(sx, sy)
+    heading = fld.heading_to_moos(game.heading[0])
+    roles = slot_order([r for r in ROLES if r.split("_")[1] in ("one", "two", "three")[:team_size]])
+    return {role: (float(mx[i]), float(my[i]), float(heading[i])) for i, role in enumerate(roles)}
+
+
+def render_missions(logdir: str, blue: str, red: str, warp: float, duration: float, seed: int,
+                    team_size: int = 2, field_name: str = "popolopen", tag_interval: float = 30.0,
+                    player: str = "pPolicyPlayer") -> Tuple[Dict[str, Tuple[str, int]], Dict[str, str]]:
+    """Render targ_shoreside.moos and targ_<role>.moos into ``logdir``.
+
+    Returns ({community: (mission path, port)}, {role: boat}).
+    """
+    fld = FIELDS[field_name]()
+    roles = [r for r in ROLES if r.split("_")[1] in ("one", "two", "three")[:team_size]]
+    ports = free_ports(len(roles) + 1)
+    macros = dict(_macros(fld), HOST=HOST, WARP="%g" % warp, LOGDIR=os.path.abspath(logdir),
+                  SHORE_IP=HOST, SHORE_PORT=str(ports[0]), TAG_INTERVAL="%g" % tag_interval,
+                  DEPLOY_AT="%g" % DEPLOY_AT, GAME_TIME="%g" % duration, NODES=str(len(roles)), SEED=str(seed),
+                  FIELD=field_name, PLAYERS=",".join(roles), PLAYER=player)
+    out = {"shoreside": (os.path.join(logdir, "targ_shoreside.moos"), ports[0])}
+    with open(out["shoreside"][0], "w") as f:
+        f.write(render(os.path.join(TEMPLATES, "sim_shoreside.moos"), macros, strict=True).text)
+    poses = start_poses(fld, team_size, seed)
+    boats = {}
+    for role, port, boat in zip(roles, ports[1:], BOATS):
+        team = role.split("_")[0]
+        own, enemy = (fld.blue_flag, fld.red_flag) if team == "blue" else (fld.red_flag, fld.blue_flag)
+        x, y, h = poses[role]
+        vm = dict(macros, VNAME=boat, RNAME=role, VPORT=str(port), VTEAM=team,
+                  START_POS="x=%.2f,y=%.2f,heading=%.1f" % (x, y, h), POLICY=blue if team == "blue" else red,
+                  CFT="x=%g,y=%g" % own, CFXT="x=%g,y=%g" % enemy)
+        path = os.path.join(logdir, "targ_%s.moos" % role)
+        with open(path, "w") as f:
+            f.write(render(os.path.join(TEMPLATES, "sim_vehicle.moos"), vm, strict=True).text)
+        out[role] = (path, port)
+        boats[role] = boat
+    return out, boats
+
+
+SHORE_APPS = (Logger, Share, ShoreBroker, NodeComms, TagManager, FlagManager, MissionHash, GameClock)
+VEHICLE_APPS = (Logger, SimHeron, NodeReporter, HelmSplash, RangeEvent, NodeReportParse, Share, NodeBroker)
+
+
+@contextlib.contextmanager
+def communities(missions: Dict[str, Tuple[str, int]], player: type) -> Iterator[Dict[str, Community]]:
+    """Start every community (DBs first, then apps), yield them, stop them all on the way out."""
+    built: Dict[str, Community] = {}
+    try:
+        for name, (path, port) in missions.items():
+            apps = SHORE_APPS if name == "shoreside" else VEHICLE_APPS + (player,)
+            built[name] = Community(name, port, MissionFile.read(path), apps)
+            built[name].start_db()
+        for community in built.values():
+            community.start_apps()
+        yield built
+    finally:
+        for community in built.values():  # players and vehicles stop before the shore
+            if community.name != "shoreside":
+                community.stop_apps()
+        if "shoreside" in built:
+            built["shoreside"].stop_apps()
+        for community in built.values():
+            community.stop_db()
+
+
+def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, logdir: str = "logs",
+             seed: int = 0, team_size: int = 2, progress: Optional[Any] = None) -> Dict[str, Any]:
+    """Play one game; returns the score dict that ``splash mission game --json`` prints."""
+    os.makedirs(logdir, exist_ok=True)
+    cls = player_app()
+    missions, boats = render_missions(logdir, blue, red, warp, duration, seed, team_size,
+                                      player=cls.app_name)
+    started = time.monotonic()
+    cpu0 = time.process_time()
+    with communities(missions, cls) as built:
+        shore = built["shoreside"]
+        clock = shore.app(GameClock)
+        limit = started + (DEPLOY_AT + duration) / warp + HANDSHAKE_LIMIT
+        while not getattr(clock, "paused", False):
+            if time.monotonic() > limit:
+                raise RuntimeError("the game did not finish in %.0f s wall: deployed=%s, %d of %d vehicles "
+                                   "brokered" % (limit - started, getattr(clock, "deployed", False),
+                                                 int(getattr(clock, "nodes", 0)), len(boats)))
+            time.sleep(0.2)
+            if progress is not None and getattr(clock, "deployed", False):
+                progress(clock.moos_time() - clock.deploy_time)
+        time.sleep(1.0 / warp + 0.3)  # the pause reaches every vehicle's log
+        tag, flag = shore.app(TagManager).rules, shore.app(FlagManager).rules
+        result = {team: {"captures": flag.scores.get(team, 0), "grabs": flag.grabs.get(team, 0),
+                         "tags": tag.tags.get(team, 0)} for team in ("blue", "red")}
+        logdirs = {name: c.app(Logger).directory for name, c in built.items()}
+    result.update(duration=duration, warp=warp, seed=seed, blue_policy=blue, red_policy=red,
+                  player=cls.app_name, boats=boats, logdirs=logdirs,
+                  wall_s=round(time.monotonic() - started, 2), cpu_s=round(time.process_time() - cpu0, 2))
+    return result
