@@ -9,7 +9,7 @@ from typing import Any, Dict, List
 
 import numpy as np
 
-from moos_missions.missions.field import FIELDS, Field, Player
+from moos_missions.missions.field import FIELDS, Field, Player, slot_order
 from moos_missions.missions.gamevars import (GameVarError, flag_holders, parse_cantag_summary,
                                               parse_flag_summary, parse_names, parse_node_report)
 from moos_missions.moos.app import MOOSApp, Setting, Var
@@ -46,7 +46,6 @@ class PolicyPlayer(MOOSApp):
             team_size = len(self.players) // 2
             self.cfg = self.field.sim_config(team_size, cfg.get("profile", "heron") or "heron")
             self.me = self.community.lower()
-            from moos_missions.missions.field import slot_order
             self.slot = slot_order(self.players).index(self.me)
             self.policy = make_policy(cfg.get("policy", "heuristic:easy") or "", self.cfg, self.slot, 1,
                                       int(cfg.get_float("seed", 0.0)))
@@ -61,6 +60,7 @@ class PolicyPlayer(MOOSApp):
         self.scores = {"blue": 0, "red": 0}
         self.cantag: Dict[str, float] = {}
         self.count = 0
+        self.on_connect()  # the first on_connect ran before the players were known
         return True
 
     def on_connect(self) -> None:

@@ -76,8 +76,20 @@ _QUIET_SETTINGS = {"MAXAPPTICK", "ITERATEMODE", "TERM_REPORT_INTERVAL", "MAX_APP
                    "USEMOOSCOMMS", "DEBUG"}
 
 
+_MEMORY_CACHE: List[Any] = [-1e300, {}]  # (monotonic time read, values): one read a second per process
+MEMORY_READ_PERIOD = 1.0
+
+
 def _memory_kb() -> Dict[str, int]:
-    """Resident and peak memory from /proc (Linux); empty elsewhere."""
+    """Resident and peak memory from /proc (Linux); empty elsewhere.
+
+    Read at most once a real second per process: every app of a community running as threads in
+    one process (``splash mission game``) posts a status every 2 MOOS s, and /proc/self/status of a
+    process with many threads is not cheap.
+    """
+    now = time.monotonic()
+    if now - _MEMORY_CACHE[0] < MEMORY_READ_PERIOD:
+        return _MEMORY_CACHE[1]
     found = {}
     try:
         with open("/proc/self/status") as status:
@@ -85,7 +97,8 @@ def _memory_kb() -> Dict[str, int]:
                 if line.startswith(("VmRSS:", "VmHWM:")):
                     found[line[:5]] = int(line.split()[1])
     except (OSError, ValueError, IndexError):
-        return {}
+        found = {}
+    _MEMORY_CACHE[0], _MEMORY_CACHE[1] = now, found
     return found
 
 
