@@ -12,7 +12,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence, Tuple
 
-from moos_missions.missions.gamevars import GameVarError, format_number, parse_node_report
+from moos_missions.missions.gamevars import (GameVarError, format_cantag_summary, format_names, format_number,
+                                              parse_names, parse_node_report)
 
 Post = Tuple[str, object]
 Point = Tuple[float, float]
@@ -181,13 +182,11 @@ class TagRules:
             if self.cantag.get(name) != can:
                 self.cantag[name] = can
                 posts.append(("CANTAG_" + name.upper(), "true" if can else "false"))
-        summary = ",".join("%s=%.2f" % (n, self.may_tag_at(n)) for n in sorted(self.nodes)
-                           if now < self.may_tag_at(n))
+        summary = format_cantag_summary({n: self.may_tag_at(n) for n in self.nodes if now < self.may_tag_at(n)})
         if summary != self._last_cantag_summary:
             self._last_cantag_summary = summary
             posts.append(("CANTAG_SUMMARY", summary))
-        tagged = ",".join(sorted(n for n, t in self.tagged.items() if t))
-        return posts + [("TAGGED_VEHICLES", tagged)]
+        return posts + [("TAGGED_VEHICLES", format_names(n for n, t in self.tagged.items() if t))]
 
 
 @dataclass
@@ -257,7 +256,7 @@ class FlagRules:
         return []
 
     def tagged_vehicles(self, text: str) -> None:
-        self.tagged = {n.strip().lower() for n in text.split(",") if n.strip()}
+        self.tagged = set(parse_names(text))
 
     def grab(self, vname: str, community: str) -> List[Post]:
         """FLAG_GRAB_REQUEST=vname=<V>, from community ``community`` (must be V)."""
