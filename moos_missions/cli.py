@@ -97,3 +97,131 @@ class _Apps(click.Group):
 @mission.group("app", cls=_Apps)
 def app() -> None:
     """Run one of the game's MOOS apps: `splash mission app uFldTagManager targ_shoreside.moos`."""
+
+
+@mission.group("launch")
+def launch() -> None:
+    """Render a Heron or shoreside mission (targ_*.moos/.bhv) and start it.
+
+    With MOOS-IvP on PATH it starts pAntler on the rendered file; otherwise (or with --engine
+    python) our Python community runs the same role on the same ports, with the simulated Heron.
+    """
+
+
+def _start(rendered, engine: str, dry_run: bool, python_render) -> None:
+    import subprocess
+    import threading
+
+    for path, what in rendered.files.items():
+        click.echo("rendered %s (from %s)" % (path, what))
+    if engine == "python":
+        rendered = python_render()
+        for path, what in rendered.files.items():
+            click.echo("rendered %s (from %s, python engine)" % (path, what))
+    click.echo("would start: " + " ".join(rendered.command) if dry_run else "starting: " + " ".join(rendered.command))
+    if dry_run:
+        return
+    if engine == "pantler":
+        proc = subprocess.Popen(rendered.command)
+        try:
+            sys.exit(proc.wait())
+        except KeyboardInterrupt:
+            proc.terminate()
+            proc.wait(10)
+            return
+    from moos_missions.missions.game import run_community
+    stop = threading.Event()
+    try:
+        run_community(rendered.command[-1], stop)
+    except KeyboardInterrupt:
+        stop.set()
+
+
+_COMMON = [
+    click.option("--warp", type=float, default=1.0, show_default=True, help="Time warp (only with --sim)."),
+    click.option("--sim", is_flag=True, help="Simulated boat (uSimMarineV22 instead of iM300)."),
+    click.option("--field", "field_name", default="charles-2025", show_default=True, help="Field preset."),
+    click.option("--outdir", type=click.Path(file_okay=False), default=".", show_default=True,
+                 help="Where targ_* files go."),
+    click.option("--logpath", default="./logs", show_default=True, help="pLogger's Path."),
+    click.option("--engine", type=click.Choice(["pantler", "python"]), default=None,
+                 help="pantler (MOOS-IvP) or python; default: pantler when pAntler is on PATH."),
+    click.option("--dry-run", is_flag=True, help="Render and print what would start, start nothing."),
+]
+
+
+def _common(func):
+    for option in reversed(_COMMON):
+        func = option(func)
+    return func
+
+
+@launch.command("vehicle")
+@click.option("--boat", required=True, help="Boat name (abe, ben, ... pip): sets the IPs.")
+@click.option("--role", required=True, help="Role (red_one ... blue_three): community, port, team.")
+@click.option("--shore", required=True, help="The shoreside's IP (always given).")
+@click.option("--policy", required=True, help="Policy spec or runtime file for pSplashAgent.")
+@click.option("--players", default="blue_one,blue_two,red_one,red_two", show_default=True, help="Roles in the game.")
+@_common
+def launch_vehicle(boat, role, shore, policy, players, warp, sim, field_name, outdir, logpath, engine, dry_run) -> None:
+    """Render targ_<ROLE>.moos/.bhv for BOAT and start it (field.md A.3.2)."""
+    from moos_missions.launch.launch import LaunchError, check_warp, engine_for, render_python, render_vehicle
+    try:
+        check_warp(warp, sim)
+        eng = engine_for(engine)
+        if eng == "python" and not sim:
+            raise LaunchError("--engine python simulates the boat: add --sim (no iM300 in Python), or install MOOS-IvP")
+        rendered = render_vehicle(outdir, boat, role, shore, policy, sim=sim, warp=warp, field_name=field_name,
+                                  logpath=logpath, players=players)
+    except LaunchError as exc:
+        raise click.UsageError(str(exc))
+    _start(rendered, eng, dry_run, lambda: render_python(outdir, role.lower(), rendered.macros, players, policy))
+
+
+@launch.command("shoreside")
+@click.option("--ip", "ip", required=True, help="The shoreside's own IP (pShare listens there).")
+@click.option("--players", default="blue_one,blue_two,red_one,red_two", show_default=True, help="Roles in the game.")
+@_common
+def launch_shoreside(ip, players, warp, sim, field_name, outdir, logpath, engine, dry_run) -> None:
+    """Render targ_shoreside.moos and start it."""
+    from moos_missions.launch.launch import LaunchError, engine_for, render_python, render_shoreside
+    try:
+        eng = engine_for(engine)
+        rendered = render_shoreside(outdir, ip, warp=warp, sim=sim, field_name=field_name, logpath=logpath)
+    except LaunchError as exc:
+        raise click.UsageError(str(exc))
+    _start(rendered, eng, dry_run, lambda: render_python(outdir, "shoreside", rendered.macros, players, ""))
+
+
+@mission.command("preflight")
+@click.argument("mission_file", metavar="TARG.moos", type=click.Path(exists=True, dir_okay=False))
+@click.option("--fseat", "fseat_ip", default=None, help="Frontseat IP (default: from the boat's 192.168.N.1 if known).")
+@click.option("--shore", "shore_ip", default=None, help="Shoreside IP to reach on TCP 9000.")
+@click.option("--field", "field_name", default=None, help="Field preset whose origin LatOrigin must match.")
+@click.option("--wait", type=float, default=2.0, show_default=True, help="Seconds to listen to the MOOSDB.")
+@click.option("--json", "as_json", is_flag=True, help="One JSON object: checks and whether all passed.")
+def preflight(mission_file, fseat_ip, shore_ip, field_name, wait, as_json) -> None:
+    """The backseat preflight checks of field.md A.6.3 item 9; each says what it read.
+
+    Exit status 1 when any check fails.
+    """
+    from moos_missions.launch.preflight import read_vars, run_checks
+    from moos_missions.moos.mission import MissionFile
+    mission = MissionFile.read(mission_file)
+    origins = {"charles-2025": (42.358436, -71.087448)}
+    if field_name is not None and field_name not in origins:
+        raise click.BadParameter("no origin known for %s; known: %s" % (field_name, ", ".join(origins)),
+                                 param_hint="--field")
+    try:
+        values = read_vars(mission.value("ServerHost") or "localhost", int(mission.value("ServerPort") or 9000),
+                           wait=wait)
+    except (ConnectionError, OSError, ValueError):
+        values = None
+    checks = run_checks(mission, values, fseat_ip, shore_ip, origins.get(field_name) if field_name else None)
+    passed = all(c.ok for c in checks)
+    if as_json:
+        click.echo(json.dumps({"passed": passed, "checks": [c.as_dict() for c in checks]}, indent=1))
+    else:
+        for c in checks:
+            click.echo("%s  %-32s %s" % ("PASS" if c.ok else "FAIL", c.name, c.read))
+    sys.exit(0 if passed else 1)

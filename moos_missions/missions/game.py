@@ -75,7 +75,8 @@ class Community:
     _db_cm: Any = None
 
     def start_db(self) -> None:
-        self._db_cm = MOOSDB(port=self.port, community=self.name, host=HOST).running_in_thread()
+        host = self.mission.value("ServerHost") or HOST
+        self._db_cm = MOOSDB(port=self.port, community=self.name, host=host).running_in_thread()
         self._db_cm.__enter__()
 
     def start_apps(self) -> None:
@@ -110,11 +111,10 @@ def _macros(fld: Field) -> Dict[str, str]:
 
 
 def start_poses(fld: Field, team_size: int, seed: int) -> Dict[str, Tuple[float, float, float]]:
-    """The simulator's start for ``seed`` (x, y, compass heading) in MOOS coordinates, by role."""
+    """The simulator's varied start for ``seed`` (x, y, compass heading) in MOOS coordinates, by role."""
     from splash.ctf.game import CTFGame
-    cfg = fld.sim_config(team_size, "heron")
-    game = CTFGame(cfg, 1, seed)
-    game.reset()
+    cfg = fld.sim_config(team_size, "heron", varied_start=True)
+    game = CTFGame(cfg, 1, seed)  # its first reset: the varied start run_match(seed=seed) plays
     sx, sy = game.pos[0, :, 0], game.pos[0, :, 1]
     mx, my = fld.to_moos(sx, sy)
     heading = fld.heading_to_moos(game.heading[0])
@@ -212,3 +212,12 @@ def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, l
                   player=cls.app_name, boats=boats, logdirs=logdirs,
                   wall_s=round(time.monotonic() - started, 2), cpu_s=round(time.process_time() - cpu0, 2))
     return result
+
+
+def run_community(path: str, stop: threading.Event) -> None:
+    """Run one community of a rendered python-engine mission until ``stop`` is set (launch)."""
+    mission = MissionFile.read(path, strict=True)
+    name = mission.value("Community") or "shoreside"
+    port = int(mission.value("ServerPort") or 9000)
+    with communities({name: (path, port)}, player_app()):
+        stop.wait()
