@@ -1,8 +1,8 @@
 """The vehicle community of the simulated game: a Heron, its node reporter, a helm stand-in, the
 range event that asks for tags and the node-report parser.
 
-``uSimHeron`` is uSimMarine + pMarinePID in one app: DESIRED_SPEED / DESIRED_HEADING in, NAV_* out
-at its own tick, moving on the simulator's ``heron`` dynamics (splash.ctf.dynamics, not a copy),
+``uSimHeron`` is uSimMarineV22 + pMarinePIDV22 in one app: DESIRED_SPEED / DESIRED_HEADING in, NAV_*
+out at its own tick, moving on the simulator's ``heron`` dynamics (splash.ctf.dynamics.HeronVehicles),
 stopping on tardy helm input (2 s) and on manual override as pMarinePID does. ``pHelmSplash``
 stands in for pHelmIvP with the charles-2025 behaviour set reduced to what decides a game: parked
 until MOOS_MANUAL_OVERRIDE=false, all-stop while DEPLOY is false, BHV_RLAgent under ``nostarve``
@@ -13,16 +13,12 @@ the flag range of the enemy flag) of the MOOS attack behaviours.
 import math
 from typing import Any, Dict, List, Optional
 
-import numpy as np
-
 from moos_missions.missions.field import team_of
 from moos_missions.missions.gamevars import (GameVarError, format_node_report, format_vname,
                                               parse_bool, parse_flag_summary, parse_node_report,
                                               parse_point, parse_pts)
 from moos_missions.moos.app import MOOSApp, Setting, Var
-from splash.ctf.config import CTFConfig
-from splash.ctf.dynamics import DynamicsMemory, params_for, step_heron
-from splash.ctf.observation import wrap180
+from splash.ctf.dynamics import HeronVehicles
 
 from .game_rules import inside
 
@@ -35,7 +31,7 @@ def _mail_value(msg: Any) -> Any:
 
 
 class SimHeron(MOOSApp):
-    """uSimMarine + pMarinePID on the simulator's heron dynamics."""
+    """uSimMarineV22 + pMarinePIDV22 on the simulator's heron dynamics."""
 
     app_name = "uSimHeron"
     summary = "Simulated Heron: DESIRED_SPEED/HEADING through pMarinePID and uSimMarine semantics to NAV_*."
@@ -59,15 +55,17 @@ class SimHeron(MOOSApp):
         try:
             pose = {k.strip().lower(): float(v) for k, _, v in
                     (p.partition("=") for p in (cfg.get("start_pos") or "x=0,y=0,heading=0").split(","))}
-            self.x, self.y, self.heading = pose.get("x", 0.0), pose.get("y", 0.0), pose.get("heading", 0.0)
         except ValueError:
             self.report_config_warning("start_pos = %s: expected x=..,y=..,heading=.." % cfg.get("start_pos"))
             return False
-        self.params = params_for(CTFConfig(profile="heron", max_speed=cfg.get_float("max_speed", 2.0)))
-        self.memory = DynamicsMemory(self.params, (1,))
-        self.speed = 0.0
+        try:
+            self.boat = HeronVehicles(1, x=pose.get("x", 0.0), y=pose.get("y", 0.0),
+                                      heading=pose.get("heading", 0.0), max_speed=cfg.get_float("max_speed", 2.0))
+        except ValueError as exc:
+            self.report_config_warning(str(exc))
+            return False
         self.prefix = cfg.get("prefix", "NAV") or "NAV"
-        self.desired = {"DESIRED_SPEED": (0.0, -1e300), "DESIRED_HEADING": (self.heading, -1e300)}
+        self.desired = {"DESIRED_SPEED": (0.0, -1e300), "DESIRED_HEADING": (pose.get("heading", 0.0), -1e300)}
         self.override = True
         self.last_time = self.moos_time()
         self._post_nav()
@@ -97,29 +95,19 @@ class SimHeron(MOOSApp):
         tardy = now - min(speed_t, heading_t) > TARDY_HELM
         want = 0.0 if self.override or tardy else speed_cmd
         for _ in range(steps):
-            error = float(wrap180(heading_cmd - self.heading))
-            new, turn = step_heron(self.params, self.memory, np.array([self.speed]), np.array([want]),
-                                   np.array([error]), SIM_DT)
-            mean = 0.5 * (self.speed + float(new[0]))
-            course = math.radians(self.heading + 0.5 * float(turn[0]))
-            self.x += mean * math.sin(course) * SIM_DT
-            self.y += mean * math.cos(course) * SIM_DT
-            self.heading = (self.heading + float(turn[0])) % 360.0
-            self.speed = float(new[0])
+            self.boat.advance(want, heading_cmd, SIM_DT)
         self._post_nav()
-        self.notify("DESIRED_THRUST", float(self.memory.thrust[0]))
+        self.notify("DESIRED_THRUST", float(self.boat.thrust[0]))
         return True
 
     def _post_nav(self) -> None:
-        p = self.prefix
-        self.notify(p + "_X", self.x)
-        self.notify(p + "_Y", self.y)
-        self.notify(p + "_SPEED", self.speed)
-        self.notify(p + "_HEADING", self.heading)
+        for name, value in self.boat.nav().items():
+            self.notify(self.prefix + name[3:], float(value[0]))
 
     def build_report(self) -> str:
+        nav = {k: float(v[0]) for k, v in self.boat.nav().items()}
         return "x=%.2f y=%.2f heading=%.1f speed=%.2f override=%s" % (
-            self.x, self.y, self.heading, self.speed, self.override)
+            nav["NAV_X"], nav["NAV_Y"], nav["NAV_HEADING"], nav["NAV_SPEED"], self.override)
 
 
 class NodeReporter(MOOSApp):
