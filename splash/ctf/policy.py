@@ -20,6 +20,8 @@ HEURISTICS = {"heuristic": HeuristicCTFAgent, "attacker": BaseAttacker, "defende
 SPECS = tuple(f"{kind}:{mode}" for kind in HEURISTICS for mode in MODES) + ("noop", "random")
 # specs that take a name: option:<attack|flank|avoid|retreat|guard|tag|noop>; the scripted demonstrator
 SPEC_FORMS = SPECS + ("option:<name>", "demonstrator")
+# a runtime policy file (splash.runtime): greedy, or drawing from the network's distribution
+SPEC_FORMS += ("bc:<file>", "bc-sample:<file>")
 
 
 @runtime_checkable
@@ -84,4 +86,7 @@ def make_policy(spec: str, cfg: CTFConfig, agent: int, n_games: int, seed: int) 
         from splash.demos.demonstrator import demonstrator_policy
 
         return demonstrator_policy(cfg, agent, n_games, agent_seed)
+    if kind in ("bc", "bc-sample") and mode:
+        from splash.runtime.policy import bc_policy   # imported on use: splash.runtime reads splash.ctf
+        return bc_policy(mode, cfg, n_games, sample=kind == "bc-sample", seed=agent_seed, agent=agent)
     raise ValueError(f"unknown policy spec {spec!r}; expected one of: {', '.join(SPEC_FORMS)}")
