@@ -20,7 +20,8 @@ from .events import Event, EventBuilder, StateSeries, summarize, team_of
 from .geometry import Geometry, geometry_from_missions
 from .rows import LogRows
 
-# |offset| above this (MOOS seconds) is a clock difference, not relay latency
+# |offset| above this many wall-clock seconds (x MOOSTimeWarp in MOOS time) is a clock difference,
+# not relay latency (which, in MOOS seconds, grows with the warp)
 CLOCK_OFFSET_S = 1.0
 # commanded vs achieved: (column, vehicle variable, heading?)
 VEHICLE_SERIES = (("rla_speed", "RLA_SPEED", False), ("rla_heading", "RLA_HEADING", True),
@@ -97,7 +98,7 @@ def rebuild(game: FieldGame) -> RebuiltGame:
             reports[role] = items + reports.get(role, [])
     for role in missing:
         warnings.append(f"game {game.mission_hash}: no log of {role}; its track comes from node reports")
-    offsets = _clock_offsets(shore, reports, t0, warnings)
+    offsets = _clock_offsets(shore, reports, t0, geometry.warp, warnings)
     for role, offset in offsets.items():
         if role in vehicles:
             vehicles[role].time = vehicles[role].time - offset
@@ -148,8 +149,9 @@ def _node_reports(logs: List[LogRows], warnings: List[str], relays: bool, every:
 
 
 def _clock_offsets(shore: Optional[LogRows], reports: Dict[str, List[Tuple[float, gamevars.NodeReport, str]]],
-                   t0: float, warnings: List[str]) -> Dict[str, float]:
-    """Per role, how far its clock runs ahead of the shoreside's (only offsets > CLOCK_OFFSET_S)."""
+                   t0: float, warp: float, warnings: List[str]) -> Dict[str, float]:
+    """Per role, how far its clock runs ahead of the shoreside's (only offsets above CLOCK_OFFSET_S
+    wall-clock seconds)."""
     if shore is None:
         return {}
     out = {}
@@ -159,7 +161,7 @@ def _clock_offsets(shore: Optional[LogRows], reports: Dict[str, List[Tuple[float
             continue
         # shore time of the relay minus the subject's TIME=: latency (>= 0) minus the clock offset
         ahead = -float(np.percentile(lags, 5))
-        if abs(ahead) > CLOCK_OFFSET_S:
+        if abs(ahead) > CLOCK_OFFSET_S * warp:
             out[role] = ahead
             warnings.append(f"{role}'s clock runs {ahead:+.2f} s from the shoreside's (from {len(lags)} relayed "
                             f"node reports); its log is moved onto the shoreside clock")

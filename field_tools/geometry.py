@@ -25,6 +25,7 @@ class Geometry:
     field: Field
     origin: Optional[Tuple[float, float]] = None
     tag_min_interval: float = 10.0
+    warp: float = 1.0            # MOOSTimeWarp: MOOS seconds per wall-clock second
 
     def to_latlon(self, x: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Local metres -> (lat, lon) degrees around the origin (no origin: ValueError)."""
@@ -47,8 +48,14 @@ def geometry_from_missions(missions: Sequence[MissionFile]) -> Tuple[Geometry, L
     warnings: List[str] = []
     field: Optional[Field] = None
     origin: Optional[Tuple[float, float]] = None
-    interval = 10.0
+    interval, warp = 10.0, None
     for mission in missions:
+        text = mission.value("MOOSTimeWarp")
+        if warp is None and text is not None:
+            try:
+                warp = max(float(text), 1e-3)
+            except ValueError:
+                warnings.append(f"{mission.source}: MOOSTimeWarp = {text!r} is not a number")
         lat, lon = mission.value("LatOrigin"), mission.value("LongOrigin")
         if origin is None and lat is not None and lon is not None:
             try:
@@ -70,4 +77,4 @@ def geometry_from_missions(missions: Sequence[MissionFile]) -> Tuple[Geometry, L
         field = FIELDS["popolopen"]()
         warnings.append("no shoreside mission copy with uFldFlagManager/uFldTagManager: assuming the 160 x 80 "
                         "Popolopen field (blue flag (20, 40), red flag (140, 40))")
-    return Geometry(field, origin, interval), warnings
+    return Geometry(field, origin, interval, warp or 1.0), warnings
