@@ -14,6 +14,7 @@ Run: ``.venv/bin/python benchmarks/field_analysis.py [--minutes 15] [--team-size
 import argparse
 import os
 import shutil
+import sys
 import tempfile
 import time
 from typing import Dict, List, Tuple
@@ -28,10 +29,10 @@ from moos_missions.missions import gamevars
 from moos_missions.missions.field import FIELDS
 from moos_missions.moos.alog import format_header, format_line
 from splash.ctf.match import run_match
-from splash.ctf.observation import obs_index
-from splash.runtime import obs_layout, save_model
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+from tests.field.conftest import has_flag_reward  # noqa: E402  (the tests' one-weight reward file)
 NUMBERS = ("one", "two", "three", "four", "five")
 LOGSTART = 17971659804.96039
 MHASH = "261217-1200B-BENCH-GAME"
@@ -53,14 +54,6 @@ def analyze(logdir: str, reward: str, out: str) -> Dict[str, Tuple[float, float]
     _stage(times, "write (export, grid, trajectories, report)", write_analysis, game, frame, out, scores)
     times["total"] = (sum(v[0] for v in times.values()), sum(v[1] for v in times.values()))
     return times
-
-
-def make_reward(path: str, team_size: int) -> str:
-    cfg = FIELDS["popolopen"]().sim_config(team_size=team_size, profile="splash2024")
-    w = np.zeros((cfg.obs_dim, 1))
-    w[obs_index(team_size)["has_flag"], 0] = 1.0
-    save_model(path, "reward", [(w, np.zeros(1))], [], obs_layout(cfg), {"benchmark": "has_flag"})
-    return path
 
 
 def generate(folder: str, minutes: float, team_size: int, seed: int = 0) -> None:
@@ -158,14 +151,14 @@ def main() -> None:
     work = args.keep or tempfile.mkdtemp(prefix="field_bench_")
     os.makedirs(work, exist_ok=True)
     try:
-        real = analyze(os.path.join(ROOT, "logs", "real_ctf_game"), make_reward(os.path.join(work, "r2.npz"), 2),
+        real = analyze(os.path.join(ROOT, "logs", "real_ctf_game"), has_flag_reward(os.path.join(work, "r2.npz"), 2),
                        os.path.join(work, "real_report"))
         t = time.perf_counter()
         generate(os.path.join(work, "generated"), args.minutes, args.team_size)
         made = time.perf_counter() - t
         size = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(os.path.join(work, "generated"))
                    for f in fs if f.endswith(".alog"))
-        gen = analyze(os.path.join(work, "generated"), make_reward(os.path.join(work, f"r{args.team_size}.npz"),
+        gen = analyze(os.path.join(work, "generated"), has_flag_reward(os.path.join(work, f"r{args.team_size}.npz"),
                                                                    args.team_size), os.path.join(work, "gen_report"))
         print(f"real game (logs/real_ctf_game, 5 .alog.gz logs, 12 min):")
         for name, (wall, cpu) in real.items():

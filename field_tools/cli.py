@@ -146,8 +146,10 @@ def plot(logdirs: List[str], game_hash: Optional[str], rate: float, out: str, re
     figures = {"tracks": plots.tracks(game, frame), "timeline": plots.timeline(game), "speeds": plots.speeds(frame)}
     if game.geometry.origin is not None:
         figures["tracks_latlon"] = plots.tracks(game, frame, latlon=True)
-    if model is not None:
+    if model is not None and _seatable(game):
         figures["reward"] = plots.reward_curve(game, _score(game, frame, model, reward))
+    elif model is not None:
+        _warn([f"no reward curve: the players {', '.join(game.roles)} are not two teams of red_*/blue_* roles"])
     import matplotlib.pyplot as plt
     for name, fig in figures.items():
         if fig is None:
@@ -173,7 +175,10 @@ def trajectories_cmd(logdirs: List[str], game_hash: Optional[str], rate: float, 
 
     from .trajectories import field_config, trajectories
     game = load_game(logdirs, game_hash)
-    trajs = trajectories(game, _grid(game, rate), field_config(game, profile=profile))
+    try:
+        trajs = trajectories(game, _grid(game, rate), field_config(game, profile=profile))
+    except ValueError as exc:
+        raise click.ClickException(f"no trajectories: {exc}")
     folder = os.path.dirname(out)
     if folder:
         _out_dir(folder)
@@ -184,6 +189,12 @@ def trajectories_cmd(logdirs: List[str], game_hash: Optional[str], rate: float, 
     for t in trajs:
         click.echo(f"{', '.join(t.meta['roles'])}: {len(t)} steps, psi {t.psi:+d}, eta {t.eta:+d}")
     click.echo(out)
+
+
+def _seatable(game: RebuiltGame) -> bool:
+    """Whether the simulator can seat the players: red_* and blue_* roles, as many a side."""
+    teams = [r.split("_")[0] for r in game.roles]
+    return bool(teams) and set(teams) == {"blue", "red"} and teams.count("blue") == teams.count("red")
 
 
 def _reward(path: Optional[str]):  # noqa: ANN202
@@ -227,12 +238,20 @@ def analyze(logdirs: List[str], game_hash: Optional[str], rate: float, reward: O
     model = _reward(reward)
     game = load_game(logdirs, game_hash, quiet=as_json)
     frame = _grid(game, rate)
-    scores = _score(game, frame, model, reward) if model is not None else None
+    scores = None
+    seen = len(game.warnings)
+    if model is not None:
+        if _seatable(game):
+            scores = _score(game, frame, model, reward)
+        else:
+            game.warnings.append(f"no scores: the players {', '.join(game.roles)} are not two teams of "
+                                 "red_*/blue_* roles")
     folder = _out_dir(out)
     try:
         files = write_analysis(game, frame, folder, scores)
     except OSError as exc:
         raise click.ClickException(f"cannot write into {folder}: {exc.strerror or exc}")
+    _warn(game.warnings[seen:])
     if as_json:
         summary = game.summary()
         keep = ("captures", "grabs", "tags", "boundary_tags", "roles", "duration", "mission_hash")

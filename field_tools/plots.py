@@ -106,7 +106,8 @@ def timeline(game: RebuiltGame) -> Figure:
     ax.set_yticklabels(roles + ["(other)"], fontsize=8)
     ax.set_xlabel("time (s since the shoreside LOGSTART); grey bars: tagged")
     ax.set_xlim(game.start - 5, game.end + 5)
-    ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.35 if len(roles) < 5 else -0.2))
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.35 if len(roles) < 5 else -0.2))
     ax.set_title("events", fontsize=9)
     fig.tight_layout()
     return fig

@@ -99,8 +99,11 @@ def write_analysis(game: RebuiltGame, grid: pd.DataFrame, out: str, scores: Opti
     for key, path in write_table(grid, os.path.join(out, "grid")).items():
         files[f"grid_{key}"] = path
     traj_path = os.path.join(out, "trajectories.npz")
-    save_trajectories(traj_path, trajectories(game, grid))
-    files["trajectories"] = traj_path
+    try:
+        save_trajectories(traj_path, trajectories(game, grid))
+        files["trajectories"] = traj_path
+    except ValueError as exc:  # players the simulator cannot seat (no team in the name, uneven teams)
+        game.warnings.append(f"no trajectories: {exc}")
     events_path = os.path.join(out, "events.json")
     with open(events_path, "w") as fh:
         json.dump(game.summary(), fh, indent=1)

@@ -80,3 +80,17 @@ def small_game(tmp_path_factory):
             else:
                 shutil.copy(item, out / item.name)
     return root
+
+
+def has_flag_reward(path, team_size=2):
+    """A reward runtime file: +1 for each step an agent carries a flag, -1 otherwise (normalized has_flag)."""
+    import numpy as np
+
+    from moos_missions.missions.field import FIELDS
+    from splash.ctf.observation import obs_index
+    from splash.runtime import obs_layout, save_model
+    cfg = FIELDS["popolopen"]().sim_config(team_size=team_size, profile="splash2024")
+    w = np.zeros((cfg.obs_dim, 1))
+    w[obs_index(team_size)["has_flag"], 0] = 1.0
+    save_model(path, "reward", [(w, np.zeros(1))], [], obs_layout(cfg), {"test": "has_flag"})
+    return path

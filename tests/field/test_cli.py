@@ -45,3 +45,16 @@ def test_a_bad_reward_file_is_named(small_game, tmp_path):
     bad.write_bytes(b"not a zip")
     result = _runner().invoke(field, ["analyze", str(small_game), "--reward", str(bad), "--out", str(tmp_path / "r")])
     assert result.exit_code != 0 and str(bad) in result.stderr and "Traceback" not in result.output
+
+
+def test_logs_that_are_not_a_game_still_give_what_they_can(tmp_path):
+    """Two lone vehicles (logs/real_moos): no MISSION_HASH, no shoreside, no teams: warnings, the
+    export, grid, events and report; no trajectories or scores, and no traceback."""
+    from tests.data import REAL_MOOS
+    from tests.field.conftest import has_flag_reward
+    reward = has_flag_reward(str(tmp_path / "reward.npz"))
+    result = _runner().invoke(field, ["analyze", str(REAL_MOOS), "--reward", reward, "--out", str(tmp_path / "r")])
+    assert result.exit_code == 0, result.output
+    assert "no MISSION_HASH" in result.stderr and "no scores" in result.stderr and "no trajectories" in result.stderr
+    assert {p.name for p in (tmp_path / "r").iterdir()} == {"export.parquet", "export.csv", "grid.parquet",
+                                                           "grid.csv", "events.json", "report.html"}

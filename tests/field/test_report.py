@@ -10,29 +10,18 @@ import pandas as pd
 import pytest
 
 from field_tools.cli import field
-from moos_missions.missions.field import FIELDS
-from splash.ctf.observation import obs_index
-from splash.runtime import obs_layout, save_model
 from splash.trajectory import load_trajectories
+from tests.field.conftest import has_flag_reward
 from tests.moos.test_alogscan import _runner
 
 pytestmark = pytest.mark.slow
 CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome") if shutil.which(n)), None)
 
 
-def _has_flag_reward(path):
-    """A reward of +1 for each step an agent carries a flag and -1 otherwise (normalized has_flag)."""
-    cfg = FIELDS["popolopen"]().sim_config(team_size=2, profile="splash2024")
-    w = np.zeros((cfg.obs_dim, 1))
-    w[obs_index(2)["has_flag"], 0] = 1.0
-    save_model(path, "reward", [(w, np.zeros(1))], [], obs_layout(cfg), {"test": "has_flag"})
-    return path
-
-
 @pytest.fixture(scope="module")
 def analysis(small_game, tmp_path_factory):
     out = tmp_path_factory.mktemp("analysis")
-    reward = _has_flag_reward(str(out / "reward.npz"))
+    reward = has_flag_reward(str(out / "reward.npz"))
     result = _runner().invoke(field, ["analyze", str(small_game), "--reward", reward, "--out", str(out / "report")])
     assert result.exit_code == 0, result.output
     return out / "report"
