@@ -302,7 +302,7 @@ class EventBuilder:
 
 def _speed_caps(role: str, rows: LogRows, tagged: StateSeries) -> List[Event]:
     """Runs of at least CAP_MIN_S where the helm's DESIRED_SPEED stays CAP_MARGIN below a fresh
-    RLA_SPEED while the boat is untagged (tagged, the RL behaviour is off by design)."""
+    RLA_SPEED while the boat is deployed and untagged (tagged, the RL behaviour is off by design)."""
     tc, commanded = rows.doubles("RLA_SPEED")
     td, desired = rows.doubles("DESIRED_SPEED")
     if len(tc) == 0 or len(td) == 0:
@@ -310,7 +310,7 @@ def _speed_caps(role: str, rows: LogRows, tagged: StateSeries) -> List[Event]:
     k = np.searchsorted(tc, td, side="right") - 1
     fresh = (k >= 0) & (td - tc[np.maximum(k, 0)] <= CAP_FRESH_S)
     asked = np.where(fresh, commanded[np.maximum(k, 0)], np.nan)
-    capped = fresh & (desired < asked - CAP_MARGIN) & ~tagged.value_at(role, td)
+    capped = fresh & (desired < asked - CAP_MARGIN) & ~tagged.value_at(role, td) & _deployed(rows, td)
     out = []
     edges = np.flatnonzero(np.diff(np.concatenate([[0], capped.astype(int), [0]])))
     for start, stop in zip(edges[::2], edges[1::2]):
@@ -319,6 +319,19 @@ def _speed_caps(role: str, rows: LogRows, tagged: StateSeries) -> List[Event]:
             out.append(Event(float(td[start]), "intervention", role, team_of(role),
                              f"{role}: helm held the speed at {desired[start]:.2f} m/s below the commanded "
                              f"{asked[start]:.2f} m/s for {length:.1f} s"))
+    return out
+
+
+def _deployed(rows: LogRows, times: np.ndarray) -> np.ndarray:
+    """DEPLOY=true and no MOOS_MANUAL_OVERRIDE=true at each time (everywhere if DEPLOY is not logged)."""
+    out = np.ones(len(times), dtype=bool)
+    for var, wanted in (("DEPLOY", True), ("MOOS_MANUAL_OVERRIDE", False)):
+        t, values, _ = rows.strings(var)
+        if len(t):
+            state = np.array([_bool(v) is True for v in values])
+            k = np.searchsorted(t, times, side="right") - 1
+            on = np.where(k >= 0, state[np.maximum(k, 0)], False)
+            out &= on if wanted else ~on
     return out
 
 
