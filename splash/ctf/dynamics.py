@@ -9,7 +9,7 @@ heading comes back as a change (a few degrees, unwrapped) so the caller can aver
 heading without trigonometry.
 """
 from dataclasses import dataclass
-from typing import List, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 
@@ -142,16 +142,26 @@ def _turn(params: USVParams, rudder: np.ndarray, thrust: np.ndarray, dt: float) 
     return rudder * thrust * (params.turn_rate / 100.0 * dt / 50.0)
 
 
+def _turn_2024(params: USVParams, rudder: np.ndarray, thrust: np.ndarray, dt: float) -> np.ndarray:
+    """Δψ = δ·(turn_rate/100)·dt·(1 + (|T|−50)/50), sign flipped for reverse thrust, evaluated in
+    the original's order: the heading sits on accel-clamp ties, so its last bits matter."""
+    turn = rudder * (params.turn_rate / 100.0) * dt * (1.0 + (np.abs(thrust) - 50.0) / 50.0)
+    return np.where(thrust < 0, -turn, turn)
+
+
 def step_2024(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired_speed: np.ndarray,
-              heading_error: np.ndarray, dt: float, fixed: bool = False) -> Tuple[np.ndarray, np.ndarray]:
+              heading_error: np.ndarray, dt: float, fixed: bool = False,
+              speed_error: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
     """One 2024 motion update (ctf.md §2.1 steps 1-5): returns (new speed, heading change in deg).
 
     The new speed is returned *unclipped* because the original integrates position with it (it can
     exceed max speed or go negative after the accel-clamp quirk); the caller stores clip(s, 0, max).
     The controllers run for every agent before the out-of-bounds check (§2.1 steps 1-6); a bounce
-    then zeroes the thrust of the agents it stops.
+    then zeroes the thrust of the agents it stops. ``speed_error`` overrides desired − speed (the
+    engine passes the original's float32 difference where the original computes one).
     """
-    u_speed = mem.speed_pid.output(desired_speed - speed, dt)
+    error = desired_speed - speed if speed_error is None else speed_error
+    u_speed = mem.speed_pid.output(error, dt)
     rudder = np.clip(mem.heading_pid.output(heading_error, dt), -params.max_rudder, params.max_rudder)
     thrust = np.clip(mem.thrust + params.thrust_gain * u_speed, -params.max_thrust, params.max_thrust)
     mem.thrust[...] = thrust
@@ -165,7 +175,7 @@ def step_2024(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired
         # [BUG] kept: the limit is applied to the new speed, not relative to the previous one
         new = np.where((new - speed) / dt > params.max_acc, new + params.max_acc * dt,
                        np.where((speed - new) / dt > params.max_dec, new - params.max_dec * dt, new))
-    turn = _turn(params, rudder, thrust, dt)
+    turn = _turn_2024(params, rudder, thrust, dt)
     turn[(new + speed) / 2.0 < 0.5] = 0.0  # cannot turn when the mean speed is below 0.5 m/s
     return new, turn
 

@@ -24,7 +24,7 @@ from splash.ctf.observation import compass, compute_obs, normalize, wrap180
 # state arrays a frozen (finished) game keeps through a step
 _FROZEN_STATE = ("pos", "prev_pos", "heading", "speed", "tagged", "has_flag", "on_side", "cooldown",
                  "flag_pos", "flag_taken", "captures", "grabs", "tags", "steps", "time",
-                 "oob", "made_tag", "grabbed", "captured")
+                 "oob", "made_tag", "grabbed", "captured", "_speed32")
 
 
 class CTFGame:
@@ -59,6 +59,8 @@ class CTFGame:
         self._params = params_for(cfg)
         self._heron = cfg.profile == "heron"
         self._dynamics = step_heron if self._heron else partial(step_2024, fixed=cfg.fixed)
+        # the 2024 original's own arithmetic (float32 velocity round trip, its orders of operations)
+        self._original = not self._heron and not cfg.fixed
         self._mem = DynamicsMemory(self._params, (G, A))
         w, h = cfg.world_size
         r = cfg.agent_radius
@@ -77,6 +79,7 @@ class CTFGame:
         self.prev_pos = np.zeros((G, A, 2))
         self.heading = np.zeros((G, A))
         self.speed = np.zeros((G, A))
+        self._speed32 = np.zeros((G, A), dtype=bool)   # speed holds a float32 value (see _speed_error_2024)
         self.tagged = np.zeros((G, A), dtype=bool)
         self.has_flag = np.zeros((G, A), dtype=bool)
         self.on_side = np.ones((G, A), dtype=bool)
@@ -130,6 +133,7 @@ class CTFGame:
         self.prev_pos[sel] = new_pos
         self.heading[sel] = new_heading
         self.speed[sel] = new_speed
+        self._speed32[sel] = False
         self._mem.thrust[sel] = self._params.speed_to_thrust(new_speed)
         x = new_pos[..., 0]
         self.on_side[sel] = np.where(self._team == 0, x >= self.cfg.scrimmage_x, x <= self.cfg.scrimmage_x)
@@ -231,15 +235,28 @@ class CTFGame:
             to_home = self._own_home[ai] - pos[gi, ai]
             desired_speed, heading_error = desired_speed.copy(), heading_error.copy()
             desired_speed[gi, ai] = cfg.max_speed
-            heading_error[gi, ai] = wrap180(compass(to_home) - self.heading[gi, ai])
+            if self._original:
+                heading_error[gi, ai] = _relative_bearing_2024(to_home, self.heading[gi, ai])
+            else:
+                heading_error[gi, ai] = wrap180(compass(to_home) - self.heading[gi, ai])
         speed = self.speed
-        new_speed, turn = self._dynamics(self._params, self._mem, speed, desired_speed, heading_error,
-                                         cfg.tau)
+        if self._original:
+            new_speed, turn = self._dynamics(self._params, self._mem, speed, desired_speed, heading_error,
+                                             cfg.tau, speed_error=self._speed_error_2024(desired_speed))
+        else:
+            new_speed, turn = self._dynamics(self._params, self._mem, speed, desired_speed, heading_error,
+                                             cfg.tau)
         start = pos.copy()
-        self._keep_out(start, new_speed, turn, oob)
+        kept = self._keep_out(start, new_speed, turn, oob)
         if any_oob:  # what a bounce restores, taken before the state moves on
             back, back_heading = self.prev_pos[oob], self.heading[oob]
 
+        if self._original:
+            self._integrate_2024(start, new_speed, turn, oob, kept)
+            if any_oob:
+                self._bounce(oob, back, back_heading)
+            self._carry_flags()
+            return
         # position by mean speed along the mean of old and new heading (|turn| < 180°, so the
         # half-way angle is that mean)
         mean = np.radians(self.heading + 0.5 * turn)
@@ -255,21 +272,75 @@ class CTFGame:
             self._bounce(oob, back, back_heading)
         self._carry_flags()
 
+    def _speed_error_2024(self, desired_speed: np.ndarray) -> np.ndarray:
+        """desired − current speed as the original computes it (ctf.md §2.1, float32 notes).
+
+        The original hands every action to its controllers as a float32 (speed, heading) pair, and a
+        speed re-derived from its float32 velocity is a float32 too: where both are float32 (an
+        untagged agent whose last update re-derived its speed) the difference is taken in float32.
+        Tagged agents are driven at the float64 max speed; other speeds (0 after a bounce, the max
+        after clipping, a slow boat's) are float64.
+        """
+        both32 = self._speed32 & ~self.tagged
+        error = desired_speed - self.speed
+        if both32.any():
+            f32 = desired_speed[both32].astype(np.float32) - self.speed[both32].astype(np.float32)
+            error[both32] = f32
+        return error
+
+    def _integrate_2024(self, start: np.ndarray, new_speed: np.ndarray, turn: np.ndarray,
+                        oob: np.ndarray, kept: np.ndarray) -> None:
+        """New heading, speed and position in the 2024 original's arithmetic (ctf.md §2.1 steps 7-9).
+
+        The original turns (speed, new heading) into a float32 velocity vector and, when the speed
+        is above 0.1 m/s, reads speed and heading back from it: the stored speed is that vector's
+        float32 length. Speeds change by exactly 0.1 m/s per step so often that the accel clamp's
+        test sits on ties, and these last bits decide it. Agents slid by the keep-out get their
+        speed and heading from the (float64) slid velocity instead; bounced agents are left to
+        ``_bounce``.
+        """
+        cfg = self.cfg
+        speed = self.speed
+        new_heading = wrap180(self.heading + turn)
+        fast = (new_speed > 0.1) & ~oob & ~kept
+        if fast.any():
+            s = new_speed[fast]
+            rad = np.radians(np.mod(90.0 - new_heading[fast], 360.0))
+            vx, vy = (s * np.cos(rad)).astype(np.float32), (s * np.sin(rad)).astype(np.float32)
+            new_speed[fast] = np.sqrt(vx * vx + vy * vy)
+            compass_deg = np.mod(90.0 - np.degrees(np.arctan2(vy.astype(float), vx.astype(float))), 360.0)
+            new_heading[fast] = np.where(compass_deg > 180.0, compass_deg - 360.0, compass_deg)
+        total = new_speed + speed
+        both32 = fast & self._speed32
+        if both32.any():  # float32 + float32 stays float32 in the original
+            total[both32] = new_speed[both32].astype(np.float32) + speed[both32].astype(np.float32)
+        h0, h1 = np.radians(self.heading), np.radians(new_heading)
+        mean = np.arctan2(np.sin(h1) + np.sin(h0), np.cos(h1) + np.cos(h0))
+        step = total / 2.0
+        self.pos[..., 0] = start[..., 0] + np.sin(mean) * step * cfg.tau
+        self.pos[..., 1] = start[..., 1] + np.cos(mean) * step * cfg.tau
+        self.prev_pos[...] = start
+        self.heading[...] = new_heading
+        self._speed32[...] = fast & (new_speed <= cfg.max_speed)
+        np.clip(new_speed, 0.0, cfg.max_speed, out=self.speed)
+
     def _keep_out(self, start: np.ndarray, new_speed: np.ndarray, turn: np.ndarray,
-                  oob: np.ndarray) -> None:
-        """Own-flag keep-out (pre-move check): back to where the path entered, radial velocity removed."""
+                  oob: np.ndarray) -> np.ndarray:
+        """Own-flag keep-out (pre-move check): back to where the path entered, radial velocity removed.
+
+        Returns the (G, A) mask of the agents it moved."""
         cfg, n = self.cfg, self._n
         rel = start - self._own_home
         inside = np.einsum("gai,gai->ga", rel, rel) < cfg.flag_keepout ** 2
         if not inside.any():
-            return
+            return inside
         own_taken = self.flag_taken[:, self._team].copy()
         # agents move in id order: a blue carrier bouncing this update has already returned the red
         # flag when the red agents (later ids) are checked
         own_taken[:, n:] &= ~(oob[:, :n] & self.has_flag[:, :n]).any(1, keepdims=True)
         hit = inside & ~own_taken & ~oob
         if not hit.any():
-            return
+            return hit
         gi, ai = np.nonzero(hit)
         home = self._own_home[ai]
         radius = cfg.flag_keepout + 0.1
@@ -300,6 +371,7 @@ class CTFGame:
         new_speed[gi[fast], ai[fast]] = slid[fast]
         turns = fast & (slid > 1e-9)  # a head-on approach stops dead: a zero vector has no heading
         turn[gi[turns], ai[turns]] = wrap180(compass(vel) - heading)[turns]
+        return hit
 
     def _bounce(self, oob: np.ndarray, back: np.ndarray, back_heading: np.ndarray) -> None:
         """Agents that started the update out of bounds (ctf.md §1.9): they do not move this update."""
@@ -316,6 +388,7 @@ class CTFGame:
         self.prev_pos[oob] = back
         self.heading[oob] = back_heading
         self.speed[oob] = 0.0
+        self._speed32[oob] = False
         self._mem.thrust[oob] = 0.0
         if cfg.tag_on_wall_collision:
             self.tagged |= oob
@@ -436,6 +509,16 @@ class CTFGame:
         """(G, A, obs_dim) observation of every agent (ctf.md §4), normalized to [−1, 1] by default."""
         raw = compute_obs(self.cfg, self)
         return normalize(self.cfg, raw) if normalized else raw
+
+
+def _relative_bearing_2024(vec: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """The original's bearing of ``vec`` relative to ``heading`` (its mag_bearing_to arithmetic):
+    compass = (90 − atan2(y, x)) mod 360 folded to (−180, 180], then (compass − heading) mod 360
+    folded the same way. Same angle as ``wrap180(compass(vec) - heading)``, other last bits."""
+    absolute = np.mod(90.0 - np.degrees(np.arctan2(vec[..., 1], vec[..., 0])), 360.0)
+    absolute = np.where(absolute > 180.0, absolute - 360.0, absolute)
+    rel = np.mod(absolute - heading, 360.0)
+    return np.where(rel > 180.0, rel - 360.0, rel)
 
 
 def _selection(games: np.ndarray, n_games: int) -> np.ndarray:

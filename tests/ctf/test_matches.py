@@ -3,11 +3,14 @@
 The easy heuristics are deterministic, so an easy match is one fixed trajectory. Rather than pin
 scores taken from our own runs, the engine is checked step by step against `ScalarGame`: a plain,
 one-agent-at-a-time reading of the 2024 rules (ctf.md §1.4-§1.10, §2.1) and of the easy
-heuristics (§6.1-§6.4), written independently of the vectorized code on purpose. Where the spec's
-measured easy scores differ from our headless ones, the rendered-physics test shows where they
-come from: the original's render sub-stepping (ctf.md §2.1), which those measurements had on.
+heuristics (§6.1-§6.4), written independently of the vectorized code on purpose. The oracle is
+itself checked against pyquaticus 2024's recorded traces (tests/data/pyquaticus_traces): it follows
+them exactly as far as the engine does and leaves them at the same step, i.e. it shares the engine's
+remaining misreading of the original's arithmetic (issue 6). The §6.4 reference scores are headless;
+`--rendered-physics` is only the stepping the original uses when it renders.
 """
 import math
+from pathlib import Path
 from typing import Dict, List, Tuple
 
 import numpy as np
@@ -16,6 +19,7 @@ import pytest
 from splash.ctf.config import CTFConfig
 from splash.ctf.dynamics import DynamicsMemory, params_2024, step_2024
 from splash.ctf.match import run_match
+from splash.ctf.reference import load_trace
 
 MATCH = CTFConfig(max_time=600.0, max_score=10)
 STEPS = 6000                       # 600 s at 10 Hz
@@ -232,6 +236,43 @@ def test_full_rudder_restart_loses_exactly_the_turn_loss():
     assert mem.thrust[0] == pytest.approx(15.0)
 
 
+# ---- the oracle against the original's traces ----------------------------------------------------
+
+TRACES = Path(__file__).resolve().parents[1] / "data" / "pyquaticus_traces"
+
+
+def _oracle_gap(name: str, steps: int) -> np.ndarray:
+    """Per step, the largest position gap (m) between the oracle fed the recorded actions and the trace."""
+    t = load_trace(str(TRACES / f"{name}.csv.gz"))
+    game = ScalarGame()
+    gaps = []
+    for k in range(1, steps + 1):
+        game.step([int(a) for a in t.action[k]])
+        pos = np.array([b.pos for b in game.boats])
+        gaps.append(max(np.abs(pos[:, 0] - t.state["x"][k]).max(), np.abs(pos[:, 1] - t.state["y"][k]).max()))
+    return np.array(gaps)
+
+
+def test_scalar_oracle_follows_the_original_while_the_engine_does():
+    """Up to step 190 of the easy attacker/defender trace (where the engine still matches), the
+    oracle reproduces pyquaticus's positions; at step 191 it leaves them as the engine does."""
+    gap = _oracle_gap("atteasy_vs_defeasy", 191)
+    assert gap[:190].max() < 1e-4
+    assert gap[190] > 1e-4          # the shared misreading (issue 6)
+
+
+def test_short_easy_match_follows_the_scalar_rules_step_by_step():
+    """The default-run version of the long oracle match below: 400 steps, through the first grab."""
+    specs = ["heuristic:easy"] * 2 + ["attacker:easy", "defender:easy"]
+    short = CTFConfig(max_time=40.0, max_score=10)
+    result = run_match(short, specs[:2], specs[2:], n_games=1, seed=0, trace_game=0)
+    game, track = scalar_match(specs, steps=400)
+    gap = np.abs(result.trace.arrays["pos"][:, 0] - track).max(axis=(1, 2))
+    assert gap.max() < 1e-3, f"engine leaves the scalar rules at step {int(np.argmax(gap >= 1e-3))}"
+    np.testing.assert_array_equal(result.tags[0], game.tags)
+    np.testing.assert_array_equal(result.grabs[0], game.grabs)
+
+
 # ---- the §6.4 matches --------------------------------------------------------------------------
 
 
@@ -266,24 +307,39 @@ def test_easy_mirror_is_a_deadlock_with_no_grabs_or_tags():
 
 # The original's render mode runs int(render_fps·tau) = 3 motion updates of 1/30 s per 0.1 s step,
 # with PIDs built for dt = 1/30 (ctf.md §2.1); clock, cooldowns and events still tick once per step.
-# In our configuration terms that is tau = 1/30 with sim_speedup = 3.
+# In our configuration terms that is tau = 1/30 with sim_speedup = 3. It is a different stepping, not
+# the one the §6.4 reference scores were measured with (those are headless).
 RENDERED = CTFConfig(max_time=600.0, max_score=10, tau=1.0 / 30.0, sim_speedup=3)
 
 
+def test_rendered_physics_is_three_thirtieth_second_updates_per_step():
+    result = run_match(CTFConfig(max_time=5.0, max_score=10, tau=1.0 / 30.0, sim_speedup=3),
+                       ["attacker:easy"] * 2, ["defender:easy"] * 2, n_games=1, seed=0)
+    assert RENDERED.step_dt == pytest.approx(0.1) and RENDERED.max_steps == 6000
+    assert result.end_time[0] == pytest.approx(5.0)
+
+
+# §6.4 / README of the traces: headless pyquaticus 2024, blue:red captures, tags, grabs
+HEADLESS_REFERENCE = [
+    (["heuristic:easy"] * 2, ["heuristic:easy"] * 2, [0, 0], [0, 0], [0, 0]),
+    (["heuristic:easy"] * 2, ["attacker:easy", "defender:easy"], [2, 1], [4, 3], [3, 1]),
+    (["attacker:easy"] * 2, ["defender:easy"] * 2, [2, 0], [4, 3], [2, 0]),
+]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("blue, red, expected", [
-    (["heuristic:easy"] * 2, ["heuristic:easy"] * 2, [0, 0]),
-    (["heuristic:easy"] * 2, ["attacker:easy", "defender:easy"], [2, 1]),
-    (["attacker:easy"] * 2, ["defender:easy"] * 2, [3, 0]),
+@pytest.mark.parametrize("blue, red, captures, tags, grabs", [
+    HEADLESS_REFERENCE[0],
+    pytest.param(*HEADLESS_REFERENCE[1], marks=pytest.mark.xfail(
+        strict=True, reason="issue 6: headless engine gives 1:1 / 4:4 / 2:1 (trace diverges at step 191)")),
+    pytest.param(*HEADLESS_REFERENCE[2], marks=pytest.mark.xfail(
+        strict=True, reason="issue 6: headless engine gives 2:0 / 0:2 / 3:0 (trace diverges at step 191)")),
 ])
-def test_easy_scores_of_section_6_4_are_those_of_the_rendered_physics(blue, red, expected):
-    """Audit result: §6.4's easy scores (2:1 and 3:0, headless here 1:1 and 2:0) are exactly what
-    the original plays with its render-mode physics, so they were measured with rendering on."""
-    result = run_match(RENDERED, blue, red, n_games=1, seed=0)
-    assert RENDERED.step_dt == pytest.approx(0.1) and result.end_time[0] == pytest.approx(600.0)
-    assert result.captures[0].tolist() == expected
-    if expected == [0, 0]:
-        assert result.grabs.sum() == result.tags.sum() == 0   # the mirror deadlock of §6.4
+def test_headless_engine_gives_the_reference_match_scores(blue, red, captures, tags, grabs):
+    result = run_match(CTFConfig(max_time=600.0, max_score=100), blue, red, n_games=1, seed=0)
+    assert result.end_time[0] == pytest.approx(600.0)
+    assert [result.captures[0].tolist(), result.tags[0].tolist(), result.grabs[0].tolist()] == \
+        [captures, tags, grabs]
 
 
 @pytest.mark.slow
