@@ -16,6 +16,7 @@ from typing import Optional
 
 import numpy as np
 
+from splash.ctf import keepout2024
 from splash.ctf.actions import action_map, actions_to_commands
 from splash.ctf.config import CTFConfig
 from splash.ctf.dynamics import DynamicsMemory, params_for, step_2024, step_heron
@@ -247,12 +248,16 @@ class CTFGame:
             new_speed, turn = self._dynamics(self._params, self._mem, speed, desired_speed, heading_error,
                                              cfg.tau)
         start = pos.copy()
-        kept = self._keep_out(start, new_speed, turn, oob)
+        if self._original:
+            new_heading = wrap180(self.heading + turn)
+            kept = self._keep_out_2024(start, new_speed, new_heading, oob)
+        else:
+            self._keep_out(start, new_speed, turn, oob)
         if any_oob:  # what a bounce restores, taken before the state moves on
             back, back_heading = self.prev_pos[oob], self.heading[oob]
 
         if self._original:
-            self._integrate_2024(start, new_speed, turn, oob, kept)
+            self._integrate_2024(start, new_speed, new_heading, oob, kept)
             if any_oob:
                 self._bounce(oob, back, back_heading)
             self._carry_flags()
@@ -288,7 +293,7 @@ class CTFGame:
             error[both32] = f32
         return error
 
-    def _integrate_2024(self, start: np.ndarray, new_speed: np.ndarray, turn: np.ndarray,
+    def _integrate_2024(self, start: np.ndarray, new_speed: np.ndarray, new_heading: np.ndarray,
                         oob: np.ndarray, kept: np.ndarray) -> None:
         """New heading, speed and position in the 2024 original's arithmetic (ctf.md §2.1 steps 7-9).
 
@@ -296,20 +301,18 @@ class CTFGame:
         is above 0.1 m/s, reads speed and heading back from it: the stored speed is that vector's
         float32 length. Speeds change by exactly 0.1 m/s per step so often that the accel clamp's
         test sits on ties, and these last bits decide it. Agents slid by the keep-out get their
-        speed and heading from the (float64) slid velocity instead; bounced agents are left to
-        ``_bounce``.
+        speed and heading from the (float64) slid velocity instead (``_keep_out_2024``); bounced
+        agents are left to ``_bounce``.
         """
         cfg = self.cfg
         speed = self.speed
-        new_heading = wrap180(self.heading + turn)
         fast = (new_speed > 0.1) & ~oob & ~kept
         if fast.any():
             s = new_speed[fast]
             rad = np.radians(np.mod(90.0 - new_heading[fast], 360.0))
             vx, vy = (s * np.cos(rad)).astype(np.float32), (s * np.sin(rad)).astype(np.float32)
             new_speed[fast] = np.sqrt(vx * vx + vy * vy)
-            compass_deg = np.mod(90.0 - np.degrees(np.arctan2(vy.astype(float), vx.astype(float))), 360.0)
-            new_heading[fast] = np.where(compass_deg > 180.0, compass_deg - 360.0, compass_deg)
+            new_heading[fast] = _compass_2024(vx.astype(float), vy.astype(float))
         total = new_speed + speed
         both32 = fast & self._speed32
         if both32.any():  # float32 + float32 stays float32 in the original
@@ -324,11 +327,8 @@ class CTFGame:
         self._speed32[...] = fast & (new_speed <= cfg.max_speed)
         np.clip(new_speed, 0.0, cfg.max_speed, out=self.speed)
 
-    def _keep_out(self, start: np.ndarray, new_speed: np.ndarray, turn: np.ndarray,
-                  oob: np.ndarray) -> np.ndarray:
-        """Own-flag keep-out (pre-move check): back to where the path entered, radial velocity removed.
-
-        Returns the (G, A) mask of the agents it moved."""
+    def _keep_out_hits(self, start: np.ndarray, oob: np.ndarray) -> np.ndarray:
+        """(G, A) agents inside their own flag's keep-out (pre-move) while that flag is home."""
         cfg, n = self.cfg, self._n
         rel = start - self._own_home
         inside = np.einsum("gai,gai->ga", rel, rel) < cfg.flag_keepout ** 2
@@ -338,9 +338,33 @@ class CTFGame:
         # agents move in id order: a blue carrier bouncing this update has already returned the red
         # flag when the red agents (later ids) are checked
         own_taken[:, n:] &= ~(oob[:, :n] & self.has_flag[:, :n]).any(1, keepdims=True)
-        hit = inside & ~own_taken & ~oob
+        return inside & ~own_taken & ~oob
+
+    def _keep_out_2024(self, start: np.ndarray, new_speed: np.ndarray, new_heading: np.ndarray,
+                       oob: np.ndarray) -> np.ndarray:
+        """The keep-out slide in the 2024 original's arithmetic (splash/ctf/keepout2024.py): the
+        agent is placed on the circle, and above 0.1 m/s its speed and heading come from the slid
+        float64 velocity. Returns the (G, A) mask of the agents it moved."""
+        hit = self._keep_out_hits(start, oob)
+        for g, a in zip(*np.nonzero(hit)):
+            s, h = new_speed[g, a], new_heading[g, a]
+            rad = np.radians(np.mod(90.0 - h, 360.0))
+            vel32 = np.array([s * np.cos(rad), s * np.sin(rad)], dtype=np.float32)
+            point, vel = keepout2024.slide(start[g, a], self.prev_pos[g, a], self._own_home[a],
+                                           self.cfg.flag_keepout, vel32)
+            start[g, a] = point
+            if s > 0.1:
+                new_speed[g, a] = np.linalg.norm(vel)
+                new_heading[g, a] = _compass_2024(vel[0], vel[1])
+        return hit
+
+    def _keep_out(self, start: np.ndarray, new_speed: np.ndarray, turn: np.ndarray,
+                  oob: np.ndarray) -> None:
+        """Own-flag keep-out (pre-move check): back to where the path entered, radial velocity removed."""
+        cfg = self.cfg
+        hit = self._keep_out_hits(start, oob)
         if not hit.any():
-            return hit
+            return
         gi, ai = np.nonzero(hit)
         home = self._own_home[ai]
         radius = cfg.flag_keepout + 0.1
@@ -371,7 +395,6 @@ class CTFGame:
         new_speed[gi[fast], ai[fast]] = slid[fast]
         turns = fast & (slid > 1e-9)  # a head-on approach stops dead: a zero vector has no heading
         turn[gi[turns], ai[turns]] = wrap180(compass(vel) - heading)[turns]
-        return hit
 
     def _bounce(self, oob: np.ndarray, back: np.ndarray, back_heading: np.ndarray) -> None:
         """Agents that started the update out of bounds (ctf.md §1.9): they do not move this update."""
@@ -511,13 +534,18 @@ class CTFGame:
         return normalize(self.cfg, raw) if normalized else raw
 
 
+def _compass_2024(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Nautical direction of (x, y) as the original computes it: (90 − atan2(y, x)) mod 360, folded
+    to (−180, 180]."""
+    deg = np.mod(90.0 - np.degrees(np.arctan2(y, x)), 360.0)
+    return np.where(deg > 180.0, deg - 360.0, deg)
+
+
 def _relative_bearing_2024(vec: np.ndarray, heading: np.ndarray) -> np.ndarray:
     """The original's bearing of ``vec`` relative to ``heading`` (its mag_bearing_to arithmetic):
     compass = (90 − atan2(y, x)) mod 360 folded to (−180, 180], then (compass − heading) mod 360
     folded the same way. Same angle as ``wrap180(compass(vec) - heading)``, other last bits."""
-    absolute = np.mod(90.0 - np.degrees(np.arctan2(vec[..., 1], vec[..., 0])), 360.0)
-    absolute = np.where(absolute > 180.0, absolute - 360.0, absolute)
-    rel = np.mod(absolute - heading, 360.0)
+    rel = np.mod(_compass_2024(vec[..., 0], vec[..., 1]) - heading, 360.0)
     return np.where(rel > 180.0, rel - 360.0, rel)
 
 
