@@ -31,12 +31,13 @@ FLANK_LANE = 8.0        # distance from the side wall of the flanking lane
 FLANK_LOOKAHEAD = 25.0  # how far along the lane the flanker aims
 FLANK_TURN_IN = 5.0     # turn in to the flag once this close to level with it along the field
 AVOID_RADIUS = 30.0     # opponents closer than this repel the avoider
-AVOID_WALL = 12.0       # walls closer than this repel the avoider (only while opponents threaten)
+AVOID_WALL = 15.0       # walls closer than this turn the avoider's escape along them
 RETREAT_DODGE = 15.0    # opponents able to tag closer than this bend the retreat path
 HOME_STOP = 3.0         # retreat on own side stops this far outside the own-flag keep-out
 GUARD_RADIUS = 14.0     # guard point distance from the own flag (just beyond the grab radius of 10)
 GUARD_GAIN = 0.5        # guard approach speed per metre of distance to the guard point (1/s)
-TAG_LEAD = 3.0          # s of the intruder's assumed motion the tagger aims ahead by
+TAG_LEAD = 3.0          # s of the intruder's assumed motion the tagger aims ahead by, chasing
+TAG_CUT_OFF = 0.6       # share of the way to the meeting point of the intruder's run the tagger aims at
 
 Vec = Tuple[np.ndarray, np.ndarray]
 
@@ -151,15 +152,18 @@ def flank(v: OptionView) -> Tuple[np.ndarray, np.ndarray]:
 
 
 def avoid(v: OptionView) -> Tuple[np.ndarray, np.ndarray]:
-    """Potential field away from untagged opponents within AVOID_RADIUS m (push AVOID_RADIUS/d − 1
-    each) and, while any threatens, from walls within AVOID_WALL m; full speed along the sum.
-    With no opponent in range it stops (speed 0)."""
-    threat = (~v.opp_tagged) & (v.opp_d < AVOID_RADIUS)
+    """Potential field away from untagged opponents within AVOID_RADIUS m (each pushes with weight
+    AVOID_RADIUS/d − 1), turned along the walls: for each wall closer than AVOID_WALL m the part of
+    the push into it is removed in proportion to its closeness (all of it at the wall), so a chased
+    avoider slides along the boundary instead of running into it. Full speed along the result; with
+    no opponent in range it stops (speed 0)."""
     x, y = _repel(v.opp_d, v.opp_b, AVOID_RADIUS, ~v.opp_tagged)
-    wx, wy = _repel(v.wall_d, v.wall_b, AVOID_WALL, np.ones_like(v.wall_d, dtype=bool))
-    any_threat = threat.any(0)
-    x, y = x + wx, y + wy
-    return _command(np.where(any_threat, v.cfg.max_speed, 0.0), x, y)
+    for k in range(4):
+        wx, wy = _unit(v.wall_b[k])
+        into = np.maximum(x * wx + y * wy, 0.0) * np.clip(1.0 - v.wall_d[k] / AVOID_WALL, 0.0, 1.0)
+        x, y = x - into * wx, y - into * wy
+    threat = ((~v.opp_tagged) & (v.opp_d < AVOID_RADIUS)).any(0)
+    return _command(np.where(threat, v.cfg.max_speed, 0.0), x, y)
 
 
 def retreat(v: OptionView) -> Tuple[np.ndarray, np.ndarray]:
@@ -231,19 +235,43 @@ def guard(v: OptionView) -> Tuple[np.ndarray, np.ndarray]:
 
 
 def tag(v: OptionView) -> Tuple[np.ndarray, np.ndarray]:
-    """Chase the untagged intruder (an opponent on our side) nearest our flag - a carrier of our
-    flag first - at max speed, aiming TAG_LEAD s ahead of it along its heading at half max speed.
-    With no intruder it guards."""
+    """Go for the untagged intruder (an opponent on our side) nearest our flag - a carrier of our
+    flag first - at max speed, cutting it off rather than trailing it.
+
+    The intruder is assumed to run at our speed for its goal: our flag home, or (carrying it) the
+    nearest point of its own side. If we are ahead of it along that run, we aim at TAG_CUT_OFF of
+    the way to the point of the run we reach no later than it does (the perpendicular bisector of
+    us and it); if we are behind, we chase it, aiming TAG_LEAD s ahead along its heading at half
+    max speed. With no intruder it guards.
+    """
     cfg = v.cfg
     intruder = (~v.opp_tagged) & (~v.opp_on_side)
     carrier = intruder & v.opp_flag
     eligible = np.where(carrier.any(0), carrier, intruder)
     found, pick, (ox, oy) = _nearest_to_home(v, eligible)
     cols = np.arange(v.n)
+    hx, hy = v.home
+    nx, ny = v.toward_own_side()
+    is_carrier = v.opp_flag[pick, cols]
+    # its run: unit direction u and length; a carrier runs square to the line (along -n)
+    to_flag = np.hypot(hx - ox, hy - oy)
+    line_gap = np.maximum(np.where(v.on_side, v.scrim_d, -v.scrim_d) - (ox * -nx + oy * -ny), 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ux = np.where(is_carrier, -nx, (hx - ox) / to_flag)
+        uy = np.where(is_carrier, -ny, (hy - oy) / to_flag)
+    ux, uy = np.nan_to_num(ux), np.nan_to_num(uy)
+    run = np.where(is_carrier, line_gap, to_flag)
+    ahead = ux * ox + uy * oy                 # u·(O − me): negative when we are ahead of it
+    with np.errstate(invalid="ignore", divide="ignore"):
+        meet = (ox * ox + oy * oy) / (-2.0 * ahead)
+    cut = ahead < 0
+    s_cut = np.where(cut, TAG_CUT_OFF * np.minimum(np.nan_to_num(meet, posinf=0.0), run), 0.0)
     # its heading in my frame: the direction it->me (my bearing + 180) turned by its relative heading
     course = v.opp_b[pick, cols] + 180.0 + v.opp_rel_heading[pick, cols]
     lx, ly = _point(0.5 * cfg.max_speed * TAG_LEAD, course)
-    speed, heading = _command(cfg.max_speed, ox + lx, oy + ly)
+    x = np.where(cut, ox + s_cut * ux, ox + lx)
+    y = np.where(cut, oy + s_cut * uy, oy + ly)
+    speed, heading = _command(cfg.max_speed, x, y)
     gs, gh = guard(v)
     return np.where(found, speed, gs), np.where(found, heading, gh)
 
