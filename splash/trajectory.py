@@ -247,3 +247,48 @@ def state_snapshot(game: Any, index: int) -> Dict[str, Optional[list]]:
     """JSON-able initial state of game ``index`` of a CTFGame: positions, headings, speeds."""
     return {"pos": np.asarray(game.pos[index]).tolist(), "heading": np.asarray(game.heading[index]).tolist(),
             "speed": np.asarray(game.speed[index]).tolist()}
+
+
+class TrajectoryRecorder:
+    """Collects one team's rows while a `CTFGame` batch plays, and cuts them into trajectories.
+
+    Call ``record(raw_obs, option, action)`` before every step with the full (G, A_all, D) raw
+    observation and the team's (G, A) choices, then ``finish(game, **meta)`` once every game is done:
+    game g's trajectory is its rows 0..steps[g] (the last one its final state, option/action −1).
+    """
+
+    def __init__(self, cfg: CTFConfig, team: int, initial: List[Dict[str, Any]]):
+        self.cfg, self.team, self.initial = cfg, team, initial
+        n = cfg.team_size
+        self.slots = slice(team * n, (team + 1) * n)
+        self._raw: List[np.ndarray] = []
+        self._option: List[np.ndarray] = []
+        self._action: List[np.ndarray] = []
+
+    def record(self, raw_obs: np.ndarray, option: np.ndarray, action: np.ndarray) -> None:
+        self._raw.append(np.asarray(raw_obs[:, self.slots], dtype=np.float32))
+        self._option.append(np.asarray(option, dtype=np.int8))
+        self._action.append(np.asarray(action, dtype=np.int8))
+
+    def finish(self, game: Any, **meta: Any) -> List[Trajectory]:
+        """Trajectories of every game (final rows from ``game``'s current state); ``meta`` is shared
+        (``seed``, ``source``, extras); per game it adds ``game``, ``captures``, ``psi``, ``eta``."""
+        final = np.asarray(game.observe(normalized=False)[:, self.slots], dtype=np.float32)
+        blank = np.full(final.shape[:2], -1, dtype=np.int8)
+        raw = np.stack(self._raw + [final], axis=1)            # (G, T+1, A, D)
+        option = np.stack(self._option + [blank], axis=1)
+        action = np.stack(self._action + [blank], axis=1)
+        step_dt = self.cfg.step_dt
+        out = []
+        for g in range(raw.shape[0]):
+            length = int(game.steps[g])
+            opt, act = option[g, :length + 1].astype(np.int64), action[g, :length + 1].astype(np.int64)
+            opt[length], act[length] = -1, -1
+            captures = [int(c) for c in game.captures[g]]
+            out.append(Trajectory.build(
+                self.cfg, raw[g, :length + 1], opt, act, np.arange(length + 1) * step_dt,
+                team=self.team, agents=list(range(self.slots.start, self.slots.stop)),
+                initial_state=self.initial[g], captures={"blue": captures[0], "red": captures[1]},
+                game=g, **outcome_of(captures, self.team), **meta))
+        return out
+
