@@ -86,7 +86,7 @@ def train_bc(x: np.ndarray, y: np.ndarray, n_classes: int, seed: int = 0,
         gen = torch.Generator().manual_seed(int(seed))
         torch.manual_seed(int(seed))
         net = make_mlp(x.shape[1], n_classes, settings.hidden)
-        opt = torch.optim.Adam(net.parameters(), lr=settings.lr)
+        opt = torch.optim.Adam(net.parameters(), lr=settings.lr, fused=True)   # same maths, fewer kernels
         xt, yt = torch.from_numpy(np.ascontiguousarray(x, np.float32)), torch.from_numpy(y.astype(np.int64))
         n, history = len(xt), {"loss": [], "accuracy": []}
         loss_fn = torch.nn.CrossEntropyLoss(reduction="sum")
