@@ -1,0 +1,62 @@
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from splash.cli import main
+
+
+def _run(*args):
+    return CliRunner().invoke(main, ["reward", *args], catch_exceptions=False)
+
+
+def test_dry_run_prints_the_paper_plan():
+    r = _run("experiment", "--preset", "paper", "--dry-run", "--json")
+    assert r.exit_code == 0, r.output
+    plan = json.loads(r.output)
+    assert plan["pairs_before_pruning"] == 256_000
+    assert [b["name"] for b in plan["bins"]] == ["0.50", "0.67", "0.83", "1.00", "noop", "0.00", "0.10", "0.25"]
+    assert {b["rollouts"] for b in plan["bins"]} == {100}
+    assert plan["split"] == {"train": 0.8, "validation": 0.2} and plan["max_time"] == 750.0
+
+
+def test_help_explains_every_stage():
+    r = _run("--help")
+    for cmd in ("experiment", "rollouts", "pairs", "train", "evaluate", "score"):
+        assert cmd in r.output
+
+
+@pytest.mark.slow
+def test_stages_end_to_end_on_tiny_rollouts(tmp_path):
+    ro = tmp_path / "ro"
+    r = _run("rollouts", "--policy", "option:attack", "--games", "3", "--max-time", "12", "--out", str(ro),
+             "--workers", "1", "--no-progress", "--json", "--seed", "2")
+    assert r.exit_code == 0, r.output
+    assert [s["name"] for s in json.loads(r.output)][:5] == ["0.50", "0.67", "0.83", "1.00", "noop"]
+    r = _run("pairs", str(ro), "--json", "--train-frac", "0.67")
+    assert r.exit_code == 0, r.output
+    counts = json.loads(r.output)
+    assert counts["before_pruning"] == 10 * 4 * 4          # C(5,2) bin pairs x (2 games x 2 agents)^2
+    model = tmp_path / "splash.npz"
+    r = _run("train", str(ro), "--out", str(model), "--epochs", "2", "--no-progress", "--json")
+    assert r.exit_code == 0, r.output
+    drex = tmp_path / "drex.npz"
+    r = _run("train", str(ro), "--method", "drex", "--out", str(drex), "--epochs", "1", "--no-progress", "--json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.output)["pairs"] == counts["before_pruning"]
+    out = tmp_path / "ev"
+    r = _run("evaluate", "--rollouts", str(ro), "--model", f"splash={model}", "--model", f"drex={drex}",
+             "--out", str(out), "--json")
+    assert r.exit_code == 0, r.output
+    m = json.loads(r.output)
+    assert set(m) == {"splash", "drex"} and {"validation", "unseen"} <= set(m["splash"])
+    assert (out / "fig3_extrapolation.png").stat().st_size > 0 and (out / "fig4_reward_over_game.png").exists()
+    r = _run("score", str(model), str(ro / "0.00.npz"), "--json")
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.output)
+    assert len(rows) == 3 and len(rows[0]["reward"]) == rows[0]["states"]
+    # a reward file is not a policy; a policy file is not a reward
+    r = _run("rollouts", "--policy", f"bc:{model}", "--games", "1", "--max-time", "1", "--out", str(tmp_path / "x"),
+             "--no-progress")
+    assert r.exit_code != 0 and "kind" in r.output and "Traceback" not in r.output
