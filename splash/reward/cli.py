@@ -44,10 +44,11 @@ def reward() -> None:
 @click.option("--red", metavar="SPEC[,SPEC]", help="Red team (default: the demonstrations' red, else heuristic:easy).")
 @click.option("--trainer", type=click.Choice(["fast", "paper"]), default="fast", show_default=True)
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True, help="Rollout processes.")
+@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="Torch threads for training.")
 @click.option("--dry-run", is_flag=True, help="Print the plan (bins, rollouts, split, pairs, estimated time) only.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result (or plan) as JSON.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
-def experiment(preset, demos, out, seed, policy, red, trainer, workers, dry_run, as_json, progress) -> None:
+def experiment(preset, demos, out, seed, policy, red, trainer, workers, threads, dry_run, as_json, progress) -> None:
     """Writes OUT/metrics.json, OUT/metrics.md, OUT/pairs.json, OUT/timings.json, the figures, the
     rollouts (OUT/rollouts) and one runtime reward file per method (OUT/models/<method>.npz)."""
     from splash.reward import experiment as ex
@@ -58,6 +59,7 @@ def experiment(preset, demos, out, seed, policy, red, trainer, workers, dry_run,
         return
     if not demos or not out:
         raise click.UsageError("--demos and --out are needed (or --dry-run)")
+    _threads(threads)
     try:
         metrics = run_experiment(preset, demos, out, seed, policy, red, trainer, workers, progress)
     except (ValueError, RuntimeError, OSError) as exc:
@@ -67,6 +69,12 @@ def experiment(preset, demos, out, seed, policy, red, trainer, workers, dry_run,
     else:
         with open(os.path.join(out, "metrics.md")) as f:
             click.echo(f.read())
+
+
+def _threads(n: int) -> None:
+    import torch
+
+    torch.set_num_threads(n)
 
 
 def _red_of(demos, red: Optional[str], team_size: int) -> List[str]:
@@ -149,13 +157,15 @@ def run_experiment(preset: str, demos_dir: str, out: str, seed: int, policy: Opt
 @click.option("--preset", type=click.Choice(["paper", "small"]), default="paper", show_default=True,
               help="Bins, rollouts per bin, max time and score.")
 @click.option("--games", type=click.IntRange(min=1), help="Rollouts per bin (overrides the preset).")
+@click.option("--max-time", type=click.FloatRange(min=0, min_open=True), help="Game length s (overrides the preset).")
 @click.option("--profile", type=click.Choice(PROFILES), default=PROFILES[0], show_default=True)
 @click.option("--team-size", type=click.IntRange(1, 3), default=2, show_default=True)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
 @click.option("--json", "as_json", is_flag=True)
 @click.option("--progress/--no-progress", default=True, show_default=True)
-def rollouts(policy, red, out, preset, games, profile, team_size, seed, workers, as_json, progress) -> None:
+def rollouts(policy, red, out, preset, games, max_time, profile, team_size, seed, workers, as_json,
+             progress) -> None:
     """Writes OUT/<bin>.npz (every 40 steps), OUT/<bin>.fine.npz (training bins, every 4 steps) and
     OUT/rollouts.json. Training bins keep only rollouts with eta <= 2, topped up to the asked number."""
     from dataclasses import replace
@@ -166,6 +176,8 @@ def rollouts(policy, red, out, preset, games, profile, team_size, seed, workers,
     p = ex.PRESETS[preset]
     if games:
         p = replace(p, games=games, unseen_games=games)
+    if max_time:
+        p = replace(p, max_time=max_time)
     try:
         cfg = CTFConfig(profile=profile, team_size=team_size, max_time=p.max_time, max_score=p.max_score)
         summaries = ex.rollout_stage(cfg, policy, side_specs(red, team_size, "red"), p, seed, out, workers, progress)
@@ -230,11 +242,12 @@ def pairs(rollouts_dir, seed, train_frac, out, as_json) -> None:
 @click.option("--lr", type=click.FloatRange(min=0, min_open=True), help="Learning rate (default per trainer).")
 @click.option("--max-steps", type=click.IntRange(min=1), help="Stop after this many steps (timing a fraction).")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="Torch threads.")
 @click.option("--out", type=click.Path(dir_okay=False), required=True, help="Runtime reward file to write.")
 @click.option("--json", "as_json", is_flag=True)
 @click.option("--progress/--no-progress", default=True, show_default=True)
 def train(rollouts_dir, pairs_file, method, no_pruning, no_if, no_dr, if_form, trainer, epochs, lr, max_steps,
-          seed, out, as_json, progress) -> None:
+          seed, threads, out, as_json, progress) -> None:
     """D-REX uses as many snippet pairs as there are training pairs before pruning (splash.md §8)."""
     from splash.reward import experiment as ex
     from splash.reward.drex import snippet_pairs, train_drex
@@ -244,6 +257,7 @@ def train(rollouts_dir, pairs_file, method, no_pruning, no_if, no_dr, if_form, t
 
     if method == "drex" and (no_pruning or no_if or no_dr or if_form != "bounded"):
         raise click.UsageError("the ablation switches are SPLASH's; D-REX has no pruning, IF or dR to switch off")
+    _threads(threads)
     try:
         trajs, roles, bank = _train_bank(rollouts_dir)
         train_mask, pruned, full = ex.load_pairs(pairs_file or os.path.join(rollouts_dir, "pairs.npz"), bank)

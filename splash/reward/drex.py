@@ -59,8 +59,28 @@ def snippet_pairs(bank: AgentBank, units: np.ndarray, n_pairs: int, rng: np.rand
     return SnippetPairs(worse, better, ws, bs, length)
 
 
+def _windows(bank: AgentBank, units: np.ndarray, starts: np.ndarray, lengths: np.ndarray):
+    offsets = np.concatenate([[0], np.cumsum(lengths)])
+    idx = np.repeat(bank.offsets[units] + starts - offsets[:-1], lengths) + np.arange(offsets[-1])
+    return idx, offsets
+
+
+def _snippet_batch(bank: AgentBank, snips: SnippetPairs, take: np.ndarray, share: bool) -> Batch:
+    """Batch of the snippet pairs ``take``; with ``share``, states that several snippets cover are
+    evaluated once (the §10 idea applied to D-REX: many snippets of few units per step)."""
+    k = len(take)
+    units = np.concatenate([snips.worse[take], snips.better[take]])
+    starts = np.concatenate([snips.worse_start[take], snips.better_start[take]])
+    idx, offsets = _windows(bank, units, starts, np.concatenate([snips.length[take]] * 2))
+    pairs = (np.arange(k), np.arange(k, 2 * k), np.zeros(2 * k))
+    if not share:
+        return Batch(idx, offsets, *pairs)
+    union, gather = np.unique(idx, return_inverse=True)
+    return Batch(union, offsets, *pairs, gather=gather.ravel())
+
+
 def drex_plan(bank: AgentBank, snips: SnippetPairs, batch: int, epochs: float, rng: np.random.Generator):
-    """Shuffled batches of snippet pairs, each snippet a segment of its unit."""
+    """The paper's way: shuffled batches of ``batch`` snippet pairs, every snippet evaluated on its own."""
     n = len(snips)
     total = int(round(epochs * n))
     done = 0
@@ -70,25 +90,45 @@ def drex_plan(bank: AgentBank, snips: SnippetPairs, batch: int, epochs: float, r
             take = order[s:s + min(batch, total - done)]
             if not take.size:
                 return
-            k = len(take)
-            units = np.concatenate([snips.worse[take], snips.better[take]])
-            starts = np.concatenate([snips.worse_start[take], snips.better_start[take]])
-            lengths = np.concatenate([snips.length[take]] * 2)
-            offsets = np.concatenate([[0], np.cumsum(lengths)])
-            idx = np.repeat(bank.offsets[units] + starts - offsets[:-1], lengths) + np.arange(offsets[-1])
-            yield Batch(idx, offsets, np.arange(k), np.arange(k, 2 * k), np.zeros(2 * k))
-            done += k
+            yield _snippet_batch(bank, snips, take, share=False)
+            done += len(take)
             if done >= total:
                 return
+
+
+def drex_fast_plan(bank: AgentBank, snips: SnippetPairs, units_per_bin: int, epochs: float,
+                   rng: np.random.Generator):
+    """Random ``units_per_bin`` units of every bin per step and every snippet pair among them, shared
+    states evaluated once, until the pair visits reach ``epochs`` × the number of snippet pairs."""
+    used = np.zeros(bank.n, dtype=bool)
+    used[snips.worse] = used[snips.better] = True
+    by_bin = [np.flatnonzero(used & (bank.bin == b)) for b in sorted(set(bank.bin[used]))]
+    total = int(round(epochs * len(snips)))
+    done = 0
+    member = np.zeros(bank.n, dtype=bool)
+    while done < total:
+        units = np.concatenate([rng.choice(u, min(units_per_bin, len(u)), replace=False) for u in by_bin])
+        member[:] = False
+        member[units] = True
+        take = np.flatnonzero(member[snips.worse] & member[snips.better])[:total - done]
+        if not take.size:
+            continue
+        yield _snippet_batch(bank, snips, take, share=True)
+        done += len(take)
 
 
 def train_drex(bank: AgentBank, snips: SnippetPairs, cfg: TrainConfig = TrainConfig(), progress: bool = True):
     """Train a D-REX reward on snippet pairs; returns (net, history)."""
     rng = np.random.default_rng(cfg.seed)
     net = make_net(bank.states.shape[1], cfg.seed)
-    batch = cfg.batch_pairs if cfg.trainer == "paper" else cfg.drex_fast_batch
-    steps = int(np.ceil(cfg.epochs * len(snips) / batch))
-    hist = fit(net, bank.states, drex_plan(bank, snips, batch, cfg.epochs, rng), DREX_LOSS, cfg.learning_rate,
-               steps, cfg.max_steps, desc="drex", progress=progress)
+    if cfg.trainer == "paper":
+        plan = drex_plan(bank, snips, cfg.batch_pairs, cfg.epochs, rng)
+        steps = int(np.ceil(cfg.epochs * len(snips) / cfg.batch_pairs))
+    else:
+        plan = drex_fast_plan(bank, snips, cfg.drex_units_per_bin, cfg.epochs, rng)
+        frac = min(1.0, cfg.drex_units_per_bin / max(1, bank.n // max(1, len(set(bank.bin)))))
+        steps = max(1, int(np.ceil(cfg.epochs / frac ** 2)))
+    hist = fit(net, bank.states, plan, DREX_LOSS, cfg.learning_rate, steps, cfg.max_steps, desc="drex",
+               progress=progress)
     hist.update(trainer=cfg.to_dict(), loss_config=DREX_LOSS.to_dict(), pairs=len(snips))
     return net, hist

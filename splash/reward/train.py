@@ -33,7 +33,7 @@ class TrainConfig:
     lr: Optional[float] = None
     batch_pairs: int = 32          # paper trainer / D-REX paper batch
     units_per_bin: int = 32        # fast trainer: units drawn from every bin per step
-    drex_fast_batch: int = 2048    # fast D-REX: snippet pairs per step
+    drex_units_per_bin: int = 64   # fast D-REX: units drawn from every bin per step
     seed: int = 0
     max_steps: Optional[int] = None  # stop early (to time a measured fraction of a long run)
 
@@ -59,6 +59,7 @@ class Batch(NamedTuple):
     worse: np.ndarray     # (P,) into the K batch units
     better: np.ndarray
     psi: np.ndarray       # (K,)
+    gather: Optional[np.ndarray] = None   # rows of the evaluated states making up the units, if not idx itself
 
 
 def _unit_batch(bank: AgentBank, units: np.ndarray, worse: np.ndarray, better: np.ndarray) -> Batch:
@@ -133,6 +134,8 @@ def fit(net: RewardNet, states: np.ndarray, batches: Iterator[Batch], loss_cfg: 
         for batch in batches:
             x = states_t[torch.from_numpy(batch.idx)]
             r = net(x)
+            if batch.gather is not None:
+                r = r[torch.from_numpy(batch.gather)]
             stats = unit_stats(r, torch.from_numpy(batch.offsets))
             terms = pair_losses(stats, torch.from_numpy(batch.worse), torch.from_numpy(batch.better),
                                 torch.from_numpy(batch.psi.astype(np.float32)), loss_cfg)
