@@ -8,7 +8,7 @@ import numpy as np
 from splash.pairs import AgentBank
 from splash.reward.loss import LossConfig
 from splash.reward.net import make_net
-from splash.reward.train import Batch, TrainConfig, fit
+from splash.reward.train import Batch, TrainConfig, draw_units, fit, units_by_bin
 
 DREX_LOSS = LossConfig(bt=True, initial_final=False, dr=False)
 
@@ -96,18 +96,15 @@ def drex_plan(bank: AgentBank, snips: SnippetPairs, batch: int, epochs: float, r
                 return
 
 
-def drex_fast_plan(bank: AgentBank, snips: SnippetPairs, units_per_bin: int, epochs: float,
-                   rng: np.random.Generator):
-    """Random ``units_per_bin`` units of every bin per step and every snippet pair among them, shared
+def drex_fast_plan(bank: AgentBank, snips: SnippetPairs, frac: float, epochs: float, rng: np.random.Generator):
+    """A random ``frac`` of every bin's units per step and every snippet pair among them, shared
     states evaluated once, until the pair visits reach ``epochs`` × the number of snippet pairs."""
-    used = np.zeros(bank.n, dtype=bool)
-    used[snips.worse] = used[snips.better] = True
-    by_bin = [np.flatnonzero(used & (bank.bin == b)) for b in sorted(set(bank.bin[used]))]
+    by_bin = units_by_bin(bank, snips.worse, snips.better)
     total = int(round(epochs * len(snips)))
     done = 0
     member = np.zeros(bank.n, dtype=bool)
     while done < total:
-        units = np.concatenate([rng.choice(u, min(units_per_bin, len(u)), replace=False) for u in by_bin])
+        units = draw_units(by_bin, frac, rng)
         member[:] = False
         member[units] = True
         take = np.flatnonzero(member[snips.worse] & member[snips.better])[:total - done]
@@ -125,9 +122,8 @@ def train_drex(bank: AgentBank, snips: SnippetPairs, cfg: TrainConfig = TrainCon
         plan = drex_plan(bank, snips, cfg.batch_pairs, cfg.epochs, rng)
         steps = int(np.ceil(cfg.epochs * len(snips) / cfg.batch_pairs))
     else:
-        plan = drex_fast_plan(bank, snips, cfg.drex_units_per_bin, cfg.epochs, rng)
-        frac = min(1.0, cfg.drex_units_per_bin / max(1, bank.n // max(1, len(set(bank.bin)))))
-        steps = max(1, int(np.ceil(cfg.epochs / frac ** 2)))
+        plan = drex_fast_plan(bank, snips, cfg.drex_unit_frac, cfg.epochs, rng)
+        steps = max(1, int(np.ceil(cfg.epochs / cfg.drex_unit_frac ** 2)))
     hist = fit(net, bank.states, plan, DREX_LOSS, cfg.learning_rate, steps, cfg.max_steps, desc="drex",
                progress=progress)
     hist.update(trainer=cfg.to_dict(), loss_config=DREX_LOSS.to_dict(), pairs=len(snips))

@@ -11,7 +11,7 @@ D-REX snippets go through the same loop as segments of units (splash.md §8).
 """
 import time
 from dataclasses import asdict, dataclass
-from typing import Dict, Iterator, NamedTuple, Optional
+from typing import Dict, Iterator, List, NamedTuple, Optional
 
 import numpy as np
 import torch
@@ -32,8 +32,8 @@ class TrainConfig:
     epochs: float = 10.0
     lr: Optional[float] = None
     batch_pairs: int = 32          # paper trainer / D-REX paper batch
-    units_per_bin: int = 32        # fast trainer: units drawn from every bin per step
-    drex_units_per_bin: int = 64   # fast D-REX: units drawn from every bin per step
+    unit_frac: float = 0.2         # fast trainer: share of every bin's units drawn per step (~1/0.2² steps an epoch)
+    drex_unit_frac: float = 0.3    # fast D-REX: the same for snippet pairs
     seed: int = 0
     max_steps: Optional[int] = None  # stop early (to time a measured fraction of a long run)
 
@@ -89,17 +89,28 @@ def paper_plan(bank: AgentBank, pairs: PairSet, cfg: TrainConfig, rng: np.random
                 return
 
 
-def fast_plan(bank: AgentBank, pairs: PairSet, cfg: TrainConfig, rng: np.random.Generator) -> Iterator[Batch]:
-    """Random ``units_per_bin`` units of each bin and all their valid pairs per step, until the pair
-    visits reach ``epochs`` × the number of pairs."""
+def units_by_bin(bank: AgentBank, worse: np.ndarray, better: np.ndarray) -> List[np.ndarray]:
+    """The units of each bin that take part in a pair."""
     used = np.zeros(bank.n, dtype=bool)
-    used[pairs.worse] = used[pairs.better] = True
-    by_bin = [np.flatnonzero(used & (bank.bin == b)) for b in sorted(set(bank.bin[used]))]
+    used[worse] = used[better] = True
+    return [np.flatnonzero(used & (bank.bin == b)) for b in sorted(set(bank.bin[used]))]
+
+
+def draw_units(by_bin: List[np.ndarray], frac: float, rng: np.random.Generator) -> np.ndarray:
+    """A random ``frac`` (at least 2) of every bin's units."""
+    return np.concatenate([rng.choice(u, min(len(u), max(2, int(round(frac * len(u))))), replace=False)
+                           for u in by_bin])
+
+
+def fast_plan(bank: AgentBank, pairs: PairSet, cfg: TrainConfig, rng: np.random.Generator) -> Iterator[Batch]:
+    """A random ``unit_frac`` of each bin's units and all their valid pairs per step, until the pair
+    visits reach ``epochs`` × the number of pairs."""
+    by_bin = units_by_bin(bank, pairs.worse, pairs.better)
     total = int(round(cfg.epochs * len(pairs)))
     done = 0
     member = np.zeros(bank.n, dtype=bool)
     while done < total:
-        units = np.concatenate([rng.choice(u, min(cfg.units_per_bin, len(u)), replace=False) for u in by_bin])
+        units = draw_units(by_bin, cfg.unit_frac, rng)
         member[:] = False
         member[units] = True
         sel = np.flatnonzero(member[pairs.worse] & member[pairs.better])
@@ -113,13 +124,7 @@ def plan_steps(bank: AgentBank, pairs: PairSet, cfg: TrainConfig) -> int:
     """Expected number of optimizer steps of a plan (for progress bars and dry runs)."""
     if cfg.trainer == "paper":
         return int(np.ceil(cfg.epochs * len(pairs) / cfg.batch_pairs))
-    used = np.zeros(bank.n, dtype=bool)
-    used[pairs.worse] = used[pairs.better] = True
-    frac = 1.0
-    for b in set(bank.bin[used]):
-        n_b = int((used & (bank.bin == b)).sum())
-        frac = min(frac, min(cfg.units_per_bin, n_b) / n_b)
-    return max(1, int(np.ceil(cfg.epochs / (frac * frac))))
+    return max(1, int(np.ceil(cfg.epochs / cfg.unit_frac ** 2)))
 
 
 def fit(net: RewardNet, states: np.ndarray, batches: Iterator[Batch], loss_cfg: LossConfig, lr: float,
@@ -147,7 +152,7 @@ def fit(net: RewardNet, states: np.ndarray, batches: Iterator[Batch], loss_cfg: 
             hist["pair_visits"] += len(batch.worse)
             hist["state_evaluations"] += len(batch.idx)
             if hist["steps"] % max(1, limit // 200) == 0:
-                hist["loss"].append(float(loss))
+                hist["loss"].append(float(loss.detach()))
             bar.update(1)
             if max_steps is not None and hist["steps"] >= max_steps:
                 break

@@ -1,0 +1,48 @@
+import numpy as np
+import pytest
+import torch
+
+from splash.evaluate import correlations, unit_returns
+from splash.pairs import build_pairs, split_games
+from splash.reward import LossConfig, TrainConfig, snippet_pairs, state_rewards, train_drex, train_splash
+from tests.reward.synth import synthetic_bank
+
+
+def _heldout_kendall(net, bank, mask):
+    sub = bank.subset(np.flatnonzero(mask))
+    return correlations(unit_returns(sub, state_rewards(net, sub.states)), sub.eta)["kendall"]
+
+
+@pytest.mark.slow   # ~10 s alone, most of it torch's first optimizer import
+def test_fast_trainer_learns_the_hidden_progress_and_counts_pair_visits():
+    torch.set_num_threads(1)
+    bank = synthetic_bank(games_per_bin=12, length=10, seed=1)
+    train = split_games(bank, 0.8, seed=0)
+    pairs = build_pairs(bank, train)
+    net, hist = train_splash(bank, pairs, LossConfig(), TrainConfig(trainer="fast", epochs=10, unit_frac=0.3,
+                                                                     lr=1e-3), progress=False)
+    assert hist["pair_visits"] >= 10 * len(pairs) and hist["steps"] > 10
+    assert _heldout_kendall(net, bank, ~train) > 0.5
+
+
+def test_paper_trainer_visits_each_pair_once_per_epoch_in_batches_of_32():
+    bank = synthetic_bank(games_per_bin=4, length=6, seed=2)
+    pairs = build_pairs(bank)
+    _, hist = train_splash(bank, pairs, LossConfig(), TrainConfig(trainer="paper", epochs=2), progress=False)
+    assert hist["pair_visits"] == 2 * len(pairs)
+    assert hist["steps"] == 2 * int(np.ceil(len(pairs) / 32))
+
+
+def test_drex_snippets_follow_the_progress_prior_and_train():
+    bank = synthetic_bank(games_per_bin=6, length=60, seed=3)
+    train = np.ones(bank.n, bool)
+    snips = snippet_pairs(bank, train, 500, np.random.default_rng(0))
+    assert (bank.noise[snips.better] < bank.noise[snips.worse]).all()
+    assert (snips.better_start >= snips.worse_start).all()
+    assert (snips.length >= 12).all() and (snips.length <= 49).all()                  # [50, 200) raw / 4
+    assert (snips.better_start + snips.length <= bank.lengths[snips.better]).all()
+    assert (snips.worse_start + snips.length <= bank.lengths[snips.worse]).all()
+    for trainer in ("paper", "fast"):
+        _, hist = train_drex(bank, snips, TrainConfig(trainer=trainer, epochs=1, drex_unit_frac=0.5),
+                             progress=False)
+        assert hist["pair_visits"] == len(snips)
