@@ -226,3 +226,26 @@ from moos_missions.apps.psplashagent import SplashAgent
 app = SplashAgent(sys.argv[1], ktm={"interface": "127.0.0.1", "group": sys.argv[2], "port": int(sys.argv[3])})
 sys.exit(SplashAgent._run_with_signals(app))
 """
+
+
+def test_a_lost_moosdb_connection_ends_the_app():
+    field = FIELDS["popolopen"]()
+    with running_db("blue_one") as port:
+        watcher = Watcher(port)
+        feeder = Feeder(port, field).start()
+        app = SplashAgent(MissionFile.read(_mission(port)), pymoos=pymoos)
+        result = {}
+        thread = threading.Thread(target=lambda: result.update(rc=app.run()), daemon=True)
+        thread.start()
+        try:
+            watcher.wait("RLA_SPEED", lambda v: v > 0, timeout=30.0)
+        finally:
+            feeder.stop()
+            watcher.comms.close(True)
+    # the DB is gone: the app notices, gives up and exits non-zero instead of waiting on stale mail
+    thread.join(30.0)
+    if thread.is_alive():
+        app.stop()
+        thread.join(5.0)
+        pytest.fail("the app kept running without its MOOSDB")
+    assert result == {"rc": 1} and app.failure == "lost the MOOSDB connection"
