@@ -1,9 +1,11 @@
 """pSplashAgent decision latency: from the tick's mail to the last command posted, at 10 Hz.
 
-A MOOSDB (ours, in this process's thread), a feeder posting what a 2v2 game gives a vehicle at
-10 Hz (NAV_*, three NODE_REPORT_<V>, FLAG_SUMMARY, TAGGED_VEHICLES; the players move along a
-recorded simulator game) and pSplashAgent at AppTick 10, all on 127.0.0.1. Reports the app's own
-decision latency (mail taken -> RLA_* posted: observe + decide + act), its inference time, and as
+A MOOSDB (ours) with a feeder posting what a 2v2 game gives a vehicle at 10 Hz (NAV_*, three
+NODE_REPORT_<V>, FLAG_SUMMARY, TAGGED_VEHICLES; the players move along a recorded simulator game)
+and a watcher, in a second process as on a boat, and pSplashAgent at AppTick 10 in this one, all on
+127.0.0.1. Reports the app's own
+decision latency (mail taken -> RLA_* posted: observe + decide + act) in wall time and in the app
+thread's CPU time (which the machine's other load changes far less), and as
 a baseline measured in the same run the same observe + decide work done in a bare loop, outside
 MOOS (what the app costs over the bare computation is the ratio). Also the end-to-end delay from
 the feeder's NAV_X post to RLA_SPEED arriving at a watcher, which includes the wait for the next
@@ -151,12 +153,14 @@ def main() -> None:
             child.terminate()
     base = baseline(app, 2000)
     decision = np.asarray(app.latencies) * 1000.0
+    cpu = np.asarray(app.decision_cpu) * 1000.0
     posts = np.asarray(posted)
     e2e = [1000.0 * (t - posts[np.searchsorted(posts, t) - 1]) for t in arrivals if np.searchsorted(posts, t) > 0]
     result = {
         "policy": args.policy, "field": args.field, "seconds": args.seconds, "commands": int(app.action_count),
         "decision_ms_p50": float(np.percentile(decision, 50)), "decision_ms_p99": float(np.percentile(decision, 99)),
         "decision_ms_max": float(decision.max()),
+        "decision_cpu_ms_p50": float(np.percentile(cpu, 50)), "decision_cpu_ms_p99": float(np.percentile(cpu, 99)),
         "baseline_ms_p50": float(np.percentile(base, 50)), "baseline_ms_p99": float(np.percentile(base, 99)),
         "end_to_end_ms_p50": float(np.percentile(e2e, 50)), "end_to_end_ms_p99": float(np.percentile(e2e, 99)),
         "goal_p99_ms": GOAL_P99_MS, "python": platform.python_version(), "load": os.getloadavg()[0],
@@ -170,6 +174,8 @@ def main() -> None:
     print("decision latency (mail -> RLA_* posted): p50 %.3f ms  p99 %.3f ms  max %.3f ms  (goal p99 < %g ms: %s)"
           % (result["decision_ms_p50"], result["decision_ms_p99"], result["decision_ms_max"], GOAL_P99_MS,
              "met" if result["decision_ms_p99"] < GOAL_P99_MS else "NOT met"))
+    print("decision CPU time of the app thread (load-independent): p50 %.3f ms  p99 %.3f ms"
+          % (result["decision_cpu_ms_p50"], result["decision_cpu_ms_p99"]))
     print("baseline, observe + decide in a bare loop: p50 %.3f ms  p99 %.3f ms  (app / baseline p50 %.2fx)"
           % (result["baseline_ms_p50"], result["baseline_ms_p99"], result["decision_over_baseline_p50"]))
     print("end to end, NAV_X posted -> RLA_SPEED received (includes the AppTick wait): p50 %.1f ms  p99 %.1f ms"

@@ -164,13 +164,15 @@ class SplashAgent(MOOSApp):
         self.heartbeat = 0
         self.option = ""
         self.inference_ms = 0.0
-        self.latencies: Deque[float] = deque(maxlen=LATENCY_SAMPLES)
+        self.latencies: Deque[float] = deque(maxlen=LATENCY_SAMPLES)      # wall s, mail -> command
+        self.decision_cpu: Deque[float] = deque(maxlen=LATENCY_SAMPLES)   # this thread's CPU s for it
         self.bad_mail = 0
         self.ignored: Counter = Counter()
         self.invalid_commands = 0
         self.problems: List[str] = []
         self.reward_value: Optional[float] = None
         self._mail_at: Optional[float] = None
+        self._mail_cpu = 0.0
         self._last_grab = -math.inf
         self._last_status = -math.inf
         self._status_state = ""
@@ -268,7 +270,7 @@ class SplashAgent(MOOSApp):
         return True
 
     def on_new_mail(self, mail: List[Any]) -> bool:
-        self._mail_at = time.perf_counter()
+        self._mail_at, self._mail_cpu = time.perf_counter(), time.thread_time()
         now = self.moos_time()
         for msg in mail:
             key = msg.key()
@@ -310,6 +312,7 @@ class SplashAgent(MOOSApp):
     def _iterate(self) -> None:
         now = self.moos_time()
         started = self._mail_at if self._mail_at is not None else time.perf_counter()
+        started_cpu = self._mail_cpu if self._mail_at is not None else time.thread_time()
         self._mail_at = None
         self.problems = self.tracker.problems(now, self.nav_stale, self.report_stale)
         if self.problems:
@@ -348,6 +351,7 @@ class SplashAgent(MOOSApp):
             self.send_command(command)
             self._maybe_grab(now)
         self.latencies.append(time.perf_counter() - started)
+        self.decision_cpu.append(time.thread_time() - started_cpu)
         if self.option:
             self.post("SPLASH_OPTION", self.option)
         self.heartbeat += 1
