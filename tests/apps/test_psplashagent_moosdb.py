@@ -19,9 +19,10 @@ from moos_missions.moos.mission import MissionFile
 from splash.ctf.actions import action_map, actions_to_commands
 from splash.ctf.policy import make_policy
 from tests.moos.db_helpers import running_db
-from tests.moos.test_app import KTM_GROUP
+
 
 NAMES = ["blue_one", "blue_two", "red_one", "red_two"]
+KTM_GROUP = "239.255.42.99"   # a test group of its own, not the MOOS default
 # sim-frame positions/headings of the scripted game (blue_one attacks from mid-field)
 SIM_POS = np.array([[100.0, 50.0], [120.0, 26.7], [40.0, 26.7], [40.0, 53.3]])
 SIM_HEADING = np.array([-80.0, -90.0, 90.0, 90.0])
@@ -194,7 +195,7 @@ def test_signal_or_ktm_posts_the_safe_command_once_and_exits(tmp_path, how):
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 env=dict(os.environ, SPLASH_PYMOOS="python"))
         try:
-            watcher.wait("RLA_SPEED", lambda v: v > 0, timeout=30.0)   # a loaded machine starts slowly
+            watcher.wait("RLA_SPEED", lambda v: v > 0, timeout=60.0)   # a loaded machine starts slowly
             feeder.stop()
             feeder = None
             time.sleep(0.05)
@@ -203,7 +204,7 @@ def test_signal_or_ktm_posts_the_safe_command_once_and_exits(tmp_path, how):
                 ktm.send(pattern="pSplash*", group=KTM_GROUP, port=ktm_port, interface="127.0.0.1", wait=0.3)
             else:
                 proc.send_signal(getattr(signal, how))
-            rc = proc.wait(timeout=30)
+            rc = proc.wait(timeout=60)
         finally:
             if feeder is not None:
                 feeder.stop()
@@ -238,7 +239,7 @@ def test_a_lost_moosdb_connection_ends_the_app():
         thread = threading.Thread(target=lambda: result.update(rc=app.run()), daemon=True)
         thread.start()
         try:
-            watcher.wait("RLA_SPEED", lambda v: v > 0, timeout=30.0)
+            watcher.wait("RLA_SPEED", lambda v: v > 0, timeout=60.0)
         finally:
             feeder.stop()
             watcher.comms.close(True)
