@@ -115,8 +115,8 @@ class SplashAgent(MOOSApp):
         Setting("safe_speed", "0", "speed of the safe command, m/s"),
         Setting("safe_action", "CONTROL", "ACTION posted with the safe command in helm mode (or a MOOS mode, "
                                           "e.g. DEFEND_E, to hand the boat to the helm's behaviours)"),
-        Setting("nav_stale", "1.5", "NAV_X/NAV_Y/NAV_HEADING older than this (MOOS s) are stale"),
-        Setting("report_stale", "3", "a player's NODE_REPORT older than this (MOOS s) is stale"),
+        Setting("nav_stale", "1.5", "NAV_X/NAV_Y/NAV_HEADING older than this (MOOS s; more at warp > 1) are stale"),
+        Setting("report_stale", "3", "a player's NODE_REPORT older than this (MOOS s; more at warp > 1) is stale"),
         Setting("tag_min_interval", "30", "the tag manager's tag_min_interval, s (10 on West Point)"),
         Setting("flag_range", "10", "grab / capture range of the flag manager, m"),
         Setting("auto_return", "true", "drive a flag carrier back on its own side straight home"),

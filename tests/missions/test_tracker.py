@@ -102,3 +102,27 @@ def test_players_not_heard_from_are_named():
     with pytest.raises(ValueError, match="expected 2 blue and 2 red"):
         field = FIELDS["popolopen"]()
         GameTracker(field, field.sim_config(), "blue_one", ["blue_one", "blue_two", "red_one"])
+
+
+def test_replaying_a_real_vehicle_log_counts_the_two_blue_captures():
+    """red_two's log of the real game (old generation: no score variables) fed in time order: the
+    captures counted from FLAG_SUMMARY are the game's two, both by blue (README of the logs)."""
+    import numpy as np
+    from moos_missions.moos.alog_columns import read_columns
+    from tests.data import REAL_CTF_GAME
+    cols = read_columns(next(REAL_CTF_GAME.glob("C001_LOG_LUKE_RED_TWO_*/*.alog.gz"))).sorted_by_time()
+    field = FIELDS["popolopen"]()
+    t = GameTracker(field, field.sim_config(), "red_two", PLAYERS, tag_min_interval=10.0)
+    codes = {cols.var_code(v): v for v in t.variables if cols.var_code(v) >= 0}
+    text_index = np.cumsum(~cols.is_double) - 1
+    tagged_seen = set()
+    for r in np.flatnonzero(np.isin(cols.var, list(codes))):
+        value = float(cols.double[r]) if cols.is_double[r] else cols.strings[int(text_index[r])]
+        t.handle(codes[int(cols.var[r])], value, float(cols.time[r]))
+        if t.tagged_vehicles:
+            tagged_seen |= t.tagged_vehicles
+    assert t.captures() == {"blue": 2, "red": 0}
+    assert tagged_seen == {"blue_one", "blue_two", "red_two"}
+    assert t.problems(float(cols.time.max()), 1.5, 3.0) == []
+    obs = t.observation(float(cols.time.max()))
+    assert obs.shape == (4, 41) and obs[3, 18] == 0 and obs[3, 19] == 2   # red_two: 0 for us, 2 for them
