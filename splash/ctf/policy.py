@@ -18,10 +18,10 @@ from splash.ctf.heuristics import MODES, BaseAttacker, BaseDefender, HeuristicCT
 
 HEURISTICS = {"heuristic": HeuristicCTFAgent, "attacker": BaseAttacker, "defender": BaseDefender}
 SPECS = tuple(f"{kind}:{mode}" for kind in HEURISTICS for mode in MODES) + ("noop", "random")
-# a runtime policy file (splash.runtime): greedy, or drawing from the network's distribution
-FILE_SPECS = ("bc:<file>", "bc-sample:<file>")
 # specs that take a name: option:<attack|flank|avoid|retreat|guard|tag|noop>; the scripted demonstrator
-SPEC_FORMS = SPECS + ("option:<name>", "demonstrator") + FILE_SPECS
+SPEC_FORMS = SPECS + ("option:<name>", "demonstrator")
+# a runtime policy file (splash.runtime): greedy, or drawing from the network's distribution
+SPEC_FORMS += ("bc:<file>", "bc-sample:<file>")
 
 
 @runtime_checkable
