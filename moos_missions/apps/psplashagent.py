@@ -117,6 +117,8 @@ class SplashAgent(MOOSApp):
                                           "e.g. DEFEND_E, to hand the boat to the helm's behaviours)"),
         Setting("nav_stale", "1.5", "NAV_X/NAV_Y/NAV_HEADING older than this (MOOS s; more at warp > 1) are stale"),
         Setting("report_stale", "3", "a player's NODE_REPORT older than this (MOOS s; more at warp > 1) is stale"),
+        Setting("stale_floor", "0.5", "real s: at time warp W no staleness limit is below W x this "
+                                      "(a warped simulation's wall-clock jitter)"),
         Setting("tag_min_interval", "30", "the tag manager's tag_min_interval, s (10 on West Point)"),
         Setting("flag_range", "10", "grab / capture range of the flag manager, m"),
         Setting("auto_return", "true", "drive a flag carrier back on its own side straight home"),
@@ -201,8 +203,9 @@ class SplashAgent(MOOSApp):
         self.max_speed = min(number("max_speed", 2.0), HELM_MAX_SPEED)
         safe_speed = min(number("safe_speed", 0.0), self.max_speed)
         self.safe_action = (c.get("safe_action") or "CONTROL").strip()
-        self.nav_stale = number("nav_stale", 1.5)
-        self.report_stale = number("report_stale", 3.0)
+        floor = number("stale_floor", 0.5) * self.time_warp      # MOOS s
+        self.nav_stale = max(number("nav_stale", 1.5), floor)
+        self.report_stale = max(number("report_stale", 3.0), floor)
         self.auto_return = c.get_bool("auto_return", True)
         flag_range = number("flag_range", 10.0)
         field_keys = ("field", "red_zone", "field_nw")
@@ -481,6 +484,10 @@ class SplashAgent(MOOSApp):
         lines.append("bad messages %d, invalid commands %d, other mail %d" % (
             self.bad_mail, self.invalid_commands, sum(self.ignored.values())))
         return "\n".join(lines)
+
+
+# the name the simulated game (moos_missions.missions.game.player_app) looks the player up by
+PSplashAgent = SplashAgent
 
 
 def main() -> None:

@@ -311,3 +311,11 @@ def test_options_level_specs_post_their_option(spec):
             assert angle_diff(got_heading, want) < 0.02
     if spec.startswith("option:"):
         assert set(posted(app, "SPLASH_OPTION")) <= {spec.split(":")[1], "auto_return"}
+
+
+def test_staleness_limits_have_a_real_time_floor_under_time_warp():
+    text = ("Community = blue_one\nMOOSTimeWarp = 10\nProcessConfig = pSplashAgent\n{\n  field = popolopen\n"
+            "  nav_stale = 1.5\n  report_stale = 8\n}\n")
+    app = SplashAgent(MissionFile.read(text))
+    assert (app.nav_stale, app.report_stale) == (5.0, 8.0)        # 0.5 real s x warp 10 = 5 MOOS s
+    assert make_app("  nav_stale = 1\n").nav_stale == 1.0         # warp 1: the limit as configured
