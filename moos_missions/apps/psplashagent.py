@@ -14,7 +14,8 @@ heuristic gives its command directly), and acts the way Aquaticus missions expec
 Like the pyquaticus bridge it asks for the flag near the enemy flag (``FLAG_GRAB_REQUEST``) and
 drives a flag carrier that is back on its own side straight home. It also posts ``SPLASH_OPTION``,
 ``POLICY_HEARTBEAT``, ``POLICY_STATUS`` and the model hash (``POLICY_MODEL``, once at start), and
-with ``reward = FILE`` the learned reward of the current state (``SPLASH_REWARD``).
+with ``reward = FILE`` the learned reward of the current state (``SPLASH_REWARD``: the mean over
+the team's players, as the reward tools score a team's trajectory).
 
 Safety (field.md A.6.3): commands are clamped (speed [0, max], heading [0, 360)) and a NaN/inf
 becomes the safe command, logged; nothing is commanded before every required input is fresh; when
@@ -143,7 +144,7 @@ class SplashAgent(MOOSApp):
         Var("POLICY_HEARTBEAT", "count, every tick the policy acted on fresh inputs (for pDeadManPost)"),
         Var("POLICY_STATUS", "state, model hash, inference ms, option, age of every input"),
         Var("POLICY_MODEL", "spec=..,sha256=..,reward_sha256=..: posted once at start"),
-        Var("SPLASH_REWARD", "with reward = FILE: learned reward of the current state"),
+        Var("SPLASH_REWARD", "with reward = FILE: learned reward of the state, mean over the team's players"),
         Var("POLICY_EVENT", "safety interventions: stale inputs, invalid commands, shutdown"),
     )
 
@@ -219,11 +220,15 @@ class SplashAgent(MOOSApp):
             raise ValueError(str(exc)) from None
         n_blue = sum("blue" in p.lower() for p in players)
         profile = (c.get("profile") or "splash2024").strip()
-        self.cfg = self.field.sim_config(team_size=max(n_blue, 1), profile=profile,
-                                         tag_cooldown=number("tag_cooldown", 30.0),
-                                         max_score=int(number("max_score", 10, 1)))
-        self.tracker = GameTracker(self.field, self.cfg, self.vname, players,
-                                   tag_min_interval=number("tag_min_interval", 30.0), flag_range=flag_range)
+        tag_cooldown, max_score = number("tag_cooldown", 30.0), int(number("max_score", 10, 1))
+        tag_min_interval = number("tag_min_interval", 30.0)
+        try:
+            self.cfg = self.field.sim_config(team_size=max(n_blue, 1), profile=profile,
+                                             tag_cooldown=tag_cooldown, max_score=max_score)
+            self.tracker = GameTracker(self.field, self.cfg, self.vname, players,
+                                       tag_min_interval=tag_min_interval, flag_range=flag_range)
+        except ValueError as exc:
+            raise ValueError("%s: %s" % (where, exc)) from None
         self.flag_range = flag_range
         self.spec = (c.get("policy") or "heuristic:hard").strip()
         try:
@@ -360,7 +365,8 @@ class SplashAgent(MOOSApp):
         self.heartbeat += 1
         self.post("POLICY_HEARTBEAT", float(self.heartbeat))
         if self.reward_model is not None:
-            value = float(np.asarray(self.reward_model.forward(self.reward_model.normalize(own))).ravel()[0])
+            team = obs[self.cfg.team_of == self.cfg.team_of[self.tracker.slot]]
+            value = float(np.mean(self.reward_model.forward(self.reward_model.normalize(team))))
             if math.isfinite(value):
                 self.reward_value = value
                 self.post("SPLASH_REWARD", value)

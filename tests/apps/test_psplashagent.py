@@ -247,6 +247,8 @@ def test_configuration_errors_name_the_setting():
         make_app(field="nowhere")
     with pytest.raises(ValueError, match="vehicle 'green_one' is not one of the players"):
         make_app(vname="green_one")
+    with pytest.raises(ValueError, match="ProcessConfig pSplashAgent: CTFConfig.profile: 'boat' is not one of"):
+        make_app("  profile = boat\n")
     with pytest.raises(ValueError, match="nav_stale = -1 must be a number >= 0"):
         make_app("  nav_stale = -1\n")
     bad = "Community = blue_one\nProcessConfig = pSplashAgent\n{\n  policy = noop\n}\n"

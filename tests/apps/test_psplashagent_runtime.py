@@ -63,8 +63,8 @@ def test_live_reward(tmp_path):
     model = runtime.load_model(str(path))
     for _ in range(3):
         _tick(app, field, game)
-        own = app.tracker.observation(app._pymoos.now)[:1]
-        want = float(model.forward(model.normalize(own))[0, 0])
+        blue = app.tracker.observation(app._pymoos.now)[:2]        # the team's two players
+        want = float(model.forward(model.normalize(blue)).mean())
         assert posted(app, "SPLASH_REWARD")[-1] == pytest.approx(want)
     policy_file = tmp_path / "pol.npz"
     _save(policy_file, "vanilla_policy", cfg, 4)
