@@ -284,7 +284,7 @@ class SplashAgent(MOOSApp):
             key = msg.key()
             try:
                 value = msg.double() if msg.is_double() else msg.string()
-                if not self.tracker.handle(key, value, min(msg.time(), now)):
+                if not self.tracker.handle(key, value, min(msg.time(), now), msg.source()):
                     self.ignored[key] += 1
             except Exception as exc:  # noqa: BLE001 - one bad message must not cost the rest of the batch
                 self.bad_mail += 1

@@ -6,8 +6,9 @@ the vehicle's own TAGGED, HAS_FLAG, CANTAG) with the MOOS time it was posted, sa
 inputs are missing or stale, and builds the game state in the field frame for
 :meth:`Field.observe`. It handles both game-manager generations (data/real_ctf_game/README.md):
 
-* tagged: TAGGED_VEHICLES for everyone; the vehicle's own TAGGED (written by the tag manager and by
-  its own helm) wins for itself when newer; before any TAGGED_VEHICLES, a report's MODE ``...:TAGGED``.
+* tagged: TAGGED_VEHICLES for everyone; the vehicle's own TAGGED from the tag manager (not the one
+  its helm also writes) wins for itself when newer; before any TAGGED_VEHICLES, a report's MODE
+  ``...:TAGGED``.
 * has_flag: FLAG_SUMMARY ``owner=`` for everyone; the own HAS_FLAG when newer.
 * cooldown: CANTAG_SUMMARY (newer managers) for everyone; otherwise the own CANTAG (false from the
   moment it is posted until true), others ready. The tag manager's ``tag_min_interval`` is scaled
@@ -76,11 +77,15 @@ class GameTracker:
         """Inputs that must have arrived (and, but for FLAG_SUMMARY, be fresh) before acting."""
         return list(NAV_VARS) + list(self._report_vars) + ["FLAG_SUMMARY"]
 
-    def handle(self, key: str, value: object, when: float) -> bool:
-        """Take one message (posted at MOOS time ``when``); False if not a game input.
+    def handle(self, key: str, value: object, when: float, source: str = "") -> bool:
+        """Take one message (posted at MOOS time ``when`` by app ``source``); False if not a game input.
 
-        A malformed value raises gamevars.GameVarError and changes nothing.
+        A malformed value raises gamevars.GameVarError and changes nothing. TAGGED written by the
+        vehicle's own helm (its endflags, e.g. ``waypt_grab``'s TAGGED=true after a grab request) is
+        the helm's bookkeeping, not the tag manager's verdict, and is not taken.
         """
+        if key == "TAGGED" and source.startswith("pHelmIvP"):
+            return False
         if key in NAV_VARS or key == "NAV_SPEED":
             self.nav[key] = gv.parse_number(value, key)
         elif key in self._report_vars:

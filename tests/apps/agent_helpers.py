@@ -25,8 +25,11 @@ class Clock:
 
 
 class Msg:
-    def __init__(self, key: str, value, when: float) -> None:
-        self._key, self._value, self._time = key, value, when
+    def __init__(self, key: str, value, when: float, source: str = "feed") -> None:
+        self._key, self._value, self._time, self._source = key, value, when, source
+
+    def source(self) -> str:
+        return self._source
 
     def key(self) -> str:
         return self._key

@@ -54,7 +54,9 @@ def test_old_generation_tags_flags_cooldown_and_counted_captures():
     assert t.is_tagged("red_two")
     t.handle("TAGGED_VEHICLES", "blue_two", 1.0)
     assert not t.is_tagged("red_two") and t.is_tagged("blue_two")
-    t.handle("TAGGED", "true", 2.0)             # own TAGGED newer than TAGGED_VEHICLES
+    assert not t.handle("TAGGED", "true", 2.0, "pHelmIvP:261:waypt_grab_medium")   # the helm's own
+    assert not t.is_tagged("blue_one")
+    t.handle("TAGGED", "true", 2.0, "uFldTagManager")   # own TAGGED newer than TAGGED_VEHICLES
     assert t.is_tagged("blue_one")
     t.handle("TAGGED_VEHICLES", "blue_two", 3.0)
     assert not t.is_tagged("blue_one")
@@ -118,7 +120,7 @@ def test_replaying_a_real_vehicle_log_counts_the_two_blue_captures():
     tagged_seen = set()
     for r in np.flatnonzero(np.isin(cols.var, list(codes))):
         value = float(cols.double[r]) if cols.is_double[r] else cols.strings[int(text_index[r])]
-        t.handle(codes[int(cols.var[r])], value, float(cols.time[r]))
+        t.handle(codes[int(cols.var[r])], value, float(cols.time[r]), cols.src_names[int(cols.src[r])])
         if t.tagged_vehicles:
             tagged_seen |= t.tagged_vehicles
     assert t.captures() == {"blue": 2, "red": 0}
