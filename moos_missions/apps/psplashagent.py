@@ -22,7 +22,9 @@ becomes the safe command, logged; nothing is commanded before every required inp
 NAV_* or a player's report goes stale the app stops acting and posts the safe command; on
 SIGINT/SIGTERM, an exception, a lost MOOSDB connection or ktm it posts the safe command once and
 exits; it never writes DEPLOY, MOOS_MANUAL_OVERRIDE or the driver's variables (DESIRED_* only in
-direct mode); one malformed or unexpected message never costs the rest of its mail.
+direct mode); one malformed or unexpected message never costs the rest of its mail. Opt-in
+(``boundary_margin``): near the field's edge it hands the boat to a MOOS mode rather than fight
+OpRegionRecover, and takes it back further in.
 """
 import logging
 import math
@@ -53,6 +55,7 @@ REPORT_VARS = ("FLAG_GRAB_REQUEST", "SPLASH_OPTION", "POLICY_HEARTBEAT", "POLICY
                "POLICY_MODEL", "SPLASH_REWARD", "POLICY_EVENT")
 STATUS_PERIOD = 1.0           # MOOS s between POLICY_STATUS posts while nothing changes
 GRAB_PERIOD = 1.0             # MOOS s between two FLAG_GRAB_REQUESTs
+BOUNDARY_HYSTERESIS = 2.0     # m further in than boundary_margin before the policy drives again
 LATENCY_SAMPLES = 100000
 
 
@@ -123,6 +126,9 @@ class SplashAgent(MOOSApp):
         Setting("tag_min_interval", "30", "the tag manager's tag_min_interval, s (10 on West Point)"),
         Setting("flag_range", "10", "grab / capture range of the flag manager, m"),
         Setting("auto_return", "true", "drive a flag carrier back on its own side straight home"),
+        Setting("boundary_margin", "0", "m; > 0: within this of the field edge, hand the boat to the helm "
+                                        "(ACTION = boundary_action) until %g m further in; 0: off" % BOUNDARY_HYSTERESIS),
+        Setting("boundary_action", "DEFEND_E", "helm mode: the MOOS mode that takes over near the boundary"),
     )
     subscribes = (
         Var("NAV_X, NAV_Y, NAV_HEADING, NAV_SPEED", "own position (m), compass heading, speed"),
@@ -180,6 +186,7 @@ class SplashAgent(MOOSApp):
         self._last_status = -math.inf
         self._status_state = ""
         self._was_connected = False
+        self.handed_back = False      # near the boundary: the helm's boundary_action drives
 
     # ---- configuration -----------------------------------------------------------------------
     def _configure(self) -> None:
@@ -208,6 +215,10 @@ class SplashAgent(MOOSApp):
         self.nav_stale = max(number("nav_stale", 1.5), floor)
         self.report_stale = max(number("report_stale", 3.0), floor)
         self.auto_return = c.get_bool("auto_return", True)
+        self.boundary_margin = number("boundary_margin", 0.0)
+        self.boundary_action = (c.get("boundary_action") or "DEFEND_E").strip()
+        if self.boundary_margin > 0 and self.mode != "helm":
+            raise ValueError("%s: boundary_margin hands the boat to the helm: helm mode only" % where)
         flag_range = number("flag_range", 10.0)
         field_keys = ("field", "red_zone", "field_nw")
         try:
@@ -333,6 +344,9 @@ class SplashAgent(MOOSApp):
             self.report_event("inputs fresh again: acting")
             self.post("POLICY_EVENT", "inputs fresh again")
         self.state = "acting"
+        if self._near_boundary():
+            self._post_policy_status(now)
+            return
         obs = self.tracker.observation(now)
         own = obs[self.tracker.slot][None, :]
         t0 = time.perf_counter()
@@ -373,6 +387,28 @@ class SplashAgent(MOOSApp):
             else:
                 self.report_run_warning("reward network gave %r: not posted" % value)
         self._post_policy_status(now)
+
+    def _near_boundary(self) -> bool:
+        """Geofence awareness (field.md A.6.3 6): near the edge, hand the boat to a MOOS mode instead
+        of fighting OpRegionRecover; take it back 2 m further in. Every change is a POLICY_EVENT."""
+        if self.boundary_margin <= 0:
+            return False
+        nav = self.tracker.nav
+        inside = float(self.field.boundary_distance(nav["NAV_X"], nav["NAV_Y"]))
+        if not self.handed_back and inside < self.boundary_margin:
+            self.handed_back = True
+            self.post("ACTION", self.boundary_action)
+            self.last_is_safe = True          # the helm's mode drives: nothing of ours to undo
+            self.post("POLICY_EVENT", "handed to %s: %.1f m from the boundary" % (self.boundary_action, inside))
+            self.report_event("near the boundary: ACTION=%s" % self.boundary_action)
+        elif self.handed_back and inside >= self.boundary_margin + BOUNDARY_HYSTERESIS:
+            self.handed_back = False
+            self.post("POLICY_EVENT", "back in the field (%.1f m from the boundary): policy drives" % inside)
+            self.report_event("back in the field: policy drives")
+        if self.handed_back:
+            self.heartbeat += 1               # alive, deliberately not commanding
+            self.post("POLICY_HEARTBEAT", float(self.heartbeat))
+        return self.handed_back
 
     def _option_name(self) -> str:
         last = getattr(self.policy, "last_option", None)
@@ -429,6 +465,7 @@ class SplashAgent(MOOSApp):
         """The safe command, once per intervention, logged as POLICY_EVENT and an appcast event."""
         self.send_command(self.safe_command(), action=self.safe_action or "CONTROL")
         self.last_is_safe = True
+        self.handed_back = False      # the safe command took the boat back from any MOOS mode
         self.post("POLICY_EVENT", "safe command: " + why)
         self.report_event("safe command: " + why)
         log.warning("%s: safe command: %s", self.moos_name, why)

@@ -321,3 +321,21 @@ def test_staleness_limits_have_a_real_time_floor_under_time_warp():
     app = SplashAgent(MissionFile.read(text))
     assert (app.nav_stale, app.report_stale) == (5.0, 8.0)        # 0.5 real s x warp 10 = 5 MOOS s
     assert make_app("  nav_stale = 1\n").nav_stale == 1.0         # warp 1: the limit as configured
+
+
+def test_near_the_boundary_the_boat_is_handed_to_a_moos_mode():
+    field, cfg, game = game_state()
+    app = make_app("  boundary_margin = 3\n  boundary_action = DEFEND_MED\n")
+    for y, handed in [(40.0, False), (1.0, True), (4.5, True), (6.0, False)]:
+        game.pos[0, 0] = (100.0, y)
+        n = len(commands(app))
+        _feed(app, field, game)
+        assert app.handed_back == handed
+        assert (len(commands(app)) == n) == handed            # no RLA_* while the helm's mode drives
+        assert posted(app, "ACTION")[-1] == ("DEFEND_MED" if handed else "CONTROL")
+    events = posted(app, "POLICY_EVENT")
+    assert events[0] == "handed to DEFEND_MED: 1.0 m from the boundary"
+    assert events[1] == "back in the field (6.0 m from the boundary): policy drives"
+    app.on_shutdown()
+    with pytest.raises(ValueError, match="helm mode only"):
+        make_app("  boundary_margin = 3\n  mode = direct\n")
