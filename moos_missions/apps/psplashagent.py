@@ -30,7 +30,7 @@ import logging
 import math
 import time
 from collections import Counter, deque
-from typing import Any, Deque, Dict, List, NamedTuple, Optional, Tuple
+from typing import Any, Deque, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
