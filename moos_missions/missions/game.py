@@ -1,13 +1,13 @@
 """A whole simulated MOOS capture-the-flag game on one machine (``splash mission game``).
 
-One shoreside and one community per player, each a MOOSDB of ours with its apps as threads in this
-process, talking TCP on 127.0.0.1 only: the vehicles' pShare/uFldNodeBroker and the shore's
+One shoreside and one community per player, each a MOOSDB of ours with its apps as threads, one
+process per community (so the game is not bound to one core by the GIL), talking TCP on 127.0.0.1: the vehicles' pShare/uFldNodeBroker and the shore's
 uFldShoreBroker make the real handshake and routes, the game managers judge, pLogger logs every
 community into its own ``LOG_<BOAT>_<ROLE>_...`` / ``LOG_SHORESIDE_...`` directory, and the
 shore's uTimerScript stand-in presses DEPLOY after a few seconds and PAUSE when the game time is
 up. Start poses are the simulator's (``CTFGame.reset`` for the seed) mapped onto the field, so the
-same seed starts both engines alike. Everything started is stopped in ``finally``: a Ctrl-C
-leaves no thread, socket or process behind.
+same seed starts both engines alike. Everything started is stopped in ``finally`` (and a community
+whose parent is gone stops itself): a Ctrl-C leaves no thread, socket or process behind.
 """
 import contextlib
 import importlib
@@ -182,35 +182,111 @@ def communities(missions: Dict[str, Tuple[str, int]], player: type) -> Iterator[
             community.stop_db()
 
 
+def _community_process(name: str, path: str, port: int, status: Any, stop: Any, parent: int) -> None:
+    """One community in its own process (``spawn``): run until ``stop`` or until the parent is gone.
+
+    The shoreside reports the game clock (deployed, paused, brokered vehicles) and, at the end, the
+    managers' counts; every community reports its log directory. SIGINT is the parent's to handle:
+    a Ctrl-C reaches the whole process group, and the parent stops the children in order.
+    """
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with communities({name: (path, port)}, player_app()) as built:
+            community = built[name]
+            clock = community.app(GameClock) if name == "shoreside" else None
+            while not stop.wait(0.2):
+                if os.getppid() != parent:  # orphaned: nothing may outlive the game
+                    return
+                if clock is not None:
+                    status.put((name, "clock", {"deployed": getattr(clock, "deployed", False),
+                                                "paused": getattr(clock, "paused", False),
+                                                "nodes": int(getattr(clock, "nodes", 0)),
+                                                "played": (clock.moos_time() - clock.deploy_time)
+                                                if getattr(clock, "deployed", False) else 0.0}))
+            report: Dict[str, Any] = {"logdir": community.app(Logger).directory}
+            if name == "shoreside":
+                tag, flag = community.app(TagManager).rules, community.app(FlagManager).rules
+                report["score"] = {team: {"captures": flag.scores.get(team, 0), "grabs": flag.grabs.get(team, 0),
+                                          "tags": tag.tags.get(team, 0)} for team in ("blue", "red")}
+        report["cpu_s"] = time.process_time()
+        status.put((name, "done", report))
+    except Exception as exc:  # noqa: BLE001 - said to the parent, which raises it as a game error
+        status.put((name, "error", "%s: %s" % (type(exc).__name__, exc)))
+
+
 def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, logdir: str = "logs",
              seed: int = 0, team_size: int = 2, progress: Optional[Any] = None) -> Dict[str, Any]:
-    """Play one game; returns the score dict that ``splash mission game --json`` prints."""
+    """Play one game, one process per community; returns what ``splash mission game --json`` prints."""
+    import multiprocessing
+    import queue as queue_mod
+
     os.makedirs(logdir, exist_ok=True)
     cls = player_app()
     missions, boats = render_missions(logdir, blue, red, warp, duration, seed, team_size,
                                       player=cls.app_name)
+    ctx = multiprocessing.get_context("spawn")
+    status, stop = ctx.Queue(), ctx.Event()
     started = time.monotonic()
-    cpu0 = time.process_time()
-    with communities(missions, cls) as built:
-        shore = built["shoreside"]
-        clock = shore.app(GameClock)
+    procs = {name: ctx.Process(target=_community_process, name="community-" + name,
+                               args=(name, path, port, status, stop, os.getpid()), daemon=True)
+             for name, (path, port) in missions.items()}
+    reports: Dict[str, Dict[str, Any]] = {}
+    try:
+        shore = procs.pop("shoreside")
+        shore.start()  # the shore's DB first: the vehicles' brokers ping it
+        for proc in procs.values():
+            proc.start()
+        procs["shoreside"] = shore
         limit = started + (DEPLOY_AT + duration) / warp + HANDSHAKE_LIMIT
-        while not getattr(clock, "paused", False):
+        clock: Dict[str, Any] = {}
+        while not clock.get("paused"):
             if time.monotonic() > limit:
                 raise RuntimeError("the game did not finish in %.0f s wall: deployed=%s, %d of %d vehicles "
-                                   "brokered" % (limit - started, getattr(clock, "deployed", False),
-                                                 int(getattr(clock, "nodes", 0)), len(boats)))
-            time.sleep(0.2)
-            if progress is not None and getattr(clock, "deployed", False):
-                progress(clock.moos_time() - clock.deploy_time)
+                                   "brokered" % (limit - started, clock.get("deployed", False),
+                                                 clock.get("nodes", 0), len(boats)))
+            try:
+                name, kind, body = status.get(timeout=0.5)
+            except queue_mod.Empty:
+                dead = [n for n, p in procs.items() if not p.is_alive()]
+                if dead:
+                    raise RuntimeError("community %s ended before the game did" % ", ".join(dead))
+                continue
+            if kind == "error":
+                raise RuntimeError("community %s failed: %s" % (name, body))
+            if kind == "clock":
+                clock = body
+                if progress is not None and clock["deployed"]:
+                    progress(clock["played"])
         time.sleep(1.0 / warp + 0.3)  # the pause reaches every vehicle's log
-        tag, flag = shore.app(TagManager).rules, shore.app(FlagManager).rules
-        result = {team: {"captures": flag.scores.get(team, 0), "grabs": flag.grabs.get(team, 0),
-                         "tags": tag.tags.get(team, 0)} for team in ("blue", "red")}
-        logdirs = {name: c.app(Logger).directory for name, c in built.items()}
+        stop.set()
+        deadline = time.monotonic() + 20.0
+        while len(reports) < len(procs) and time.monotonic() < deadline:
+            try:
+                name, kind, body = status.get(timeout=0.5)
+            except queue_mod.Empty:
+                continue
+            if kind == "done":
+                reports[name] = body
+            elif kind == "error":
+                raise RuntimeError("community %s failed: %s" % (name, body))
+    finally:
+        stop.set()
+        for proc in procs.values():
+            if proc.pid is not None:
+                proc.join(10.0)
+        for proc in procs.values():
+            if proc.is_alive():
+                proc.terminate()
+                proc.join(5.0)
+    if "shoreside" not in reports:
+        raise RuntimeError("the shoreside did not report its score")
+    result = dict(reports["shoreside"]["score"])
     result.update(duration=duration, warp=warp, seed=seed, blue_policy=blue, red_policy=red,
-                  player=cls.app_name, boats=boats, logdirs=logdirs,
-                  wall_s=round(time.monotonic() - started, 2), cpu_s=round(time.process_time() - cpu0, 2))
+                  player=cls.app_name, boats=boats,
+                  logdirs={name: reports[name]["logdir"] for name in missions if name in reports},
+                  wall_s=round(time.monotonic() - started, 2),
+                  cpu_s=round(sum(r.get("cpu_s", 0.0) for r in reports.values()), 2))
     return result
 
 
