@@ -5,10 +5,15 @@ from typing import Optional
 
 import click
 
+from .apps.psplashagent import SplashAgent
+
 
 @click.group()
 def mission() -> None:
     """Missions: a whole simulated MOOS game, launching real MOOS-IvP missions, preflight checks."""
+
+
+mission.add_command(SplashAgent.command(), "agent")
 
 
 @mission.command("game")

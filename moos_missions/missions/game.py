@@ -56,7 +56,7 @@ def player_app() -> type:
     """pSplashAgent (issue 9) when it is installed, else the stand-in pPolicyPlayer."""
     try:
         module = importlib.import_module("moos_missions.apps.psplashagent")
-        return getattr(module, "PSplashAgent")
+        return getattr(module, "SplashAgent")
     except (ImportError, AttributeError):
         from moos_missions.apps.policy_player import PolicyPlayer
         return PolicyPlayer
