@@ -34,7 +34,7 @@ def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: i
     """Play one capture-the-flag game over MOOS on this machine and print the score.
 
     One MOOSDB per community (the shoreside and one per player), all on 127.0.0.1, each with its
-    apps as threads of this process: simulated Herons, helm stand-ins, pShare routes opened by the
+    apps as threads of the community's own process: simulated Herons, helm stand-ins, pShare routes opened by the
     broker handshake, the game managers and a pLogger per community. The players are pSplashAgent
     (the stand-in pPolicyPlayer until it is installed). DEPLOY is pressed once every vehicle is
     brokered, PAUSE after DURATION; everything is stopped on the way out, Ctrl-C included.

@@ -19,6 +19,7 @@ from moos_missions.moos.client import AsyncClient
 from moos_missions.moos.codec import MOOSMsg
 
 Route = Tuple[str, int]
+SUMMARY_PERIOD = 2.0  # MOOS s between PSHARE_OUTPUT_SUMMARY posts while routes change
 
 
 def parse_route(text: str) -> Route:
@@ -42,6 +43,9 @@ class Share(MOOSApp):
 
     def on_startup(self) -> bool:
         self.routes: Dict[str, Set[Tuple[str, Route]]] = {}
+        self.latest: Dict[str, MOOSMsg] = {}  # last message of each routed variable
+        self.summary_changed = False
+        self.last_summary = -1e300
         self.clients: Dict[Route, AsyncClient] = {}
         self.forwarded = 0
         for spec in self.config.get_all("output"):
@@ -73,7 +77,9 @@ class Share(MOOSApp):
         if src not in self.routes:
             self.register(src)
         self.routes.setdefault(src, set()).add(entry)
-        self.notify("PSHARE_OUTPUT_SUMMARY", self.summary_string())
+        if src in self.latest:  # a route opened late still gets the current value (e.g. FLAG_SUMMARY)
+            self._forward(self.latest[src], dest, route)
+        self.summary_changed = True
 
     def summary_string(self) -> str:
         return ",".join("%s->%s" % (src, " & ".join("%s:%s:%d" % (d, h, p) for d, (h, p) in sorted(out)))
@@ -90,15 +96,23 @@ class Share(MOOSApp):
                 except (ValueError, KeyError) as exc:
                     self.report_run_warning("PSHARE_CMD %s: %s" % (msg.string(), exc))
                 continue
-            for dest, route in self.routes.get(key, ()):
-                client = self.clients[route]
-                out = MOOSMsg(codec.NOTIFY, codec.BINARY if msg.is_binary() else
-                              codec.DOUBLE if msg.is_double() else codec.STRING, dest,
-                              msg.double() if msg.is_double() else -1.0,
-                              b"" if msg.is_double() else msg._msg.string, msg.time(), -1.0, -1,
-                              msg.source(), msg.source_aux(), msg.community())
-                if client.post(out, keep_source=True):
-                    self.forwarded += 1
+            if key in self.routes:
+                self.latest[key] = msg._msg
+                for dest, route in self.routes[key]:
+                    self._forward(msg._msg, dest, route)
+        return True
+
+    def _forward(self, msg: MOOSMsg, dest: str, route: Route) -> None:
+        """Post ``msg`` as ``dest`` into the route's MOOSDB, keeping its time, source and community."""
+        out = MOOSMsg(codec.NOTIFY, msg.data_type, dest, msg.double, msg.string, msg.time, -1.0, -1,
+                      msg.src, msg.src_aux, msg.community)
+        if self.clients[route].post(out, keep_source=True):
+            self.forwarded += 1
+
+    def iterate(self) -> bool:
+        if self.summary_changed and self.moos_time() - self.last_summary >= SUMMARY_PERIOD:
+            self.notify("PSHARE_OUTPUT_SUMMARY", self.summary_string())
+            self.summary_changed, self.last_summary = False, self.moos_time()
         return True
 
     def build_report(self) -> str:

@@ -1,8 +1,9 @@
 """The vehicle community of the simulated game: a Heron, its node reporter, a helm stand-in, the
 range event that asks for tags and the node-report parser.
 
-``uSimHeron`` is uSimMarine + pMarinePID in one app: DESIRED_SPEED / DESIRED_HEADING in, NAV_* out
-at its own tick, moving on the simulator's ``heron`` dynamics (splash.ctf.dynamics, not a copy),
+``uSimHeron`` is uSimMarineV22 + pMarinePIDV22 in one app: DESIRED_SPEED / DESIRED_HEADING in, NAV_*
+out at its own tick (every second update, as uSimMarineV22), moving on the simulator's ``heron``
+dynamics (splash.ctf.dynamics.HeronVehicles, not a copy),
 stopping on tardy helm input (2 s) and on manual override as pMarinePID does. ``pHelmSplash``
 stands in for pHelmIvP with the charles-2025 behaviour set reduced to what decides a game: parked
 until MOOS_MANUAL_OVERRIDE=false, all-stop while DEPLOY is false, BHV_RLAgent under ``nostarve``
@@ -13,20 +14,17 @@ the flag range of the enemy flag) of the MOOS attack behaviours.
 import math
 from typing import Any, Dict, List, Optional
 
-import numpy as np
 
 from moos_missions.missions.field import team_of
 from moos_missions.missions.gamevars import (GameVarError, format_node_report, format_vname,
                                               parse_bool, parse_flag_summary, parse_node_report,
                                               parse_point, parse_pts)
 from moos_missions.moos.app import MOOSApp, Setting, Var
-from splash.ctf.config import CTFConfig
-from splash.ctf.dynamics import DynamicsMemory, params_for, step_heron
-from splash.ctf.observation import wrap180
+from splash.ctf.dynamics import HeronVehicles
 
 from .game_rules import inside
 
-SIM_DT = 0.1  # s of one motion update, the simulator's tau
+MIN_STEP, MAX_STEP = 0.01, 0.5  # MOOS s of one update: skip a too-early tick, cap a stall
 TARDY_HELM = 2.0  # s: pMarinePID's tardy_helm_threshold
 
 
@@ -35,14 +33,15 @@ def _mail_value(msg: Any) -> Any:
 
 
 class SimHeron(MOOSApp):
-    """uSimMarine + pMarinePID on the simulator's heron dynamics."""
+    """uSimMarineV22 + pMarinePIDV22 on the simulator's heron dynamics (``HeronVehicles``)."""
 
     app_name = "uSimHeron"
-    summary = "Simulated Heron: DESIRED_SPEED/HEADING through pMarinePID and uSimMarine semantics to NAV_*."
+    summary = "Simulated Heron: DESIRED_SPEED/HEADING through pMarinePIDV22 and uSimMarineV22 to NAV_*."
     default_app_tick = 10.0
     settings = (
         Setting("start_pos", "x=20,y=40,heading=90", "starting pose (MOOS x, y, compass heading)"),
         Setting("max_speed", "2.0", "top speed in m/s (the heron profile's)"),
+        Setting("profile", "heron", "heron (uSimMarineV22 + pMarinePIDV22) or heron-legacy"),
         Setting("prefix", "NAV", "prefix of the navigation outputs"),
     )
     subscribes = (
@@ -50,7 +49,7 @@ class SimHeron(MOOSApp):
         Var("MOOS_MANUAL_OVERRIDE", "true: zero thrust (pMarinePID in override)"),
     )
     publishes = (
-        Var("NAV_X", "m east"), Var("NAV_Y", "m north"), Var("NAV_SPEED", "m/s"),
+        Var("NAV_X", "m east"), Var("NAV_Y", "m north"), Var("NAV_SPEED", "m/s (0.01 steps)"),
         Var("NAV_HEADING", "compass deg in [0, 360)"), Var("DESIRED_THRUST", "% as pMarinePID's"),
     )
 
@@ -59,15 +58,15 @@ class SimHeron(MOOSApp):
         try:
             pose = {k.strip().lower(): float(v) for k, _, v in
                     (p.partition("=") for p in (cfg.get("start_pos") or "x=0,y=0,heading=0").split(","))}
-            self.x, self.y, self.heading = pose.get("x", 0.0), pose.get("y", 0.0), pose.get("heading", 0.0)
-        except ValueError:
-            self.report_config_warning("start_pos = %s: expected x=..,y=..,heading=.." % cfg.get("start_pos"))
+            self.boat = HeronVehicles(1, pose.get("x", 0.0), pose.get("y", 0.0), pose.get("heading", 0.0),
+                                      profile=cfg.get("profile", "heron") or "heron",
+                                      max_speed=cfg.get_float("max_speed", 2.0))
+        except ValueError as exc:
+            self.report_config_warning("start_pos = %s, profile = %s: %s"
+                                       % (cfg.get("start_pos"), cfg.get("profile"), exc))
             return False
-        self.params = params_for(CTFConfig(profile="heron", max_speed=cfg.get_float("max_speed", 2.0)))
-        self.memory = DynamicsMemory(self.params, (1,))
-        self.speed = 0.0
         self.prefix = cfg.get("prefix", "NAV") or "NAV"
-        self.desired = {"DESIRED_SPEED": (0.0, -1e300), "DESIRED_HEADING": (self.heading, -1e300)}
+        self.desired = {"DESIRED_SPEED": (0.0, -1e300), "DESIRED_HEADING": (float(self.boat.heading[0]), -1e300)}
         self.override = True
         self.last_time = self.moos_time()
         self._post_nav()
@@ -87,39 +86,27 @@ class SimHeron(MOOSApp):
 
     def iterate(self) -> bool:
         now = self.moos_time()
-        elapsed = min(max(now - self.last_time, 0.0), 1.0)  # a stall is not a teleport
-        steps = int(round(elapsed / SIM_DT))
-        if steps == 0:
+        dt = min(now - self.last_time, MAX_STEP)  # a stalled process is not a teleport
+        if dt < MIN_STEP:
             return True
-        self.last_time += steps * SIM_DT
+        self.last_time = now
         speed_cmd, speed_t = self.desired["DESIRED_SPEED"]
         heading_cmd, heading_t = self.desired["DESIRED_HEADING"]
         tardy = now - min(speed_t, heading_t) > TARDY_HELM
-        want = 0.0 if self.override or tardy else speed_cmd
-        for _ in range(steps):
-            error = float(wrap180(heading_cmd - self.heading))
-            new, turn = step_heron(self.params, self.memory, np.array([self.speed]), np.array([want]),
-                                   np.array([error]), SIM_DT)
-            mean = 0.5 * (self.speed + float(new[0]))
-            course = math.radians(self.heading + 0.5 * float(turn[0]))
-            self.x += mean * math.sin(course) * SIM_DT
-            self.y += mean * math.cos(course) * SIM_DT
-            self.heading = (self.heading + float(turn[0])) % 360.0
-            self.speed = float(new[0])
-        self._post_nav()
-        self.notify("DESIRED_THRUST", float(self.memory.thrust[0]))
+        self.boat.advance(0.0 if self.override or tardy else speed_cmd, heading_cmd, dt)
+        if self.boat.nav_posted:
+            self._post_nav()
+        self.notify("DESIRED_THRUST", float(self.boat.thrust[0]))
         return True
 
     def _post_nav(self) -> None:
-        p = self.prefix
-        self.notify(p + "_X", self.x)
-        self.notify(p + "_Y", self.y)
-        self.notify(p + "_SPEED", self.speed)
-        self.notify(p + "_HEADING", self.heading)
+        for key, value in self.boat.nav().items():
+            self.notify(self.prefix + key[3:], float(value[0]))
 
     def build_report(self) -> str:
+        nav = {k: float(v[0]) for k, v in self.boat.nav().items()}
         return "x=%.2f y=%.2f heading=%.1f speed=%.2f override=%s" % (
-            self.x, self.y, self.heading, self.speed, self.override)
+            nav["NAV_X"], nav["NAV_Y"], nav["NAV_HEADING"], nav["NAV_SPEED"], self.override)
 
 
 class NodeReporter(MOOSApp):
