@@ -28,6 +28,27 @@ def sim_game(blue: str, red: str, duration: float, seed: int) -> dict:
             for k, team in enumerate(("blue", "red"))}
 
 
+def rates(result: dict) -> dict:
+    """Achieved MOOS-time rates in the vehicles' logs while deployed: the policy's decisions
+    (RLA_SPEED; nominal 10 Hz, the agent's AppTick) and NAV_* (nominal 5 Hz), mean over vehicles."""
+    from pathlib import Path
+    from moos_missions.moos.alog import iter_records
+    rla, nav = [], []
+    for name, logdir in result["logdirs"].items():
+        if name == "shoreside":
+            continue
+        recs = list(iter_records(next(Path(logdir).glob("*.alog"))))
+        deploy = [r.time for r in recs if r.var == "DEPLOY" and r.value == "true"]
+        end = [r.time for r in recs if r.var == "DEPLOY" and r.value == "false"]
+        if not deploy or not end:
+            continue
+        span = end[-1] - deploy[0]
+        rla.append(sum(1 for r in recs if r.var == "RLA_SPEED" and deploy[0] <= r.time <= end[-1]) / span)
+        nav.append(sum(1 for r in recs if r.var == "NAV_X" and deploy[0] <= r.time <= end[-1]) / span)
+    return {"decisions_hz": round(float(np.mean(rla)), 2) if rla else 0.0,
+            "nav_hz": round(float(np.mean(nav)), 2) if nav else 0.0}
+
+
 def winner(score: dict) -> int:
     b, r = score["blue"]["captures"], score["red"]["captures"]
     return (b > r) - (r > b)
@@ -41,16 +62,18 @@ def main() -> None:
     ap.add_argument("--warp", type=float, default=10.0)
     ap.add_argument("--duration", type=float, default=300.0)
     ap.add_argument("--logdir", default="/tmp/mission_game")
+    ap.add_argument("--no-sim", action="store_true", help="MOOS games only (a warp sweep)")
     args = ap.parse_args()
     rows = []
     for seed in args.seeds:
         t0 = time.monotonic()
         moos = run_game(args.blue, args.red, args.warp, args.duration, os.path.join(args.logdir, "s%d" % seed), seed)
-        sim = sim_game(args.blue, args.red, args.duration, seed)
+        sim = sim_game(args.blue, args.red, args.duration, seed) if not args.no_sim else \
+            {t: {"captures": 0, "grabs": 0, "tags": 0} for t in ("blue", "red")}
         rows.append((seed, moos, sim))
-        print("seed %d  moos %s  sim %s  wall %.1f s cpu %.1f s (%.0f s total)" % (
+        print("seed %d  moos %s  sim %s  wall %.1f s cpu %.1f s (%.0f s total) rates %s  load %.1f" % (
             seed, json.dumps({t: moos[t] for t in ("blue", "red")}), json.dumps(sim), moos["wall_s"],
-            moos["cpu_s"], time.monotonic() - t0), flush=True)
+            moos["cpu_s"], time.monotonic() - t0, json.dumps(rates(moos)), os.getloadavg()[0]), flush=True)
     for key in ("captures", "grabs", "tags"):
         diff = [abs(m[t][key] - s[t][key]) for _, m, s in rows for t in ("blue", "red")]
         mm = [m[t][key] for _, m, _ in rows for t in ("blue", "red")]

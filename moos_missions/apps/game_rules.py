@@ -12,7 +12,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence, Tuple
 
-from moos_missions.missions.gamevars import (GameVarError, format_cantag_summary, format_names, format_number,
+from moos_missions.missions.gamevars import (GameVarError, format_cantag_summary, format_goal,
+                                              format_grab_report, format_names, format_number,
+                                              format_tag_release, format_tag_result, format_tag_verbose,
                                               parse_names, parse_node_report)
 
 Post = Tuple[str, object]
@@ -106,28 +108,29 @@ class TagRules:
         if me is None:
             return []
         self.event += 1
-        head = "event=%d,src=%s,team=%s" % (self.event, me.name, me.team)
         reply = "TAG_RESULT_" + me.name.upper()
+
+        def result(**outcome: str) -> Post:
+            return reply, format_tag_result(self.event, me.name, me.team, **outcome)
+
         if self.tagged.get(me.name):
-            return [(reply, head + ",rejected=selftagged")]
+            return [result(rejected="selftagged")]
         if now - self.last_tag.get(me.name, -1e300) < self.tag_min_interval:
-            return [(reply, head + ",rejected=freq")]
+            return [result(rejected="freq")]
         if not self.in_zone(me.team, me.x, me.y):
-            return [(reply, head + ",rejected=zone")]
+            return [result(rejected="zone")]
         ranges = []
         for other in self.nodes.values():
             if other.team != me.team and not self.tagged.get(other.name) \
                     and self.in_zone(me.team, other.x, other.y):
-                ranges.append((math.hypot(other.x - me.x, other.y - me.y), other.name))
-        posts: List[Post] = [("TAG_RESULT_VERBOSE", "event=%d,src=%s,ranges=%s" % (
-            self.event, me.name, "#".join("%s:%.1f" % (n, r) for r, n in ranges)))]
-        ranges.sort()
-        if not ranges or ranges[0][0] > self.tag_range:
-            return posts + [(reply, head + ",tagged=none")]
-        target = ranges[0][1]
+                ranges.append((other.name, math.hypot(other.x - me.x, other.y - me.y)))
+        posts: List[Post] = [("TAG_RESULT_VERBOSE", format_tag_verbose(self.event, me.name, ranges))]
+        if not ranges or min(r for _, r in ranges) > self.tag_range:
+            return posts + [result(tagged="none")]
+        target = min(ranges, key=lambda item: item[1])[0]
         self.last_tag[me.name] = now
         posts += self._tag(target, me.name, me.team)
-        posts.append((reply, head + ",tagged=" + target))
+        posts.append(result(tagged=target))
         return posts + self._lists(now)
 
     def _tag(self, target: str, tagger: str, team: Optional[str]) -> List[Post]:
@@ -147,7 +150,7 @@ class TagRules:
             return []
         self.tagged[name] = False
         up = name.upper()
-        release = "vname=%s,time=%.5f" % (name, now - self.start_time)
+        release = format_tag_release(name, now - self.start_time)
         return [("SAY_MOOS_ALL", "file=sounds/untag_post_%s.wav" % name),
                 ("SAY_MOOS", "file=sounds/untag_post_%s.wav" % name),
                 ("TAG_RELEASE_VERBOSE", release), ("TAG_RELEASE_" + up, release),
@@ -285,7 +288,7 @@ class FlagRules:
                  ("SAY_MOOS_ALL", "file=sounds/grab_post_%s.wav" % name),
                  ("LED_HAVE_FLAG_" + name.upper(), "true")] + self._flag_posts()
                 + [("VIEW_MARKER", flag.spec("white", marker=True)),
-                   ("FLAG_GRAB_REPORT", "grabbed=" + flag.label)])
+                   ("FLAG_GRAB_REPORT", format_grab_report(grabbed=flag.label))])
 
     @staticmethod
     def _deny(name: str, reason: str, sound: str) -> List[Post]:
@@ -293,7 +296,7 @@ class FlagRules:
         posts: List[Post] = [("SAY_MOOS", wav)]
         if name:
             posts.append(("SAY_MOOS_" + name.upper(), wav))
-        return posts + [("FLAG_GRAB_REPORT", "Nothing grabbed - " + reason)]
+        return posts + [("FLAG_GRAB_REPORT", format_grab_report(reason=reason))]
 
     def reset(self, text: str) -> List[Post]:
         """FLAG_RESET=vname=<V> (V's flag goes home) or FLAG_RESET=all."""
@@ -354,5 +357,5 @@ class FlagRules:
         goal = "file=sounds/goal_post_%s.wav" % node.team
         return (self._lose(node.name, flag)
                 + [("SAY_MOOS", goal), ("SAY_MOOS_ALL", goal), ("LED_HAVE_FLAG_" + up, "false"),
-                   ("CTF_GOAL", "vname=%s,vteam=%s,flag=%s,time=%.2f" % (up, node.team, flag.label, now))]
+                   ("CTF_GOAL", format_goal(node.name, node.team, flag.label, now))]
                 + self._flag_posts() + self._score_posts())

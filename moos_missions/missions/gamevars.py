@@ -360,3 +360,34 @@ def parse_goal(text: str, var: str = "CTF_GOAL") -> Goal:
     when = pairs.get("time")
     return Goal(pairs["vname"].lower(), pairs.get("vteam", "").lower(), pairs.get("flag", "").lower(),
                 _float(var, "time", when) if when else None)
+
+
+# ---- game-manager formats the simulated managers write (h10) --------------------------------
+
+def format_tag_result(event: int, src: str, team: str, tagged: Optional[str] = None,
+                      rejected: Optional[str] = None) -> str:
+    """TAG_RESULT_<TAGGER>: ``event=N,src=..,team=..,tagged=<target|none>`` or ``...,rejected=<why>``."""
+    if (tagged is None) == (rejected is None):
+        raise ValueError("format_tag_result: give exactly one of tagged and rejected")
+    tail = ("tagged", tagged) if tagged is not None else ("rejected", rejected)
+    return format_pairs([("event", int(event)), ("src", src.lower()), ("team", team.lower()), tail])
+
+
+def format_tag_verbose(event: int, src: str, ranges: Sequence[Tuple[str, float]]) -> str:
+    """TAG_RESULT_VERBOSE: ``event=N,src=..,ranges=name:12.4#name:8.1`` (1 decimal, may be empty)."""
+    return "event=%d,src=%s,ranges=%s" % (event, src.lower(), "#".join("%s:%.1f" % (n, r) for n, r in ranges))
+
+
+def format_tag_release(name: str, since_start: float) -> str:
+    """TAG_RELEASE_<V> / TAG_RELEASE_VERBOSE: ``vname=..,time=<s since the tag manager started>``."""
+    return "vname=%s,time=%.5f" % (name.lower(), since_start)
+
+
+def format_grab_report(grabbed: Optional[str] = None, reason: Optional[str] = None) -> str:
+    """FLAG_GRAB_REPORT: ``grabbed=<flag label>`` or ``Nothing grabbed - <reason>``."""
+    return "grabbed=%s" % grabbed if grabbed is not None else "Nothing grabbed - %s" % reason
+
+
+def format_goal(vname: str, vteam: str, flag: str, time: float) -> str:
+    """CTF_GOAL (the goal post): ``vname=<UPPER>,vteam=..,flag=..,time=<MOOSTime, 2 decimals>``."""
+    return "vname=%s,vteam=%s,flag=%s,time=%.2f" % (vname.upper(), vteam.lower(), flag.lower(), time)

@@ -118,3 +118,20 @@ def test_flag_replies_match_the_real_flag_manager(shore):
     found = sum(any(x == name and abs(t - when) <= 1.0 for x, t in untags[::2]) for name, when in real)
     assert len(real) == 16 and found >= 14, "%d of %d untags found" % (found, len(real))
     assert rules.scores == {"blue": 2, "red": 0} and rules.grabs == {"blue": 3, "red": 2}  # README: 5 grabs, 2 captures
+
+
+def test_manager_formats_round_trip_through_the_parsers():
+    from moos_missions.missions import gamevars as gv
+    line = gv.format_tag_result(9, "red_two", "red", tagged="blue_two")
+    assert line == "event=9,src=red_two,team=red,tagged=blue_two"
+    assert gv.parse_tag_result(line) == gv.TagResult(9, "red_two", "red", "blue_two", "")
+    assert gv.parse_tag_result(gv.format_tag_result(8, "red_two", "red", rejected="selftagged")).rejected == "selftagged"
+    assert gv.format_tag_verbose(34, "red_two", [("blue_one", 14.66), ("blue_two", 9.1)]) == \
+        "event=34,src=red_two,ranges=blue_one:14.7#blue_two:9.1"
+    assert gv.format_tag_release("red_two", 95.18187) == "vname=red_two,time=95.18187"
+    assert gv.format_grab_report(reason="no one in range") == "Nothing grabbed - no one in range"
+    goal = gv.format_goal("blue_one", "blue", "red", 17971660282.764)
+    assert goal == "vname=BLUE_ONE,vteam=blue,flag=red,time=17971660282.76"
+    assert gv.parse_goal(goal) == gv.Goal("blue_one", "blue", "red", 17971660282.76)
+    with pytest.raises(ValueError):
+        gv.format_tag_result(1, "a", "red")
