@@ -2,7 +2,8 @@
 range event that asks for tags and the node-report parser.
 
 ``uSimHeron`` is uSimMarineV22 + pMarinePIDV22 in one app: DESIRED_SPEED / DESIRED_HEADING in, NAV_*
-out at its own tick, moving on the simulator's ``heron`` dynamics (splash.ctf.dynamics.HeronVehicles),
+out at its own tick (every second update, as uSimMarineV22), moving on the simulator's ``heron``
+dynamics (splash.ctf.dynamics.HeronVehicles, not a copy),
 stopping on tardy helm input (2 s) and on manual override as pMarinePID does. ``pHelmSplash``
 stands in for pHelmIvP with the charles-2025 behaviour set reduced to what decides a game: parked
 until MOOS_MANUAL_OVERRIDE=false, all-stop while DEPLOY is false, BHV_RLAgent under ``nostarve``
@@ -13,6 +14,7 @@ the flag range of the enemy flag) of the MOOS attack behaviours.
 import math
 from typing import Any, Dict, List, Optional
 
+
 from moos_missions.missions.field import team_of
 from moos_missions.missions.gamevars import (GameVarError, format_node_report, format_vname,
                                               parse_bool, parse_flag_summary, parse_node_report,
@@ -22,7 +24,7 @@ from splash.ctf.dynamics import HeronVehicles
 
 from .game_rules import inside
 
-SIM_DT = 0.1  # s of one motion update, the simulator's tau
+MIN_STEP, MAX_STEP = 0.01, 0.5  # MOOS s of one update: skip a too-early tick, cap a stall
 TARDY_HELM = 2.0  # s: pMarinePID's tardy_helm_threshold
 
 
@@ -31,14 +33,15 @@ def _mail_value(msg: Any) -> Any:
 
 
 class SimHeron(MOOSApp):
-    """uSimMarineV22 + pMarinePIDV22 on the simulator's heron dynamics."""
+    """uSimMarineV22 + pMarinePIDV22 on the simulator's heron dynamics (``HeronVehicles``)."""
 
     app_name = "uSimHeron"
-    summary = "Simulated Heron: DESIRED_SPEED/HEADING through pMarinePID and uSimMarine semantics to NAV_*."
+    summary = "Simulated Heron: DESIRED_SPEED/HEADING through pMarinePIDV22 and uSimMarineV22 to NAV_*."
     default_app_tick = 10.0
     settings = (
         Setting("start_pos", "x=20,y=40,heading=90", "starting pose (MOOS x, y, compass heading)"),
         Setting("max_speed", "2.0", "top speed in m/s (the heron profile's)"),
+        Setting("profile", "heron", "heron (uSimMarineV22 + pMarinePIDV22) or heron-legacy"),
         Setting("prefix", "NAV", "prefix of the navigation outputs"),
     )
     subscribes = (
@@ -46,7 +49,7 @@ class SimHeron(MOOSApp):
         Var("MOOS_MANUAL_OVERRIDE", "true: zero thrust (pMarinePID in override)"),
     )
     publishes = (
-        Var("NAV_X", "m east"), Var("NAV_Y", "m north"), Var("NAV_SPEED", "m/s"),
+        Var("NAV_X", "m east"), Var("NAV_Y", "m north"), Var("NAV_SPEED", "m/s (0.01 steps)"),
         Var("NAV_HEADING", "compass deg in [0, 360)"), Var("DESIRED_THRUST", "% as pMarinePID's"),
     )
 
@@ -55,17 +58,15 @@ class SimHeron(MOOSApp):
         try:
             pose = {k.strip().lower(): float(v) for k, _, v in
                     (p.partition("=") for p in (cfg.get("start_pos") or "x=0,y=0,heading=0").split(","))}
-        except ValueError:
-            self.report_config_warning("start_pos = %s: expected x=..,y=..,heading=.." % cfg.get("start_pos"))
-            return False
-        try:
-            self.boat = HeronVehicles(1, x=pose.get("x", 0.0), y=pose.get("y", 0.0),
-                                      heading=pose.get("heading", 0.0), max_speed=cfg.get_float("max_speed", 2.0))
+            self.boat = HeronVehicles(1, pose.get("x", 0.0), pose.get("y", 0.0), pose.get("heading", 0.0),
+                                      profile=cfg.get("profile", "heron") or "heron",
+                                      max_speed=cfg.get_float("max_speed", 2.0))
         except ValueError as exc:
-            self.report_config_warning(str(exc))
+            self.report_config_warning("start_pos = %s, profile = %s: %s"
+                                       % (cfg.get("start_pos"), cfg.get("profile"), exc))
             return False
         self.prefix = cfg.get("prefix", "NAV") or "NAV"
-        self.desired = {"DESIRED_SPEED": (0.0, -1e300), "DESIRED_HEADING": (pose.get("heading", 0.0), -1e300)}
+        self.desired = {"DESIRED_SPEED": (0.0, -1e300), "DESIRED_HEADING": (float(self.boat.heading[0]), -1e300)}
         self.override = True
         self.last_time = self.moos_time()
         self._post_nav()
@@ -85,24 +86,22 @@ class SimHeron(MOOSApp):
 
     def iterate(self) -> bool:
         now = self.moos_time()
-        elapsed = min(max(now - self.last_time, 0.0), 1.0)  # a stall is not a teleport
-        steps = int(round(elapsed / SIM_DT))
-        if steps == 0:
+        dt = min(now - self.last_time, MAX_STEP)  # a stalled process is not a teleport
+        if dt < MIN_STEP:
             return True
-        self.last_time += steps * SIM_DT
+        self.last_time = now
         speed_cmd, speed_t = self.desired["DESIRED_SPEED"]
         heading_cmd, heading_t = self.desired["DESIRED_HEADING"]
         tardy = now - min(speed_t, heading_t) > TARDY_HELM
-        want = 0.0 if self.override or tardy else speed_cmd
-        for _ in range(steps):
-            self.boat.advance(want, heading_cmd, SIM_DT)
-        self._post_nav()
+        self.boat.advance(0.0 if self.override or tardy else speed_cmd, heading_cmd, dt)
+        if self.boat.nav_posted:
+            self._post_nav()
         self.notify("DESIRED_THRUST", float(self.boat.thrust[0]))
         return True
 
     def _post_nav(self) -> None:
-        for name, value in self.boat.nav().items():
-            self.notify(self.prefix + name[3:], float(value[0]))
+        for key, value in self.boat.nav().items():
+            self.notify(self.prefix + key[3:], float(value[0]))
 
     def build_report(self) -> str:
         nav = {k: float(v[0]) for k, v in self.boat.nav().items()}
