@@ -16,6 +16,7 @@ from typing import Optional
 
 import numpy as np
 
+from splash.ctf import keepout2024
 from splash.ctf.actions import action_map, actions_to_commands
 from splash.ctf.config import HERON_PROFILES, CTFConfig
 from splash.ctf.dynamics import DynamicsMemory, params_for, step_2024, step_moos, step_pyquaticus
@@ -24,7 +25,7 @@ from splash.ctf.observation import compass, compute_obs, normalize, wrap180
 # state arrays a frozen (finished) game keeps through a step
 _FROZEN_STATE = ("pos", "prev_pos", "heading", "speed", "tagged", "has_flag", "on_side", "cooldown",
                  "flag_pos", "flag_taken", "captures", "grabs", "tags", "steps", "time",
-                 "oob", "made_tag", "grabbed", "captured")
+                 "oob", "made_tag", "grabbed", "captured", "_speed32")
 
 
 class CTFGame:
@@ -60,6 +61,8 @@ class CTFGame:
         self._heron = cfg.profile in HERON_PROFILES
         self._moos = self._params.moos is not None   # step_moos also reads the heading
         self._dynamics = step_pyquaticus if self._heron else partial(step_2024, fixed=cfg.fixed)
+        # the 2024 original's own arithmetic (float32 velocity round trip, its orders of operations)
+        self._original = not self._heron and not cfg.fixed
         self._mem = DynamicsMemory(self._params, (G, A))
         w, h = cfg.world_size
         r = cfg.agent_radius
@@ -78,6 +81,7 @@ class CTFGame:
         self.prev_pos = np.zeros((G, A, 2))
         self.heading = np.zeros((G, A))
         self.speed = np.zeros((G, A))
+        self._speed32 = np.zeros((G, A), dtype=bool)   # speed holds a float32 value (see _speed_error_2024)
         self.tagged = np.zeros((G, A), dtype=bool)
         self.has_flag = np.zeros((G, A), dtype=bool)
         self.on_side = np.ones((G, A), dtype=bool)
@@ -134,6 +138,7 @@ class CTFGame:
         self.prev_pos[sel] = new_pos
         self.heading[sel] = new_heading
         self.speed[sel] = new_speed
+        self._speed32[sel] = False
         self._mem.restart(sel, self._params, new_heading, new_speed)
         x = new_pos[..., 0]
         self.on_side[sel] = np.where(self._team == 0, x >= self.cfg.scrimmage_x, x <= self.cfg.scrimmage_x)
@@ -258,19 +263,35 @@ class CTFGame:
             to_home = self._own_home[ai] - pos[gi, ai]
             desired_speed, heading_error = desired_speed.copy(), heading_error.copy()
             desired_speed[gi, ai] = cfg.max_speed
-            heading_error[gi, ai] = wrap180(compass(to_home) - self.heading[gi, ai])
+            if self._original:
+                heading_error[gi, ai] = _relative_bearing_2024(to_home, self.heading[gi, ai])
+            else:
+                heading_error[gi, ai] = wrap180(compass(to_home) - self.heading[gi, ai])
         speed = self.speed
         if self._moos:
             new_speed, turn = step_moos(self._params, self._mem, speed, desired_speed, heading_error,
                                         cfg.tau, self.heading)
+        elif self._original:
+            new_speed, turn = self._dynamics(self._params, self._mem, speed, desired_speed, heading_error,
+                                             cfg.tau, speed_error=self._speed_error_2024(desired_speed))
         else:
             new_speed, turn = self._dynamics(self._params, self._mem, speed, desired_speed, heading_error,
                                              cfg.tau)
         start = pos.copy()
-        self._keep_out(start, new_speed, turn, oob)
+        if self._original:
+            new_heading = wrap180(self.heading + turn)
+            kept = self._keep_out_2024(start, new_speed, new_heading, oob)
+        else:
+            self._keep_out(start, new_speed, turn, oob)
         if any_oob:  # what a bounce restores, taken before the state moves on
             back, back_heading = self.prev_pos[oob], self.heading[oob]
 
+        if self._original:
+            self._integrate_2024(start, new_speed, new_heading, oob, kept)
+            if any_oob:
+                self._bounce(oob, back, back_heading)
+            self._carry_flags()
+            return
         # position by mean speed along the mean of old and new heading (|turn| < 180°, so the
         # half-way angle is that mean)
         mean = np.radians(self.heading + 0.5 * turn)
@@ -286,19 +307,92 @@ class CTFGame:
             self._bounce(oob, back, back_heading)
         self._carry_flags()
 
-    def _keep_out(self, start: np.ndarray, new_speed: np.ndarray, turn: np.ndarray,
-                  oob: np.ndarray) -> None:
-        """Own-flag keep-out (pre-move check): back to where the path entered, radial velocity removed."""
+    def _speed_error_2024(self, desired_speed: np.ndarray) -> np.ndarray:
+        """desired − current speed as the original computes it (ctf.md §2.1, float32 notes).
+
+        The original hands every action to its controllers as a float32 (speed, heading) pair, and a
+        speed re-derived from its float32 velocity is a float32 too: where both are float32 (an
+        untagged agent whose last update re-derived its speed) the difference is taken in float32.
+        Tagged agents are driven at the float64 max speed; other speeds (0 after a bounce, the max
+        after clipping, a slow boat's) are float64.
+        """
+        both32 = self._speed32 & ~self.tagged
+        error = desired_speed - self.speed
+        if both32.any():
+            f32 = desired_speed[both32].astype(np.float32) - self.speed[both32].astype(np.float32)
+            error[both32] = f32
+        return error
+
+    def _integrate_2024(self, start: np.ndarray, new_speed: np.ndarray, new_heading: np.ndarray,
+                        oob: np.ndarray, kept: np.ndarray) -> None:
+        """New heading, speed and position in the 2024 original's arithmetic (ctf.md §2.1 steps 7-9).
+
+        The original turns (speed, new heading) into a float32 velocity vector and, when the speed
+        is above 0.1 m/s, reads speed and heading back from it: the stored speed is that vector's
+        float32 length. Speeds change by exactly 0.1 m/s per step so often that the accel clamp's
+        test sits on ties, and these last bits decide it. Agents slid by the keep-out get their
+        speed and heading from the (float64) slid velocity instead (``_keep_out_2024``); bounced
+        agents are left to ``_bounce``.
+        """
+        cfg = self.cfg
+        speed = self.speed
+        fast = (new_speed > 0.1) & ~oob & ~kept
+        if fast.any():
+            s = new_speed[fast]
+            rad = np.radians(np.mod(90.0 - new_heading[fast], 360.0))
+            vx, vy = (s * np.cos(rad)).astype(np.float32), (s * np.sin(rad)).astype(np.float32)
+            new_speed[fast] = np.sqrt(vx * vx + vy * vy)
+            new_heading[fast] = _compass_2024(vx.astype(float), vy.astype(float))
+        total = new_speed + speed
+        both32 = fast & self._speed32
+        if both32.any():  # float32 + float32 stays float32 in the original
+            total[both32] = new_speed[both32].astype(np.float32) + speed[both32].astype(np.float32)
+        h0, h1 = np.radians(self.heading), np.radians(new_heading)
+        mean = np.arctan2(np.sin(h1) + np.sin(h0), np.cos(h1) + np.cos(h0))
+        step = total / 2.0
+        self.pos[..., 0] = start[..., 0] + np.sin(mean) * step * cfg.tau
+        self.pos[..., 1] = start[..., 1] + np.cos(mean) * step * cfg.tau
+        self.prev_pos[...] = start
+        self.heading[...] = new_heading
+        self._speed32[...] = fast & (new_speed <= cfg.max_speed)
+        np.clip(new_speed, 0.0, cfg.max_speed, out=self.speed)
+
+    def _keep_out_hits(self, start: np.ndarray, oob: np.ndarray) -> np.ndarray:
+        """(G, A) agents inside their own flag's keep-out (pre-move) while that flag is home."""
         cfg, n = self.cfg, self._n
         rel = start - self._own_home
         inside = np.einsum("gai,gai->ga", rel, rel) < cfg.flag_keepout ** 2
         if not inside.any():
-            return
+            return inside
         own_taken = self.flag_taken[:, self._team].copy()
         # agents move in id order: a blue carrier bouncing this update has already returned the red
         # flag when the red agents (later ids) are checked
         own_taken[:, n:] &= ~(oob[:, :n] & self.has_flag[:, :n]).any(1, keepdims=True)
-        hit = inside & ~own_taken & ~oob
+        return inside & ~own_taken & ~oob
+
+    def _keep_out_2024(self, start: np.ndarray, new_speed: np.ndarray, new_heading: np.ndarray,
+                       oob: np.ndarray) -> np.ndarray:
+        """The keep-out slide in the 2024 original's arithmetic (splash/ctf/keepout2024.py): the
+        agent is placed on the circle, and above 0.1 m/s its speed and heading come from the slid
+        float64 velocity. Returns the (G, A) mask of the agents it moved."""
+        hit = self._keep_out_hits(start, oob)
+        for g, a in zip(*np.nonzero(hit)):
+            s, h = new_speed[g, a], new_heading[g, a]
+            rad = np.radians(np.mod(90.0 - h, 360.0))
+            vel32 = np.array([s * np.cos(rad), s * np.sin(rad)], dtype=np.float32)
+            point, vel = keepout2024.slide(start[g, a], self.prev_pos[g, a], self._own_home[a],
+                                           self.cfg.flag_keepout, vel32)
+            start[g, a] = point
+            if s > 0.1:
+                new_speed[g, a] = np.linalg.norm(vel)
+                new_heading[g, a] = _compass_2024(vel[0], vel[1])
+        return hit
+
+    def _keep_out(self, start: np.ndarray, new_speed: np.ndarray, turn: np.ndarray,
+                  oob: np.ndarray) -> None:
+        """Own-flag keep-out (pre-move check): back to where the path entered, radial velocity removed."""
+        cfg = self.cfg
+        hit = self._keep_out_hits(start, oob)
         if not hit.any():
             return
         gi, ai = np.nonzero(hit)
@@ -347,6 +441,7 @@ class CTFGame:
         self.prev_pos[oob] = back
         self.heading[oob] = back_heading
         self.speed[oob] = 0.0
+        self._speed32[oob] = False
         self._mem.thrust[oob] = 0.0
         if cfg.tag_on_wall_collision:
             self.tagged |= oob
@@ -467,6 +562,21 @@ class CTFGame:
         """(G, A, obs_dim) observation of every agent (ctf.md §4), normalized to [−1, 1] by default."""
         raw = compute_obs(self.cfg, self)
         return normalize(self.cfg, raw) if normalized else raw
+
+
+def _compass_2024(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Nautical direction of (x, y) as the original computes it: (90 − atan2(y, x)) mod 360, folded
+    to (−180, 180]."""
+    deg = np.mod(90.0 - np.degrees(np.arctan2(y, x)), 360.0)
+    return np.where(deg > 180.0, deg - 360.0, deg)
+
+
+def _relative_bearing_2024(vec: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """The original's bearing of ``vec`` relative to ``heading`` (its mag_bearing_to arithmetic):
+    compass = (90 − atan2(y, x)) mod 360 folded to (−180, 180], then (compass − heading) mod 360
+    folded the same way. Same angle as ``wrap180(compass(vec) - heading)``, other last bits."""
+    rel = np.mod(_compass_2024(vec[..., 0], vec[..., 1]) - heading, 360.0)
+    return np.where(rel > 180.0, rel - 360.0, rel)
 
 
 def _selection(games: np.ndarray, n_games: int) -> np.ndarray:
