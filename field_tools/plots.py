@@ -123,7 +123,7 @@ def reward_curve(game: RebuiltGame, scores: Scores) -> Figure:
             ax.axvline(e.time, color=TEAM_COLOURS.get(e.team, "black"), ls="--", lw=1.0)
     ax.plot([], [], "k--", lw=1.0, label="capture")
     ax.set_xlabel("time (s since the shoreside LOGSTART)")
-    ax.set_ylabel("reward (sum over the team)")
+    ax.set_ylabel("reward (mean over the team)")
     ax.set_title(f"learned reward (runtime file sha256 {scores.sha256[:12]}...)", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()

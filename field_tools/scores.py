@@ -1,7 +1,8 @@
 """SPLASH scores of a field game: a learned reward (runtime file, numpy only) over the game.
 
-The reward network scores one agent's observation; each team's reward at a step is the sum over
-its agents (paper Fig. 4), and an agent's predicted return is the sum of its rewards over the game.
+The reward network scores one agent's observation; each team's reward at a step is the mean over
+its agents (as ``splash reward score`` has it for simulated trajectories; paper Fig. 4), and an
+agent's predicted return is the sum of its rewards over the game.
 The observations are built for the configuration the reward was trained on (team size, profile,
 tag cooldown and score cap from the file's observation layout, the field's size), and the file's
 layout is checked against it, so a reward for another field or team size is refused by name.
@@ -31,7 +32,7 @@ class Scores:
 
     def team_reward(self, team: str) -> np.ndarray:
         cols = [i for i, n in enumerate(self.names) if n.startswith(team)]
-        return np.nansum(self.reward[:, cols], axis=1)
+        return np.nanmean(self.reward[:, cols], axis=1)
 
     def returns(self) -> Dict[str, float]:
         """Each agent's predicted return: the sum of its rewards over the game."""
