@@ -1,4 +1,6 @@
 """`splash field` commands one by one, their help, and the names read from log directories."""
+import json
+
 import pytest
 
 from field_tools.cli import field
@@ -58,3 +60,17 @@ def test_logs_that_are_not_a_game_still_give_what_they_can(tmp_path):
     assert "no MISSION_HASH" in result.stderr and "no scores" in result.stderr and "no trajectories" in result.stderr
     assert {p.name for p in (tmp_path / "r").iterdir()} == {"export.parquet", "export.csv", "grid.parquet",
                                                            "grid.csv", "events.json", "report.html"}
+
+
+def test_several_games_are_told_apart_by_mission_hash(small_game):
+    from tests.data import REAL_MOOS
+    result = _runner().invoke(field, ["events", str(small_game), str(REAL_MOOS), "--json"])
+    assert result.exit_code == 0, result.output
+    assert "the logs hold 2 games (261213-1246Y-RUDE-HUGO, (no MISSION_HASH))" in result.stderr
+    assert json.loads(result.stdout)["mission_hash"] == "261213-1246Y-RUDE-HUGO"
+    result = _runner().invoke(field, ["events", str(small_game), str(REAL_MOOS), "--game", "(no MISSION_HASH)",
+                                      "--json"])
+    assert json.loads(result.stdout)["roles"] == {"alpha": "", "pyboat": ""}
+    result = _runner().invoke(field, ["events", str(small_game), "--game", "NOPE"])
+    assert result.exit_code != 0 and "no game with MISSION_HASH NOPE; the logs hold: 261213-1246Y-RUDE-HUGO" \
+        in result.stderr
