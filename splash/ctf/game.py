@@ -81,6 +81,7 @@ class CTFGame:
         self.heading = np.zeros((G, A))
         self.speed = np.zeros((G, A))
         self._speed32 = np.zeros((G, A), dtype=bool)   # speed holds a float32 value (see _speed_error_2024)
+        self._trig = None                              # (heading, sin, cos) of the last update
         self.tagged = np.zeros((G, A), dtype=bool)
         self.has_flag = np.zeros((G, A), dtype=bool)
         self.on_side = np.ones((G, A), dtype=bool)
@@ -288,9 +289,8 @@ class CTFGame:
         """
         both32 = self._speed32 & ~self.tagged
         error = desired_speed - self.speed
-        if both32.any():
-            f32 = desired_speed[both32].astype(np.float32) - self.speed[both32].astype(np.float32)
-            error[both32] = f32
+        f32 = desired_speed.astype(np.float32) - self.speed.astype(np.float32)
+        np.copyto(error, f32, where=both32)
         return error
 
     def _integrate_2024(self, start: np.ndarray, new_speed: np.ndarray, new_heading: np.ndarray,
@@ -307,25 +307,45 @@ class CTFGame:
         cfg = self.cfg
         speed = self.speed
         fast = (new_speed > 0.1) & ~oob & ~kept
-        if fast.any():
-            s = new_speed[fast]
-            rad = np.radians(np.mod(90.0 - new_heading[fast], 360.0))
-            vx, vy = (s * np.cos(rad)).astype(np.float32), (s * np.sin(rad)).astype(np.float32)
-            new_speed[fast] = np.sqrt(vx * vx + vy * vy)
-            new_heading[fast] = _compass_2024(vx.astype(float), vy.astype(float))
+        rad = np.radians(_fold360(90.0 - new_heading))
+        vx = (new_speed * np.cos(rad)).astype(np.float32)
+        vy = (new_speed * np.sin(rad)).astype(np.float32)
+        np.copyto(new_speed, np.sqrt(vx * vx + vy * vy), where=fast)
+        np.copyto(new_heading, _compass_2024(vx.astype(float), vy.astype(float)), where=fast)
         total = new_speed + speed
-        both32 = fast & self._speed32
-        if both32.any():  # float32 + float32 stays float32 in the original
-            total[both32] = new_speed[both32].astype(np.float32) + speed[both32].astype(np.float32)
-        h0, h1 = np.radians(self.heading), np.radians(new_heading)
-        mean = np.arctan2(np.sin(h1) + np.sin(h0), np.cos(h1) + np.cos(h0))
+        # float32 + float32 stays float32 in the original
+        np.copyto(total, new_speed.astype(np.float32) + speed.astype(np.float32), where=fast & self._speed32)
+        sin0, cos0 = self._heading_trig()
+        h1 = np.radians(new_heading)
+        sin1, cos1 = np.sin(h1), np.cos(h1)
+        # unit vector of the mean heading atan2(Σsin, Σcos): the original takes sin and cos of that
+        # angle; normalizing the sums is the same direction to ~1e-16 at a tenth of the cost (the
+        # old and new heading are never opposite: a turn is at most ~10° per update)
+        east, north = sin1 + sin0, cos1 + cos0
+        norm = np.sqrt(east * east + north * north)
+        norm[norm == 0.0] = 1.0   # (no direction only if both sums vanish: then no motion either)
         step = total / 2.0
-        self.pos[..., 0] = start[..., 0] + np.sin(mean) * step * cfg.tau
-        self.pos[..., 1] = start[..., 1] + np.cos(mean) * step * cfg.tau
+        self.pos[..., 0] = start[..., 0] + east / norm * step * cfg.tau
+        self.pos[..., 1] = start[..., 1] + north / norm * step * cfg.tau
         self.prev_pos[...] = start
         self.heading[...] = new_heading
+        self._trig = (new_heading, sin1, cos1)
         self._speed32[...] = fast & (new_speed <= cfg.max_speed)
         np.clip(new_speed, 0.0, cfg.max_speed, out=self.speed)
+
+    def _heading_trig(self):
+        """sin and cos of the current headings (rad), kept from the last update where the heading
+        has not changed since (bounces, resets and frozen games are recomputed)."""
+        if self._trig is None:
+            rad = np.radians(self.heading)
+            return np.sin(rad), np.cos(rad)
+        cached, sin, cos = self._trig
+        changed = cached != self.heading
+        if changed.any():
+            rad = np.radians(self.heading[changed])
+            sin, cos = sin.copy(), cos.copy()
+            sin[changed], cos[changed] = np.sin(rad), np.cos(rad)
+        return sin, cos
 
     def _keep_out_hits(self, start: np.ndarray, oob: np.ndarray) -> np.ndarray:
         """(G, A) agents inside their own flag's keep-out (pre-move) while that flag is home."""
@@ -534,10 +554,15 @@ class CTFGame:
         return normalize(self.cfg, raw) if normalized else raw
 
 
+def _fold360(deg: np.ndarray) -> np.ndarray:
+    """``deg mod 360`` for deg in [−360, 360) (a float mod that is exact there, without np.mod's cost)."""
+    return np.where(deg < 0.0, deg + 360.0, deg)
+
+
 def _compass_2024(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Nautical direction of (x, y) as the original computes it: (90 − atan2(y, x)) mod 360, folded
     to (−180, 180]."""
-    deg = np.mod(90.0 - np.degrees(np.arctan2(y, x)), 360.0)
+    deg = _fold360(90.0 - np.degrees(np.arctan2(y, x)))
     return np.where(deg > 180.0, deg - 360.0, deg)
 
 
