@@ -373,9 +373,9 @@ class CTFGame:
             point, vel = keepout2024.slide(start[g, a], self.prev_pos[g, a], self._own_home[a],
                                            self.cfg.flag_keepout, vel32)
             start[g, a] = point
-            if s > 0.1:
+            if s > 0.1:   # (scalar math here, as the original: np.arctan2 can differ in the last bit)
                 new_speed[g, a] = np.linalg.norm(vel)
-                new_heading[g, a] = _compass_2024(vel[0], vel[1])
+                new_heading[g, a] = keepout2024.compass(vel)
         return hit
 
     def _keep_out(self, start: np.ndarray, new_speed: np.ndarray, turn: np.ndarray,

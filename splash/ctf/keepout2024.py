@@ -9,6 +9,7 @@ velocity is mirrored about the tangent there, turned into the frame whose y' axi
 flag, its y' part dropped, and turned back. Keep-out events are rare (a defender touching its own
 flag), so this runs per agent.
 """
+import math
 from typing import Tuple
 
 import numpy as np
@@ -94,3 +95,10 @@ def slide(pos: np.ndarray, prev: np.ndarray, centre: np.ndarray, radius: float,
     local = _rotate(mirrored, -theta)
     local[1] = 0.0
     return point, _rotate(local, theta)
+
+
+def compass(vel: np.ndarray) -> float:
+    """Nautical heading of a velocity (x east, y north) as the original reads it back:
+    (90 − atan2(y, x)) mod 360, folded to (−180, 180]."""
+    deg = (90.0 - math.degrees(math.atan2(vel[1], vel[0]))) % 360.0
+    return deg - 360.0 if deg > 180.0 else deg

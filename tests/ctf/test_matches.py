@@ -16,6 +16,7 @@ from typing import Dict, List, Tuple
 import numpy as np
 import pytest
 
+from splash.ctf import keepout2024
 from splash.ctf.config import CTFConfig
 from splash.ctf.dynamics import DynamicsMemory, params_2024, step_2024
 from splash.ctf.match import run_match
@@ -37,6 +38,13 @@ def _wrap(deg: float) -> float:
     while deg < -180.0:
         deg += 360.0
     return deg
+
+
+def _bearing_2024(frm, to, heading: float) -> float:
+    """Relative bearing as the original computes it: compass (90 − atan2(dy, dx)) mod 360, then
+    (compass − heading) mod 360, each folded to (−180, 180]."""
+    compass = _wrap((90.0 - math.degrees(math.atan2(to[1] - frm[1], to[0] - frm[0]))) % 360.0)
+    return _wrap((compass - heading) % 360.0)
 
 
 def _range_bearing(frm, to, heading: float) -> Tuple[float, float]:
@@ -73,24 +81,33 @@ class ScalarGame:
         self._events()
 
     def _move(self, b: _Boat, action: int) -> None:
+        """§2.1 in the original's own arithmetic: actions reach the controllers as a float32
+        (speed, heading) pair, and above 0.1 m/s speed and heading are read back from a float32
+        velocity vector, so a boat's speed is then a float32 (kept as np.float32 here, and a
+        float32 minus a float32 is a float32 difference)."""
         x, y = b.pos
         b.on_side = x >= 80.0 if b.team == 0 else x <= 80.0
         if b.tagged:
-            want, error = self.VMAX, _range_bearing(b.pos, self.HOME[b.team], b.heading)[1]
+            want, error = self.VMAX, _bearing_2024(b.pos, self.HOME[b.team], b.heading)
+            speed_error = want - float(b.speed)
         else:
-            want, error = _TABLE[action]
+            want32, error32 = (np.float32(v) for v in _TABLE[action])
+            want, error = float(want32), float(error32)
+            both32 = isinstance(b.speed, np.float32)
+            speed_error = float(want32 - b.speed) if both32 else want - float(b.speed)
         # §2.1 steps 1-5; the PIDs run before the out-of-bounds check
-        rudder = max(-100.0, min(100.0, 0.35 * error + 0.07 * (error - b.prev_heading_error) / self.DT))
+        rudder = max(-100.0, min(100.0, 0.35 * error + 0.07 * ((error - b.prev_heading_error) / self.DT)))
         b.prev_heading_error = error
-        thrust = max(-70.0, min(70.0, b.thrust + 20.0 * (want - b.speed)))
+        thrust = max(-70.0, min(70.0, b.thrust + 20.0 * speed_error))
+        v = float(b.speed)
         s = min(float(np.interp(thrust, _THRUST, _SPEED)) - abs(rudder) / 100.0 * 0.85, self.VMAX)
-        if (s - b.speed) / self.DT > 1.0:
+        if (s - v) / self.DT > 1.0:
             s += 1.0 * self.DT
-        elif (b.speed - s) / self.DT > 1.0:
+        elif (v - s) / self.DT > 1.0:
             s -= 1.0 * self.DT
         turn = rudder * 0.7 * self.DT * (1.0 + (abs(thrust) - 50.0) / 50.0)
         turn = -turn if thrust < 0 else turn
-        if (s + b.speed) / 2.0 < 0.5:
+        if (s + v) / 2.0 < 0.5:
             turn = 0.0
         heading = _wrap(b.heading + turn)
         if not (self.R <= x <= self.W - self.R and self.R <= y <= self.H - self.R):   # §1.9 bounce
@@ -100,35 +117,24 @@ class ScalarGame:
             b.pos, b.prev = list(b.prev), list(b.prev)
             b.heading, b.speed, b.thrust, b.has_flag = _wrap(b.heading + 180.0), 0.0, 0.0, False
             return
-        vx, vy = s * math.sin(math.radians(heading)), s * math.cos(math.radians(heading))
-        hx, hy = self.HOME[b.team]
-        if math.hypot(x - hx, y - hy) < self.KEEPOUT and not self.taken[b.team]:   # §1.10
-            x, y, vx, vy = self._keep_out(b, hx, hy, vx, vy)
-            if s > 0.1:
-                s, heading = math.hypot(vx, vy), math.degrees(math.atan2(vx, vy))
+        angle = math.radians((90.0 - heading) % 360.0)
+        vel = np.array([s * math.cos(angle), s * math.sin(angle)], dtype=np.float32)
+        home = np.array(self.HOME[b.team])
+        if math.hypot(x - home[0], y - home[1]) < self.KEEPOUT and not self.taken[b.team]:   # §1.10
+            point, vel = keepout2024.slide(np.array(b.pos), np.array(b.prev), home, self.KEEPOUT, vel)
+            x, y = float(point[0]), float(point[1])
+        if s > 0.1:
+            s = np.linalg.norm(vel)
+            heading = _wrap((90.0 - math.degrees(math.atan2(vel[1], vel[0]))) % 360.0)
         h0, h1 = math.radians(b.heading), math.radians(heading)
-        mean = math.atan2(math.sin(h0) + math.sin(h1), math.cos(h0) + math.cos(h1))
-        travel = self.DT * (s + b.speed) / 2.0
-        b.prev, b.pos = [x, y], [x + travel * math.sin(mean), y + travel * math.cos(mean)]
+        mean = math.atan2(math.sin(h1) + math.sin(h0), math.cos(h1) + math.cos(h0))
+        both32 = isinstance(s, np.float32) and isinstance(b.speed, np.float32)
+        travel = float(s + b.speed) / 2.0 if both32 else (float(s) + float(b.speed)) / 2.0
+        b.prev, b.pos = [x, y], [x + math.sin(mean) * travel * self.DT, y + math.cos(mean) * travel * self.DT]
         if b.has_flag:
             self.flag[1 - b.team] = list(b.pos)
-        b.speed, b.heading, b.thrust = min(max(s, 0.0), self.VMAX), heading, thrust
-
-    def _keep_out(self, b: _Boat, hx: float, hy: float, vx: float, vy: float):
-        """Back along the last path to the circle of radius keep-out + 0.1; radial velocity removed."""
-        (x, y), (px, py) = b.pos, b.prev
-        ux, uy = px - x, py - y
-        norm = math.hypot(ux, uy)
-        if norm == 0.0:
-            ux, uy, norm = x - hx, y - hy, math.hypot(x - hx, y - hy)
-        ux, uy = ux / norm, uy / norm
-        fx, fy = x - hx, y - hy
-        proj = fx * ux + fy * uy
-        t = -proj + math.sqrt(proj * proj - (fx * fx + fy * fy - (self.KEEPOUT + 0.1) ** 2))
-        x, y = x + t * ux, y + t * uy
-        rx, ry = (x - hx) / (self.KEEPOUT + 0.1), (y - hy) / (self.KEEPOUT + 0.1)
-        radial = vx * rx + vy * ry
-        return x, y, vx - radial * rx, vy - radial * ry
+        b.speed = self.VMAX if s > self.VMAX else (0.0 if s < 0.0 else s)
+        b.heading, b.thrust = heading, thrust
 
     def _flag_home(self, team: int) -> None:
         self.flag[team], self.taken[team] = list(self.HOME[team]), False
@@ -241,32 +247,38 @@ def test_full_rudder_restart_loses_exactly_the_turn_loss():
 TRACES = Path(__file__).resolve().parents[1] / "data" / "pyquaticus_traces"
 
 
-def _oracle_gap(name: str, steps: int) -> np.ndarray:
-    """Per step, the largest position gap (m) between the oracle fed the recorded actions and the trace."""
+def _oracle_on_trace(name: str) -> Tuple[np.ndarray, "ScalarGame", object]:
+    """The oracle fed a trace's recorded actions: per step the largest position gap (m) to the
+    trace, the final oracle game, and the trace."""
     t = load_trace(str(TRACES / f"{name}.csv.gz"))
     game = ScalarGame()
     gaps = []
-    for k in range(1, steps + 1):
+    for k in range(1, t.steps + 1):
         game.step([int(a) for a in t.action[k]])
         pos = np.array([b.pos for b in game.boats])
         gaps.append(max(np.abs(pos[:, 0] - t.state["x"][k]).max(), np.abs(pos[:, 1] - t.state["y"][k]).max()))
-    return np.array(gaps)
+    return np.array(gaps), game, t
 
 
-def test_scalar_oracle_follows_the_original_while_the_engine_does():
-    """Up to step 190 of the easy attacker/defender trace (where the engine still matches), the
-    oracle reproduces pyquaticus's positions; at step 191 it leaves them as the engine does."""
-    gap = _oracle_gap("atteasy_vs_defeasy", 191)
-    assert gap[:190].max() < 1e-4
-    assert gap[190] > 1e-4          # the shared misreading (issue 6)
+@pytest.mark.parametrize("name", ["atteasy_vs_defeasy", pytest.param("random_actions", marks=pytest.mark.slow),
+                                  pytest.param("heasy_vs_atteasy_defeasy", marks=pytest.mark.slow),
+                                  pytest.param("hhard_vs_heasy", marks=pytest.mark.slow)])
+def test_scalar_oracle_reproduces_the_original_trace(name):
+    """The oracle's reading of the rules, fed pyquaticus's recorded actions, stays on pyquaticus's
+    positions for all 6000 steps and ends with its scores (captures, tags, grabs per team)."""
+    gap, game, t = _oracle_on_trace(name)
+    assert gap.max() < 1e-4, f"{name}: oracle leaves the trace at step {int(np.argmax(gap >= 1e-4)) + 1}"
+    final = [game.captures[0], game.captures[1], game.tags[0], game.tags[1], game.grabs[0], game.grabs[1]]
+    assert final == t.scores[-1].tolist()
 
 
 def test_short_easy_match_follows_the_scalar_rules_step_by_step():
-    """The default-run version of the long oracle match below: 400 steps, through the first grab."""
-    specs = ["heuristic:easy"] * 2 + ["attacker:easy", "defender:easy"]
-    short = CTFConfig(max_time=40.0, max_score=10)
+    """The default-run version of the long oracle matches below: the first 60 s of the easy
+    attacker/defender match, with the oracle's own heuristics choosing every action."""
+    specs = ["attacker:easy"] * 2 + ["defender:easy"] * 2
+    short = CTFConfig(max_time=60.0, max_score=10)
     result = run_match(short, specs[:2], specs[2:], n_games=1, seed=0, trace_game=0)
-    game, track = scalar_match(specs, steps=400)
+    game, track = scalar_match(specs, steps=600)
     gap = np.abs(result.trace.arrays["pos"][:, 0] - track).max(axis=(1, 2))
     assert gap.max() < 1e-3, f"engine leaves the scalar rules at step {int(np.argmax(gap >= 1e-3))}"
     np.testing.assert_array_equal(result.tags[0], game.tags)
