@@ -529,10 +529,6 @@ class SplashAgent(MOOSApp):
         return "\n".join(lines)
 
 
-# the name the simulated game (moos_missions.missions.game.player_app) looks the player up by
-PSplashAgent = SplashAgent
-
-
 def main() -> None:
     """Console script ``pSplashAgent`` (as pAntler launches it: MISSION [MOOSNAME])."""
     SplashAgent.main()
