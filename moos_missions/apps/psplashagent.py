@@ -148,7 +148,8 @@ class SplashAgent(MOOSApp):
         Var("FLAG_GRAB_REQUEST", "vname=<vname>, near the enemy flag when no teammate holds one"),
         Var("SPLASH_OPTION", "name of the option chosen (options policies; auto_return when taking over)"),
         Var("POLICY_HEARTBEAT", "count, every tick the policy acted on fresh inputs (for pDeadManPost)"),
-        Var("POLICY_STATUS", "state, model hash, inference ms, option, age of every input"),
+        Var("POLICY_STATUS", "state, model hash, inference ms, option, age of every input "
+                             "(log it explicitly: pLogger's usual *_STATUS omit drops it)"),
         Var("POLICY_MODEL", "spec=..,sha256=..,reward_sha256=..: posted once at start"),
         Var("SPLASH_REWARD", "with reward = FILE: learned reward of the state, mean over the team's players"),
         Var("POLICY_EVENT", "safety interventions: stale inputs, invalid commands, shutdown"),
