@@ -12,15 +12,23 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-PROFILES = ("splash2024", "heron")
+# profile -> what its dynamics are faithful to (one line each; shown by `splash sim play --help`)
+PROFILE_DOCS = {
+    "splash2024": "pyquaticus 2024-IRL, the SPLASH paper's simulator, its quirks kept (ctf.md §2.1)",
+    "heron": "MOOS-IvP 24.8 uSimMarineV22 + pMarinePIDV22 with the Heron settings",
+    "heron-pyquaticus": "pyquaticus 2025's Heron model (ctf.md §2.2; `heron` before issue 16)",
+    "heron-legacy": "deprecated uSimMarine + pMarinePID, Heron settings (charles-2025 --sim)",
+}
+PROFILES = tuple(PROFILE_DOCS)
+HERON_PROFILES = ("heron", "heron-pyquaticus", "heron-legacy")
 
 # profile -> default top speed (m/s): 2024 sim global max_speed; Heron dynamics max (ctf.md §2.2)
-_PROFILE_MAX_SPEED = {"splash2024": 1.5, "heron": 2.0}
+_PROFILE_MAX_SPEED = {"splash2024": 1.5, **{name: 2.0 for name in HERON_PROFILES}}
 
 
 _COUNTS = ("team_size", "sim_speedup", "max_score")
 _LENGTHS = ("max_time", "tau", "agent_radius", "catch_radius", "flag_keepout", "max_speed", "tag_cooldown")
-_SWITCHES = ("teleport_on_tag", "tag_on_wall_collision", "fixed")
+_SWITCHES = ("teleport_on_tag", "tag_on_wall_collision", "fixed", "varied_start")
 
 
 def readonly(a: np.ndarray) -> np.ndarray:
@@ -61,6 +69,9 @@ class CTFConfig:
     teleport_on_tag: bool = False
     tag_on_wall_collision: bool = False
     fixed: bool = False
+    # seeded varied start (CTFGame.reset): spawns and headings jittered inside each team's half, so
+    # that N games of deterministic policies are N different games (used by BC eval, demos, rollouts)
+    varied_start: bool = False
 
     def __post_init__(self) -> None:
         if self.profile not in PROFILES:
