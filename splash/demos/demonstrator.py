@@ -23,7 +23,7 @@ from splash.options.policy import OptionLevelPolicy
 NAME = "scripted demonstrator (stand-in for the human demonstrator)"
 REACTION_STEPS = (4, 15)        # reaction delay, steps (inclusive range)
 DECISION_STEPS = 10             # how often a poor choice may be made, steps
-MISTAKE_RATE = 0.08             # probability of a poor choice at each decision point
+MISTAKE_RATE = 0.05             # probability of a poor choice at each decision point
 MISTAKE_HOLD_STEPS = (20, 60)   # how long a poor choice is kept, steps
 AVOID_RANGE = 12.0              # attacker: an able defender this close makes it avoid (m)
 ATTACK_RANGE = 35.0             # attacker: this close to the flag it stops flanking and attacks (m)
