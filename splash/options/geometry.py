@@ -219,9 +219,9 @@ def guard(v: OptionView) -> Tuple[np.ndarray, np.ndarray]:
     threat, _, (tx, ty) = _nearest_to_home(v, ~v.opp_tagged)
     dx, dy = tx - hx, ty - hy
     dist = np.hypot(dx, dy)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ux, uy = np.where(threat, dx / dist, -nx), np.where(threat, dy / dist, -ny)
-    ux, uy = np.nan_to_num(ux, nan=-1.0), np.nan_to_num(uy)   # threat exactly on the flag: any side
+    toward = threat & (dist > 0)            # a threat exactly on the flag: guard toward the line
+    safe = np.where(toward, dist, 1.0)
+    ux, uy = np.where(toward, dx / safe, -nx), np.where(toward, dy / safe, -ny)
     px, py = hx + GUARD_RADIUS * ux, hy + GUARD_RADIUS * uy
     # carrier: its distance to the line along -n is (carrier - me)·(-n) + my distance on my side
     my_line = np.where(v.on_side, v.scrim_d, -v.scrim_d)
