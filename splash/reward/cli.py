@@ -42,26 +42,30 @@ def reward() -> None:
 @click.option("--policy", metavar="SPEC", help="Options-level policy to roll out (default: options-BC trained "
               "on the demonstrations, written to OUT/options_bc.npz).")
 @click.option("--red", metavar="SPEC[,SPEC]", help="Red team (default: the demonstrations' red, else heuristic:easy).")
+@click.option("--games", type=click.IntRange(min=2), help="Rollouts per training bin (overrides the preset: a measured fraction).")
+@click.option("--unseen-games", type=click.IntRange(min=1), help="Rollouts per unseen bin (overrides the preset).")
 @click.option("--trainer", type=click.Choice(["fast", "paper"]), default="fast", show_default=True)
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True, help="Rollout processes.")
 @click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="Torch threads for training.")
 @click.option("--dry-run", is_flag=True, help="Print the plan (bins, rollouts, split, pairs, estimated time) only.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result (or plan) as JSON.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
-def experiment(preset, demos, out, seed, policy, red, trainer, workers, threads, dry_run, as_json, progress) -> None:
+def experiment(preset, demos, out, seed, policy, red, games, unseen_games, trainer, workers, threads, dry_run,
+               as_json, progress) -> None:
     """Writes OUT/metrics.json, OUT/metrics.md, OUT/pairs.json, OUT/timings.json, the figures, the
     rollouts (OUT/rollouts) and one runtime reward file per method (OUT/models/<method>.npz)."""
     from splash.reward import experiment as ex
 
+    sizes = ex.preset_with(preset, games, unseen_games)
     if dry_run:
-        p = ex.plan(preset, seed)
+        p = ex.plan(preset, seed, sizes)
         click.echo(_dump(p) if as_json else "\n".join(f"{k}: {v}" for k, v in p.items()))
         return
     if not demos or not out:
         raise click.UsageError("--demos and --out are needed (or --dry-run)")
     _threads(threads)
     try:
-        metrics = run_experiment(preset, demos, out, seed, policy, red, trainer, workers, progress)
+        metrics = run_experiment(preset, demos, out, seed, policy, red, trainer, workers, progress, sizes)
     except (ValueError, RuntimeError, OSError) as exc:
         _fail(exc)
     if as_json:
@@ -89,11 +93,11 @@ def _red_of(demos, red: Optional[str], team_size: int) -> List[str]:
 
 
 def run_experiment(preset: str, demos_dir: str, out: str, seed: int, policy: Optional[str], red: Optional[str],
-                   trainer: str, workers: int, progress: bool) -> Dict[str, object]:
+                   trainer: str, workers: int, progress: bool, sizes=None) -> Dict[str, object]:
     """The experiment behind the command; returns metrics.json's content."""
     from splash.reward import experiment as ex
 
-    p = ex.PRESETS[preset]
+    p = sizes or ex.PRESETS[preset]
     timings: Dict[str, float] = {}
     t0 = time.perf_counter()
     demos = ex.load_dir(demos_dir)
@@ -135,8 +139,8 @@ def run_experiment(preset: str, demos_dir: str, out: str, seed: int, policy: Opt
     metrics = ex.evaluate_models({m: h["file"] for m, h in hist.items()}, banks, bank.subset(np.flatnonzero(train)), out)
     timings["evaluate"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
-    header = (f"# SPLASH experiment, preset {preset}, seed {seed}, policy {policy}, red {','.join(reds)}, "
-              f"trainer {trainer}")
+    header = (f"# SPLASH experiment, preset {preset} ({p.games} rollouts a training bin, {p.unseen_games} an "
+              f"unseen one, {p.max_time:g} s), seed {seed}, policy {policy}, red {','.join(reds)}, trainer {trainer}")
     with open(os.path.join(out, "metrics.json"), "w") as f:
         f.write(_dump(metrics))
     with open(os.path.join(out, "metrics.md"), "w") as f:

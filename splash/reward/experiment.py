@@ -75,9 +75,15 @@ def bins_of(preset: Preset) -> List[BinSpec]:
     return out
 
 
-def plan(preset_name: str, seed: int, team_size: int = 2) -> Dict[str, object]:
+def preset_with(name: str, games: Optional[int] = None, unseen_games: Optional[int] = None) -> Preset:
+    """A preset with its rollout counts overridden (to run a measured fraction of it)."""
+    p = PRESETS[name]
+    return replace(p, games=games or p.games, unseen_games=unseen_games or p.unseen_games)
+
+
+def plan(preset_name: str, seed: int, p: Optional[Preset] = None, team_size: int = 2) -> Dict[str, object]:
     """What an experiment will do, without doing it (``--dry-run``)."""
-    p = PRESETS[preset_name]
+    p = p or PRESETS[preset_name]
     bins = bins_of(p)
     n_train_bins = len(p.train_eps) + 1
     per_bin = int(round(p.train_frac * p.games)) * team_size
@@ -87,7 +93,7 @@ def plan(preset_name: str, seed: int, team_size: int = 2) -> Dict[str, object]:
     # rough rates measured here (2 shared cores): ~4e5 agent-steps/s over both cores with options
     # and BC in the loop; ~40 s per fast-trainer SPLASH run on the paper preset
     est = agent_steps / 4e5 + 5 * 40.0 * pairs / 256_000 + 30
-    return {"preset": preset_name, "seed": seed,
+    return {"preset": preset_name, "seed": seed, "rollouts_per_training_bin": p.games,
             "bins": [{"name": b.name, "eps": b.eps, "role": b.role, "rollouts": b.games} for b in bins],
             "split": {"train": p.train_frac, "validation": round(1 - p.train_frac, 6)},
             "max_time": p.max_time, "max_score": p.max_score, "discard_eta_above": p.max_eta,

@@ -60,3 +60,29 @@ def test_stages_end_to_end_on_tiny_rollouts(tmp_path):
     r = _run("rollouts", "--policy", f"bc:{model}", "--games", "1", "--max-time", "1", "--out", str(tmp_path / "x"),
              "--no-progress")
     assert r.exit_code != 0 and "kind" in r.output and "Traceback" not in r.output
+
+
+def _demo(profile, team_size=2):
+    from splash.ctf.config import CTFConfig
+    from splash.trajectory import Trajectory
+
+    cfg = CTFConfig(profile=profile, team_size=team_size)
+    T, A = 3, team_size
+    return Trajectory.build(cfg, np.zeros((T, A, cfg.obs_dim)), np.zeros((T, A), int), np.zeros((T, A), int),
+                            np.arange(T) * 0.1, seed=0, team=0, agents=list(range(A)), initial_state={},
+                            captures={"blue": 0, "red": 0}, psi=0, eta=0, source="demo")
+
+
+def test_demonstrations_of_mixed_settings_are_refused_by_name(tmp_path):
+    from splash.trajectory import save_trajectories
+
+    save_trajectories(str(tmp_path / "a.npz"), [_demo("splash2024"), _demo("heron")])
+    r = _run("experiment", "--demos", str(tmp_path), "--out", str(tmp_path / "out"), "--no-progress")
+    assert r.exit_code != 0 and "demonstration 1 is profile heron" in r.output and "Traceback" not in r.output
+    r = _run("experiment", "--demos", str(tmp_path / "a.npz"))
+    assert r.exit_code == 2 and "--out" in r.output
+
+
+def test_stage_commands_name_what_is_missing(tmp_path):
+    r = _run("pairs", str(tmp_path))
+    assert r.exit_code != 0 and "rollouts.json" in r.output

@@ -1,0 +1,55 @@
+"""Fast vs paper SPLASH trainer on one rollouts folder (splash.md §10): seconds per pair visit and
+held-out Kendall τ, both measured in the same run (the machine is shared: compare ratios).
+
+The paper trainer (32 pairs a step, Adam 1e-5) is run for ``--paper-steps`` steps and its full
+10-epoch time extrapolated from its measured rate; the fast trainer runs its full 10 epochs. Usage:
+    .venv/bin/python benchmarks/reward_trainers.py OUT/rollouts --pairs OUT/pairs.npz --paper-steps 400
+"""
+import argparse
+import json
+import time
+
+import numpy as np
+import torch
+
+from splash.evaluate import correlations, unit_returns
+from splash.reward import LossConfig, TrainConfig, state_rewards, train_splash
+from splash.reward import experiment as ex
+
+
+def kendall(net, bank) -> float:
+    return correlations(unit_returns(bank, state_rewards(net, bank.states)), bank.eta)["kendall"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("rollouts")
+    ap.add_argument("--pairs", required=True)
+    ap.add_argument("--paper-steps", type=int, default=400)
+    ap.add_argument("--epochs", type=float, default=10.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    trajs, roles = ex.load_rollouts(args.rollouts)
+    bank = ex.role_bank(trajs, roles, "train")
+    train, pruned, _ = ex.load_pairs(args.pairs, bank)
+    val = bank.subset(np.flatnonzero(~train))
+    unseen = ex.role_bank(trajs, roles, "unseen") if "unseen" in roles.values() else None
+    out = {"pairs": len(pruned), "epochs": args.epochs, "threads": args.threads, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+    for trainer, steps in (("fast", None), ("paper", args.paper_steps)):
+        cfg = TrainConfig(trainer=trainer, epochs=args.epochs, seed=args.seed, max_steps=steps)
+        net, hist = train_splash(bank, pruned, LossConfig(), cfg, progress=True, desc=trainer)
+        per_visit = hist["seconds"] / hist["pair_visits"]
+        out[trainer] = {"steps": hist["steps"], "pair_visits": hist["pair_visits"], "seconds": round(hist["seconds"], 2),
+                        "seconds_per_pair_visit": per_visit,
+                        "seconds_for_all_epochs": round(per_visit * args.epochs * len(pruned), 1),
+                        "fraction_run": hist["pair_visits"] / (args.epochs * len(pruned)),
+                        "kendall_validation": kendall(net, val),
+                        "kendall_unseen": kendall(net, unseen) if unseen is not None else None}
+    out["speedup_per_pair_visit"] = out["paper"]["seconds_per_pair_visit"] / out["fast"]["seconds_per_pair_visit"]
+    print(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
