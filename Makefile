@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast bench venv clean
+.PHONY: demo test test-fast bench venv clean reward-demo
 
 $(STAMP): setup.cfg pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -22,6 +22,12 @@ venv: $(STAMP)
 demo: $(STAMP)
 	mkdir -p out
 	$(BIN)/splash sim play --blue heuristic:hard --red heuristic:medium --games 32 --seed 0 --plot out/demo_game.png
+	$(MAKE) reward-demo
+
+# the SPLASH pipeline at its small preset: demonstrations -> options-BC -> rollouts -> rewards -> metrics
+reward-demo: $(STAMP)
+	$(BIN)/splash demos generate --n 10 --seed 0 --out out/demos --no-progress
+	$(BIN)/splash reward experiment --preset small --demos out/demos --out out/reward --seed 0
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
