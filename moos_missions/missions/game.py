@@ -191,6 +191,7 @@ def _community_process(name: str, path: str, port: int, status: Any, stop: Any, 
     """
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    os.chdir(os.path.dirname(path))  # pLogger's .LastOpenedMOOSLogDirectory lands in the log dir
     try:
         with communities({name: (path, port)}, player_app()) as built:
             community = built[name]
@@ -223,7 +224,7 @@ def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, l
 
     os.makedirs(logdir, exist_ok=True)
     cls = player_app()
-    missions, boats = render_missions(logdir, blue, red, warp, duration, seed, team_size,
+    missions, boats = render_missions(os.path.abspath(logdir), blue, red, warp, duration, seed, team_size,
                                       player=cls.app_name)
     ctx = multiprocessing.get_context("spawn")
     status, stop = ctx.Queue(), ctx.Event()
