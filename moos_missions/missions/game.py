@@ -216,6 +216,18 @@ def _community_process(name: str, path: str, port: int, status: Any, stop: Any, 
         status.put((name, "error", "%s: %s" % (type(exc).__name__, exc)))
 
 
+def _terminate_as_interrupt() -> Any:
+    """SIGTERM stops a game as Ctrl-C does (cleanly, children first); returns the old handler."""
+    import signal
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt("SIGTERM")
+
+    return signal.signal(signal.SIGTERM, handler)
+
+
 def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, logdir: str = "logs",
              seed: int = 0, team_size: int = 2, progress: Optional[Any] = None) -> Dict[str, Any]:
     """Play one game, one process per community; returns what ``splash mission game --json`` prints."""
@@ -233,6 +245,7 @@ def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, l
                                args=(name, path, port, status, stop, os.getpid()), daemon=True)
              for name, (path, port) in missions.items()}
     reports: Dict[str, Dict[str, Any]] = {}
+    previous = _terminate_as_interrupt()
     try:
         shore = procs.pop("shoreside")
         shore.start()  # the shore's DB first: the vehicles' brokers ping it
@@ -276,6 +289,9 @@ def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, l
         for proc in procs.values():
             if proc.pid is not None:
                 proc.join(10.0)
+        if previous is not None:
+            import signal
+            signal.signal(signal.SIGTERM, previous)
         for proc in procs.values():
             if proc.is_alive():
                 proc.terminate()

@@ -115,3 +115,32 @@ def test_rules_count_tags_grabs_and_captures_per_team():
     posts = flags.tick(200.0)
     assert ("CTF_GOAL", "vname=BLUE_ONE,vteam=blue,flag=red,time=200.00") in posts
     assert ("BLUE_SCORES", 1.0) in posts and flags.scores == {"red": 0, "blue": 1} and flags.grabs == {"blue": 1}
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(90)
+def test_ctrl_c_leaves_nothing_running(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "splash.cli", "mission", "game", "--duration", "300",
+                             "--logdir", str(tmp_path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 30
+        while not list(tmp_path.glob("LOG_SHORESIDE_*")) and time.monotonic() < deadline:
+            time.sleep(0.2)  # every community has started once the shoreside logs
+        kids = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+        assert len(kids) >= 5
+        proc.send_signal(signal.SIGINT)
+        proc.wait(30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    deadline = time.monotonic() + 10
+    while any(os.path.exists("/proc/%s" % k) for k in kids) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not [k for k in kids if os.path.exists("/proc/%s" % k)]
