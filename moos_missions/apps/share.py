@@ -12,11 +12,13 @@ import random
 import time as _time
 from typing import Any, Dict, List, Optional, Set, Tuple
 
-from moos_missions.missions.gamevars import GameVarError, parse_node_report, parse_pairs
+from moos_missions.missions.gamevars import GameVarError, parse_pairs
 from moos_missions.moos import codec
 from moos_missions.moos.app import MOOSApp, Setting, Var
 from moos_missions.moos.client import AsyncClient
 from moos_missions.moos.codec import MOOSMsg
+
+from .vehicle import node_reports
 
 Route = Tuple[str, int]
 SUMMARY_PERIOD = 2.0  # MOOS s between PSHARE_OUTPUT_SUMMARY posts while routes change
@@ -253,12 +255,7 @@ class NodeComms(MOOSApp):
         return True
 
     def on_new_mail(self, mail: List[Any]) -> bool:
-        for msg in mail:
-            try:
-                report = parse_node_report(msg.string(), msg.key())
-            except GameVarError as exc:
-                self.report_run_warning(str(exc))
-                continue
+        for msg, report in node_reports(self, mail):
             self.last[report.name] = report
             text = msg.string()
             head, sep, tail = text.partition(",DEP=")

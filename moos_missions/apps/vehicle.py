@@ -12,12 +12,12 @@ until MOOS_MANUAL_OVERRIDE=false, all-stop while DEPLOY is false, BHV_RLAgent un
 the flag range of the enemy flag) of the MOOS attack behaviours.
 """
 import math
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, Iterator, List, Optional, Tuple
 
 
 from moos_missions.missions.field import team_of
 from moos_missions.missions.gamevars import (GameVarError, format_node_report, format_vname,
-                                              parse_bool, parse_flag_summary, parse_node_report,
+                                              parse_bool, parse_node_report,
                                               parse_point, parse_pts)
 from moos_missions.moos.app import MOOSApp, Setting, Var
 from splash.ctf.dynamics import HeronVehicles
@@ -30,6 +30,16 @@ TARDY_HELM = 2.0  # s: pMarinePID's tardy_helm_threshold
 
 def _mail_value(msg: Any) -> Any:
     return msg.double() if msg.is_double() else msg.string()
+
+
+def node_reports(app: MOOSApp, mail: List[Any]) -> Iterator[Tuple[Any, Any]]:
+    """(message, parsed NodeReport) for each node report in ``mail``; a malformed one is a run
+    warning of ``app`` and is skipped, never the rest of the mail."""
+    for msg in mail:
+        try:
+            yield msg, parse_node_report(msg.string(), msg.key())
+        except GameVarError as exc:
+            app.report_run_warning(str(exc))
 
 
 class SimHeron(MOOSApp):
@@ -308,12 +318,7 @@ class RangeEvent(MOOSApp):
         return True
 
     def on_new_mail(self, mail: List[Any]) -> bool:
-        for msg in mail:
-            try:
-                report = parse_node_report(msg.string(), msg.key())
-            except GameVarError as exc:
-                self.report_run_warning(str(exc))
-                continue
+        for msg, report in node_reports(self, mail):
             if msg.key() == "NODE_REPORT_LOCAL":
                 self.me = report
             elif report.name != self.community.lower():
@@ -340,12 +345,7 @@ class NodeReportParse(MOOSApp):
     publishes = (Var("NODE_REPORT_<NAME>", "the same report, named by its subject"),)
 
     def on_new_mail(self, mail: List[Any]) -> bool:
-        for msg in mail:
-            try:
-                report = parse_node_report(msg.string(), msg.key())
-            except GameVarError as exc:
-                self.report_run_warning(str(exc))
-                continue
+        for msg, report in node_reports(self, mail):
             if report.name != self.community.lower():
                 self.notify("NODE_REPORT_" + report.name.upper(), msg.string())
         return True

@@ -4,7 +4,6 @@ The real managers answer at their own ticks (the shoreside's TAGGED_VEHICLES tim
 the node reports and requests that have reached them over pShare; the log keeps posting times, not
 arrival times, so the replay assumes one bridge latency (0.25 s MOOS) for every vehicle message.
 """
-import math
 from typing import Dict, List
 
 import pytest

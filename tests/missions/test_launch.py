@@ -1,6 +1,4 @@
 """Mission launch (rendering, conventions, refusals) and the backseat preflight against our MOOSDB."""
-import json
-import threading
 import time
 
 import pytest
