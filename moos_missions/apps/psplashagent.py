@@ -14,20 +14,23 @@ heuristic gives its command directly), and acts the way Aquaticus missions expec
 Like the pyquaticus bridge it asks for the flag near the enemy flag (``FLAG_GRAB_REQUEST``) and
 drives a flag carrier that is back on its own side straight home. It also posts ``SPLASH_OPTION``,
 ``POLICY_HEARTBEAT``, ``POLICY_STATUS`` and the model hash (``POLICY_MODEL``, once at start), and
-with ``reward = FILE`` the learned reward of the current state (``SPLASH_REWARD``).
+with ``reward = FILE`` the learned reward of the current state (``SPLASH_REWARD``: the mean over
+the team's players, as the reward tools score a team's trajectory).
 
 Safety (field.md A.6.3): commands are clamped (speed [0, max], heading [0, 360)) and a NaN/inf
 becomes the safe command, logged; nothing is commanded before every required input is fresh; when
 NAV_* or a player's report goes stale the app stops acting and posts the safe command; on
 SIGINT/SIGTERM, an exception, a lost MOOSDB connection or ktm it posts the safe command once and
 exits; it never writes DEPLOY, MOOS_MANUAL_OVERRIDE or the driver's variables (DESIRED_* only in
-direct mode); one malformed or unexpected message never costs the rest of its mail.
+direct mode); one malformed or unexpected message never costs the rest of its mail. Opt-in
+(``boundary_margin``): near the field's edge it hands the boat to a MOOS mode rather than fight
+OpRegionRecover, and takes it back further in.
 """
 import logging
 import math
 import time
 from collections import Counter, deque
-from typing import Any, Deque, Dict, List, NamedTuple, Optional, Tuple
+from typing import Any, Deque, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
@@ -52,6 +55,7 @@ REPORT_VARS = ("FLAG_GRAB_REQUEST", "SPLASH_OPTION", "POLICY_HEARTBEAT", "POLICY
                "POLICY_MODEL", "SPLASH_REWARD", "POLICY_EVENT")
 STATUS_PERIOD = 1.0           # MOOS s between POLICY_STATUS posts while nothing changes
 GRAB_PERIOD = 1.0             # MOOS s between two FLAG_GRAB_REQUESTs
+BOUNDARY_HYSTERESIS = 2.0     # m further in than boundary_margin before the policy drives again
 LATENCY_SAMPLES = 100000
 
 
@@ -115,11 +119,16 @@ class SplashAgent(MOOSApp):
         Setting("safe_speed", "0", "speed of the safe command, m/s"),
         Setting("safe_action", "CONTROL", "ACTION posted with the safe command in helm mode (or a MOOS mode, "
                                           "e.g. DEFEND_E, to hand the boat to the helm's behaviours)"),
-        Setting("nav_stale", "1.5", "NAV_X/NAV_Y/NAV_HEADING older than this (MOOS s) are stale"),
-        Setting("report_stale", "3", "a player's NODE_REPORT older than this (MOOS s) is stale"),
+        Setting("nav_stale", "1.5", "NAV_X/NAV_Y/NAV_HEADING older than this (MOOS s; more at warp > 1) are stale"),
+        Setting("report_stale", "3", "a player's NODE_REPORT older than this (MOOS s; more at warp > 1) is stale"),
+        Setting("stale_floor", "0.5", "real s: at time warp W no staleness limit is below W x this "
+                                      "(a warped simulation's wall-clock jitter)"),
         Setting("tag_min_interval", "30", "the tag manager's tag_min_interval, s (10 on West Point)"),
         Setting("flag_range", "10", "grab / capture range of the flag manager, m"),
         Setting("auto_return", "true", "drive a flag carrier back on its own side straight home"),
+        Setting("boundary_margin", "0", "m; > 0: within this of the field edge, hand the boat to the helm "
+                                        "(ACTION = boundary_action) until %g m further in; 0: off" % BOUNDARY_HYSTERESIS),
+        Setting("boundary_action", "DEFEND_E", "helm mode: the MOOS mode that takes over near the boundary"),
     )
     subscribes = (
         Var("NAV_X, NAV_Y, NAV_HEADING, NAV_SPEED", "own position (m), compass heading, speed"),
@@ -139,9 +148,10 @@ class SplashAgent(MOOSApp):
         Var("FLAG_GRAB_REQUEST", "vname=<vname>, near the enemy flag when no teammate holds one"),
         Var("SPLASH_OPTION", "name of the option chosen (options policies; auto_return when taking over)"),
         Var("POLICY_HEARTBEAT", "count, every tick the policy acted on fresh inputs (for pDeadManPost)"),
-        Var("POLICY_STATUS", "state, model hash, inference ms, option, age of every input"),
+        Var("POLICY_STATUS", "state, model hash, inference ms, option, age of every input "
+                             "(log it explicitly: pLogger's usual *_STATUS omit drops it)"),
         Var("POLICY_MODEL", "spec=..,sha256=..,reward_sha256=..: posted once at start"),
-        Var("SPLASH_REWARD", "with reward = FILE: learned reward of the current state"),
+        Var("SPLASH_REWARD", "with reward = FILE: learned reward of the state, mean over the team's players"),
         Var("POLICY_EVENT", "safety interventions: stale inputs, invalid commands, shutdown"),
     )
 
@@ -164,17 +174,20 @@ class SplashAgent(MOOSApp):
         self.heartbeat = 0
         self.option = ""
         self.inference_ms = 0.0
-        self.latencies: Deque[float] = deque(maxlen=LATENCY_SAMPLES)
+        self.latencies: Deque[float] = deque(maxlen=LATENCY_SAMPLES)      # wall s, mail -> command
+        self.decision_cpu: Deque[float] = deque(maxlen=LATENCY_SAMPLES)   # this thread's CPU s for it
         self.bad_mail = 0
         self.ignored: Counter = Counter()
         self.invalid_commands = 0
         self.problems: List[str] = []
         self.reward_value: Optional[float] = None
         self._mail_at: Optional[float] = None
+        self._mail_cpu = 0.0
         self._last_grab = -math.inf
         self._last_status = -math.inf
         self._status_state = ""
         self._was_connected = False
+        self.handed_back = False      # near the boundary: the helm's boundary_action drives
 
     # ---- configuration -----------------------------------------------------------------------
     def _configure(self) -> None:
@@ -199,9 +212,14 @@ class SplashAgent(MOOSApp):
         self.max_speed = min(number("max_speed", 2.0), HELM_MAX_SPEED)
         safe_speed = min(number("safe_speed", 0.0), self.max_speed)
         self.safe_action = (c.get("safe_action") or "CONTROL").strip()
-        self.nav_stale = number("nav_stale", 1.5)
-        self.report_stale = number("report_stale", 3.0)
+        floor = number("stale_floor", 0.5) * self.time_warp      # MOOS s
+        self.nav_stale = max(number("nav_stale", 1.5), floor)
+        self.report_stale = max(number("report_stale", 3.0), floor)
         self.auto_return = c.get_bool("auto_return", True)
+        self.boundary_margin = number("boundary_margin", 0.0)
+        self.boundary_action = (c.get("boundary_action") or "DEFEND_E").strip()
+        if self.boundary_margin > 0 and self.mode != "helm":
+            raise ValueError("%s: boundary_margin hands the boat to the helm: helm mode only" % where)
         flag_range = number("flag_range", 10.0)
         field_keys = ("field", "red_zone", "field_nw")
         try:
@@ -214,11 +232,15 @@ class SplashAgent(MOOSApp):
             raise ValueError(str(exc)) from None
         n_blue = sum("blue" in p.lower() for p in players)
         profile = (c.get("profile") or "splash2024").strip()
-        self.cfg = self.field.sim_config(team_size=max(n_blue, 1), profile=profile,
-                                         tag_cooldown=number("tag_cooldown", 30.0),
-                                         max_score=int(number("max_score", 10, 1)))
-        self.tracker = GameTracker(self.field, self.cfg, self.vname, players,
-                                   tag_min_interval=number("tag_min_interval", 30.0), flag_range=flag_range)
+        tag_cooldown, max_score = number("tag_cooldown", 30.0), int(number("max_score", 10, 1))
+        tag_min_interval = number("tag_min_interval", 30.0)
+        try:
+            self.cfg = self.field.sim_config(team_size=max(n_blue, 1), profile=profile,
+                                             tag_cooldown=tag_cooldown, max_score=max_score)
+            self.tracker = GameTracker(self.field, self.cfg, self.vname, players,
+                                       tag_min_interval=tag_min_interval, flag_range=flag_range)
+        except ValueError as exc:
+            raise ValueError("%s: %s" % (where, exc)) from None
         self.flag_range = flag_range
         self.spec = (c.get("policy") or "heuristic:hard").strip()
         try:
@@ -268,13 +290,13 @@ class SplashAgent(MOOSApp):
         return True
 
     def on_new_mail(self, mail: List[Any]) -> bool:
-        self._mail_at = time.perf_counter()
+        self._mail_at, self._mail_cpu = time.perf_counter(), time.thread_time()
         now = self.moos_time()
         for msg in mail:
             key = msg.key()
             try:
                 value = msg.double() if msg.is_double() else msg.string()
-                if not self.tracker.handle(key, value, min(msg.time(), now)):
+                if not self.tracker.handle(key, value, min(msg.time(), now), msg.source()):
                     self.ignored[key] += 1
             except Exception as exc:  # noqa: BLE001 - one bad message must not cost the rest of the batch
                 self.bad_mail += 1
@@ -310,6 +332,7 @@ class SplashAgent(MOOSApp):
     def _iterate(self) -> None:
         now = self.moos_time()
         started = self._mail_at if self._mail_at is not None else time.perf_counter()
+        started_cpu = self._mail_cpu if self._mail_at is not None else time.thread_time()
         self._mail_at = None
         self.problems = self.tracker.problems(now, self.nav_stale, self.report_stale)
         if self.problems:
@@ -322,6 +345,9 @@ class SplashAgent(MOOSApp):
             self.report_event("inputs fresh again: acting")
             self.post("POLICY_EVENT", "inputs fresh again")
         self.state = "acting"
+        if self._near_boundary():
+            self._post_policy_status(now)
+            return
         obs = self.tracker.observation(now)
         own = obs[self.tracker.slot][None, :]
         t0 = time.perf_counter()
@@ -348,18 +374,42 @@ class SplashAgent(MOOSApp):
             self.send_command(command)
             self._maybe_grab(now)
         self.latencies.append(time.perf_counter() - started)
+        self.decision_cpu.append(time.thread_time() - started_cpu)
         if self.option:
             self.post("SPLASH_OPTION", self.option)
         self.heartbeat += 1
         self.post("POLICY_HEARTBEAT", float(self.heartbeat))
         if self.reward_model is not None:
-            value = float(np.asarray(self.reward_model.forward(self.reward_model.normalize(own))).ravel()[0])
+            team = obs[self.cfg.team_of == self.cfg.team_of[self.tracker.slot]]
+            value = float(np.mean(self.reward_model.forward(self.reward_model.normalize(team))))
             if math.isfinite(value):
                 self.reward_value = value
                 self.post("SPLASH_REWARD", value)
             else:
                 self.report_run_warning("reward network gave %r: not posted" % value)
         self._post_policy_status(now)
+
+    def _near_boundary(self) -> bool:
+        """Geofence awareness (field.md A.6.3 6): near the edge, hand the boat to a MOOS mode instead
+        of fighting OpRegionRecover; take it back 2 m further in. Every change is a POLICY_EVENT."""
+        if self.boundary_margin <= 0:
+            return False
+        nav = self.tracker.nav
+        inside = float(self.field.boundary_distance(nav["NAV_X"], nav["NAV_Y"]))
+        if not self.handed_back and inside < self.boundary_margin:
+            self.handed_back = True
+            self.post("ACTION", self.boundary_action)
+            self.last_is_safe = True          # the helm's mode drives: nothing of ours to undo
+            self.post("POLICY_EVENT", "handed to %s: %.1f m from the boundary" % (self.boundary_action, inside))
+            self.report_event("near the boundary: ACTION=%s" % self.boundary_action)
+        elif self.handed_back and inside >= self.boundary_margin + BOUNDARY_HYSTERESIS:
+            self.handed_back = False
+            self.post("POLICY_EVENT", "back in the field (%.1f m from the boundary): policy drives" % inside)
+            self.report_event("back in the field: policy drives")
+        if self.handed_back:
+            self.heartbeat += 1               # alive, deliberately not commanding
+            self.post("POLICY_HEARTBEAT", float(self.heartbeat))
+        return self.handed_back
 
     def _option_name(self) -> str:
         last = getattr(self.policy, "last_option", None)
@@ -416,6 +466,7 @@ class SplashAgent(MOOSApp):
         """The safe command, once per intervention, logged as POLICY_EVENT and an appcast event."""
         self.send_command(self.safe_command(), action=self.safe_action or "CONTROL")
         self.last_is_safe = True
+        self.handed_back = False      # the safe command took the boat back from any MOOS mode
         self.post("POLICY_EVENT", "safe command: " + why)
         self.report_event("safe command: " + why)
         log.warning("%s: safe command: %s", self.moos_name, why)
