@@ -16,7 +16,8 @@ buildReport            :meth:`build_report`         when an appcast is due
 
 The base does what every MOOS-IvP app does, so ours look the same in uMAC, pMarineViewer and the
 logs: AppTick/CommsTick/ServerHost/ServerPort/MOOSTimeWarp from the mission (command line first),
-``<NAME>_STATUS`` every 2 s, ``<NAME>_ITER_GAP``/``_ITER_LEN``, appcasts on ``APPCAST_REQ``, config
+``<NAME>_STATUS`` every 2 s, ``<NAME>_ITER_GAP``/``_ITER_LEN`` only while a ``LOADCAST_REQ``
+(uLoadWatch) is live, appcasts on ``APPCAST_REQ``, config
 warnings for block lines the app does not declare, and (opt-in) exit on ktm's multicast request.
 :meth:`MOOSApp.command` turns the declarations into a click command with ``--help``,
 ``--example`` and ``--interface``, so all apps answer them alike.
@@ -33,7 +34,7 @@ from typing import Any, Deque, Dict, List, NamedTuple, Optional, Sequence, Union
 
 import click
 
-from .appcast import AppCast, AppCastRequests
+from .appcast import AppCast, AppCastRequests, loadcast_duration
 from .ktm import DEFAULT_GROUP, DEFAULT_PHRASE, DEFAULT_PORT, KtmListener
 from .mission import MissionFile, PathLike, ProcessConfig
 from .moostime import MAX_TIME_WARP
@@ -47,6 +48,9 @@ MAX_COMMS_TICK = 200
 STATUS_PERIOD = 2.0  # MOOS seconds between <NAME>_STATUS posts
 CONNECT_WAIT = 5.0  # real seconds CMOOSApp waits for the DB before OnStartUp
 TERM_REPORT_INTERVAL = 0.5  # real seconds between appcasts, as AppCastingMOOSApp
+# MOOS seconds a LOADCAST_REQ keeps <NAME>_ITER_GAP/_ITER_LEN coming (its duration=, if given,
+# up to the APPCAST_REQ cap); without requests they are not posted, as in AppCastingMOOSApp
+LOADCAST_DURATION = 10.0
 _PLAIN_NAME = re.compile(r"^[A-Za-z0-9_]+$")
 
 
@@ -179,6 +183,7 @@ class MOOSApp:
         self._last_appcast = -1e300
         self._last_status = -1e300
         self._last_iterate: Optional[float] = None
+        self._loadcast_until = -1e300  # MOOS time the last LOADCAST_REQ stops being live
         self._cpu_mark = (time.monotonic(), time.process_time())
         self.ktm_listener: Optional[KtmListener] = None
         self._check_settings()
@@ -309,6 +314,7 @@ class MOOSApp:
     def _on_connect_callback(self) -> bool:
         try:
             self.register("APPCAST_REQ")
+            self.register("LOADCAST_REQ")
             self.register("TERM_REPORT_INTERVAL")
             self.on_connect()
         except Exception:  # noqa: BLE001 - a callback must not take the comms thread down
@@ -333,6 +339,8 @@ class MOOSApp:
             if key == "APPCAST_REQ":
                 self._requests.node = self.community
                 self._requests.handle(msg.string(), self.curr_time)
+            elif key == "LOADCAST_REQ":
+                self._loadcast_until = self.curr_time + loadcast_duration(msg.string(), LOADCAST_DURATION)
             elif key == "TERM_REPORT_INTERVAL":
                 self._term_report_interval = max(0.4, msg.double())
             else:
@@ -357,6 +365,11 @@ class MOOSApp:
         parts.append('Subscribing="%s"' % registered)
         return ",".join(parts)
 
+    @property
+    def loadcast_live(self) -> bool:
+        """True while a LOADCAST_REQ asks for ``<NAME>_ITER_GAP``/``_ITER_LEN``."""
+        return self.curr_time < self._loadcast_until
+
     def _post_status(self) -> None:
         if abs(self.curr_time - self._last_status) > STATUS_PERIOD:
             self._last_status = self.curr_time
@@ -364,7 +377,7 @@ class MOOSApp:
 
     def _post_report(self, iterate_started: float) -> None:
         name = self.moos_name.upper()
-        if self.app_tick > 0:
+        if self.app_tick > 0 and self.loadcast_live:
             self.notify(name + "_ITER_LEN", (self.moos_time() - iterate_started) * self.app_tick)
         real_elapsed = (self.curr_time - self._last_appcast) / self.time_warp
         if real_elapsed < self._term_report_interval:
@@ -388,7 +401,7 @@ class MOOSApp:
             return True
         self._post_status()
         self.iteration += 1
-        if self._last_iterate is not None and self.app_tick > 0:
+        if self._last_iterate is not None and self.app_tick > 0 and self.loadcast_live:
             self.notify(self.moos_name.upper() + "_ITER_GAP",
                         (self.curr_time - self._last_iterate) * self.app_tick)
         self._last_iterate = self.curr_time
@@ -461,10 +474,14 @@ class MOOSApp:
         publishes = list(cls.publishes) + [
             Var(name + "_STATUS", "process status every 2 s (uptime, cpu, memory, pubs/subs)"),
             Var("APPCAST", "status report for uMAC/pMarineViewer, when requested"),
-            Var(name + "_ITER_GAP", "time between iterations over the nominal period"),
-            Var(name + "_ITER_LEN", "time spent in an iteration over the nominal period")]
+            Var(name + "_ITER_GAP", "time between iterations over the nominal period, while a "
+                                    "LOADCAST_REQ is live"),
+            Var(name + "_ITER_LEN", "time spent in an iteration over the nominal period, while "
+                                    "a LOADCAST_REQ is live")]
         subscribes = list(cls.subscribes) + [
             Var("APPCAST_REQ", "appcast requests from uMAC/pMarineViewer"),
+            Var("LOADCAST_REQ", "load report requests from uLoadWatch (duration=<s>, default "
+                                "%g s)" % LOADCAST_DURATION),
             Var("TERM_REPORT_INTERVAL", "minimum real seconds between appcasts")]
         width = max(len(v.name) for v in publishes + subscribes) + 2
         out = ["%s interface" % cls.app_name, "", "SUBSCRIPTIONS:"]

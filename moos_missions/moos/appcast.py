@@ -141,21 +141,34 @@ class AppCastRequest(NamedTuple):
     thresh: str
 
 
-def parse_request(value: str) -> Optional[AppCastRequest]:
-    """Parse an APPCAST_REQ value; None when it has no ``key`` (such requests are ignored)."""
+def _fields(value: str) -> Dict[str, str]:
     fields = {}
     for pair in value.split(","):
         param, _, text = pair.partition("=")
         fields[param.strip().upper()] = text.strip()
+    return fields
+
+
+def _duration(fields: Dict[str, str], default: float) -> float:
+    try:
+        duration = float(fields.get("DURATION", default))
+    except ValueError:
+        duration = default
+    return min(max(duration, 0.0), MAX_REQUEST_DURATION)
+
+
+def parse_request(value: str) -> Optional[AppCastRequest]:
+    """Parse an APPCAST_REQ value; None when it has no ``key`` (such requests are ignored)."""
+    fields = _fields(value)
     if not fields.get("KEY"):
         return None
-    try:
-        duration = float(fields.get("DURATION", "0"))
-    except ValueError:
-        duration = 0.0
-    return AppCastRequest(fields.get("NODE", ""), fields.get("APP", ""),
-                          min(max(duration, 0.0), MAX_REQUEST_DURATION), fields["KEY"],
-                          fields.get("THRESH", "any") or "any")
+    return AppCastRequest(fields.get("NODE", ""), fields.get("APP", ""), _duration(fields, 0.0),
+                          fields["KEY"], fields.get("THRESH", "any") or "any")
+
+
+def loadcast_duration(value: str, default: float) -> float:
+    """MOOS seconds a LOADCAST_REQ keeps ITER_GAP/ITER_LEN coming: its ``duration=`` or ``default``."""
+    return _duration(_fields(value), default)
 
 
 class AppCastRequests:

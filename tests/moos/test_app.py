@@ -104,19 +104,20 @@ def _start(app):
 
 
 def test_lifecycle_mail_status_appcast_and_shutdown(db_port):
-    probe = Probe(db_port, ["BACK_PING", "PECHO_STATUS", "APPCAST", "SAFE", "PECHO_ITER_GAP"])
+    probe = Probe(db_port, ["BACK_PING", "PECHO_STATUS", "APPCAST", "SAFE", "PECHO_ITER_GAP",
+                            "PECHO_ITER_LEN"])
     app = EchoApp(_mission(db_port, warp=4, extra="  unknown_thing = 3\n"), pymoos=pymoos)
     assert (app.host, app.port, app.app_tick, app.time_warp) == ("127.0.0.1", db_port, 20, 4)
     thread, result = _start(app)
     try:
-        probe.wait_for("PECHO_ITER_GAP")
+        probe.wait_for("PECHO_STATUS")
         probe.comms.notify("PING", 7.5, -1)
         echoed = probe.wait_for("BACK_PING")
         assert echoed.double() == 7.5 and echoed.source() == "pEcho"
         status = probe.wait_for("PECHO_STATUS", lambda m: "BACK_PING," in m.string()).string()
         assert status.startswith("AppErrorFlag=false,Uptime=")
         assert ",MOOSName=pEcho," in status
-        assert 'Subscribing="APPCAST_REQ,PING,TERM_REPORT_INTERVAL,"' in status
+        assert 'Subscribing="APPCAST_REQ,LOADCAST_REQ,PING,TERM_REPORT_INTERVAL,"' in status
         assert "PECHO_STATUS," in status.split('Publishing="')[1]
         probe.comms.notify("APPCAST_REQ", "node=testcomm,app=pEcho,duration=3,key=probe,"
                                           "thresh=any", -1)
@@ -126,8 +127,13 @@ def test_lifecycle_mail_status_appcast_and_shutdown(db_port):
         assert parsed.messages == "pings: 1\nprefix: BACK_\n"
         assert parsed.config_warnings == ["Unhandled config line: unknown_thing = 3"]
         assert parsed.events[0].endswith("]: started")
+        # ITER_GAP/ITER_LEN only while uLoadWatch's LOADCAST_REQ is live, as AppCasting apps do
+        with probe.lock:
+            assert "PECHO_ITER_GAP" not in {m.key() for m in probe.mail}
+        probe.comms.notify("LOADCAST_REQ", "duration=1", -1)
         gap = probe.wait_for("PECHO_ITER_GAP").double()
         assert 0.5 < gap < 3.0
+        assert probe.wait_for("PECHO_ITER_LEN").double() >= 0.0
     finally:
         app.stop()
         thread.join(5.0)
