@@ -16,6 +16,13 @@ Where MOOS drops data quietly we do not: a full outbox refuses (or, if configure
 bounded time) instead of discarding half of it; an overfull inbox discards its oldest mail with a
 warning and a counter (never from the packet just received) rather than purging itself; mail already received survives a reconnect; and
 ``close()`` flushes the outbox before it hangs up.
+
+MOOS has no acknowledgements, but the DB answers our TIMING message only after it has processed
+the packet that carried it, so its echo confirms everything sent up to that packet. When a link
+dies, what was written to the socket after the last confirmed packet may be lost with it (a killed
+DB, a dead WiFi link): that number is counted in ``unconfirmed_at_hangup`` and logged, so a
+message is delivered, refused at ``post``, counted as unsent, or counted as unconfirmed - never
+lost without a word (docs/MOOS_GUARANTEES.md).
 """
 import collections
 import logging
@@ -23,7 +30,7 @@ import queue
 import socket
 import threading
 import time as _time
-from typing import Callable, Deque, Dict, List, Optional, Set
+from typing import Callable, Deque, Dict, List, Optional, Set, Tuple
 
 from . import codec, moostime
 from .codec import MOOSMsg
@@ -110,6 +117,7 @@ class AsyncClient:
         self.bytes_sent = self.bytes_read = self.messages_sent = self.messages_read = 0
         self.dropped_inbox = 0  # oldest unread mail discarded because the inbox overflowed
         self.dropped_outbox = 0  # queued mail that never left because the link went down
+        self.unconfirmed_at_hangup = 0  # sent, but the DB never confirmed it before the link died
         self._lock = threading.Lock()
         # outbox became non-empty / has room / link went down; posters take the bare lock and
         # signal only the empty -> non-empty step, so a burst of posts wakes the writer once
@@ -133,6 +141,11 @@ class AsyncClient:
         self._outgoing_delay = 0.0
         self._packets_received = 0
         self._nice_close = True
+        # this session: messages written to the socket, the (TIMING stamp, count written up to
+        # its packet) still awaiting their echo, and the count the last echo confirmed
+        self._session_sent = 0
+        self._in_flight: Deque[Tuple[float, int]] = collections.deque()
+        self._confirmed = 0
 
     # ---- lifecycle -------------------------------------------------------------------------
 
@@ -414,6 +427,8 @@ class AsyncClient:
         sock = self._sock
         assert sock is not None
         self._link_down.clear()
+        self._session_sent = self._confirmed = 0
+        self._in_flight.clear()
         self._connected.set()
         self._reader = threading.Thread(target=self._reader_main, args=(sock, reader),
                                         name=f"moos-reader-{self.name}", daemon=True)
@@ -443,13 +458,19 @@ class AsyncClient:
                     self._work.notify_all()  # room for blocked posters
             stopping = self._stop.is_set()
             now = _time.monotonic()
+            mail = len(batch)
+            stamp = None
             if now - last_timing > TIMING_PERIOD and not stopping:
+                stamp = moostime.local_time()
                 batch.insert(0, codec.encode_message(MOOSMsg(
-                    codec.TIMING, codec.DOUBLE, key=codec.TIMING_KEY, double=0.0,
-                    time=moostime.local_time())))
+                    codec.TIMING, codec.DOUBLE, key=codec.TIMING_KEY, double=0.0, time=stamp)))
                 last_timing = now
             if batch:
                 packet = codec.encode_packet_from_encoded(batch)
+                self._session_sent += mail
+                if stamp is not None:
+                    with self._lock:
+                        self._in_flight.append((stamp, self._session_sent))
                 sock.sendall(packet)
                 self.bytes_sent += len(packet)
                 self.messages_sent += len(batch)
@@ -468,10 +489,16 @@ class AsyncClient:
             self._mark_down()
             lost = len(self._outbox)
             self._outbox.clear()
+            unconfirmed = 0 if self._stop.is_set() else self._session_sent - self._confirmed
+            self._in_flight.clear()
         if lost:
             self.dropped_outbox += lost
             log.warning("%s: %d queued messages were not sent before the link went down",
                         self.name, lost)
+        if unconfirmed:
+            self.unconfirmed_at_hangup += unconfirmed
+            log.warning("%s: the link went down before the DB confirmed the last %d messages "
+                        "sent: they may be lost", self.name, unconfirmed)
         self._abort_socket()
         sock.close()
         if self._reader is not None and self._reader is not threading.current_thread():
@@ -518,12 +545,20 @@ class AsyncClient:
         self.registered.clear()
         self._work.notify_all()
 
+    def _confirm(self, stamp: float) -> None:
+        """An echoed TIMING: the DB has processed every packet up to the one it came in."""
+        with self._lock:
+            in_flight = self._in_flight
+            while in_flight and in_flight[0][0] <= stamp:
+                self._confirmed = in_flight.popleft()[1]
+
     def _handle_packet(self, msgs: List[MOOSMsg]) -> None:
         rx = moostime.local_time()
         self._packets_received += 1
         self.messages_read += len(msgs)
         if msgs and msgs[0].msg_type == codec.TIMING:
             first = msgs[0]
+            self._confirm(first.time)
             if self._packets_received > 1 and self._correcting:
                 moostime.update_skew(first.time, first.double, rx)
             if self._db_async and first.double2 >= 0:

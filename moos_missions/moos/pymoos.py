@@ -353,6 +353,11 @@ class comms:  # noqa: N801 - pymoos' name
         """Extension: mail discarded by an overfull inbox or left unsent when the link dropped."""
         return self._client.dropped_inbox + self._client.dropped_outbox
 
+    def get_number_of_unconfirmed_messages(self) -> int:
+        """Extension: messages sent that the DB had not confirmed (by echoing our timing message)
+        when a link went down: they may have been lost with it."""
+        return self._client.unconfirmed_at_hangup
+
     def set_link_timeout(self, seconds: Optional[float]) -> bool:
         """Extension: real seconds of silence from the DB after which the link counts as dead and
         the client reconnects (default 5; the DB echoes our timing message every ~1 s). ``None``
