@@ -8,9 +8,16 @@ the banner), ``<root>.ylog`` (MOOS_DEBUG and MOOS_SYSTEM, minus skewed mail) and
 WildCardExclusionLog, ``<root>.xlog`` (what the omit patterns dropped). Variables come from
 ``Log = VAR @ period`` lines and/or wildcard logging with omit patterns.
 
+A full disk (ENOSPC, EDQUOT, or the file-size limit's EFBIG) stops the logger cleanly: it says so
+(error log, run warning, exit status 1), closes its files and cuts each plain-text log back to its
+last whole line, so every reader takes the file as valid up to there. Binary payloads go to the
+.blog unbuffered, before the .alog line that points at them, so no kept line points past its end.
+
 Not done (a config warning says so): the synchronous ``.slog`` table (SyncLog).
 """
+import errno
 import gzip
+import logging
 import os
 import shutil
 import time
@@ -26,6 +33,27 @@ SKEW_TOLERANCE = 5.0  # seconds; the .ylog drops mail stamped further from now (
 ALWAYS_OMITTED = "MISSION_FILE"
 SUMMARY_FILE = ".LastOpenedMOOSLogDirectory"
 MAX_PRECISION = 17  # decimals past which a double has nothing more to say
+DISK_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+
+log = logging.getLogger(__name__)
+
+
+def trim_to_last_line(path: str) -> int:
+    """Cut ``path`` after its last newline (a line half-written when the disk filled); the new size."""
+    with open(path, "rb+") as f:
+        size = pos = f.seek(0, os.SEEK_END)
+        end = 0
+        while pos > 0:
+            step = min(1 << 16, pos)
+            f.seek(pos - step)
+            cut = f.read(step).rfind(b"\n")
+            if cut >= 0:
+                end = pos - step + cut + 1
+                break
+            pos -= step
+        if end < size:
+            f.truncate(end)
+    return end
 
 
 def session_name(stem: str, when: float, utc: bool = False, stamp: bool = True) -> str:
@@ -99,6 +127,7 @@ class Logger(MOOSApp):
         Var("MOOS_SYSTEM", "system text for the .ylog"),
     )
     publishes = (Var("LOGGER_DIRECTORY", "the open log directory, at start and every 10 s"),)
+    write_error = ""  # why logging stopped (a full disk), once it has
 
     def on_startup(self) -> bool:
         cfg = self.config
@@ -173,7 +202,7 @@ class Logger(MOOSApp):
                                  errors="surrogateescape")
             self.alog.write(format_header(label + ".alog", self.start_time, datatype_marking=self.mark_type))
             self._files.append(self.alog)
-        self.blog = open(os.path.join(self.directory, root + ".blog"), "wb")
+        self.blog = open(os.path.join(self.directory, root + ".blog"), "wb", buffering=0)
         self._files.append(self.blog)
         self.ylog = open(os.path.join(self.directory, root + ".ylog"), "w", encoding="utf-8",
                          errors="surrogateescape")
@@ -193,6 +222,35 @@ class Logger(MOOSApp):
         for f in getattr(self, "_files", []):
             f.close()
         self._files = []
+
+    def _write_failed(self, exc: OSError) -> None:
+        """The disk is full (or the log cannot be written): stop, keeping every file valid."""
+        self.write_error = "%s: %s" % (getattr(exc, "filename", None) or self.directory,
+                                       exc.strerror or exc)
+        log.error("%s: cannot write the log (%s): logging stopped; the files end at their last "
+                  "whole line", self.moos_name, self.write_error)
+        self.report_run_warning("log write failed (%s): logging stopped" % self.write_error)
+        plain = [f.name for f in self._files if isinstance(getattr(f, "name", None), str)
+                 and not isinstance(f, gzip.GzipFile) and f is not self.blog]
+        for f in self._files:
+            try:
+                f.close()  # what is still buffered cannot be written either
+            except OSError:
+                pass
+        self._files = []
+        self.alog = None
+        for path in plain:
+            try:
+                trim_to_last_line(path)
+            except OSError as trim_exc:
+                log.error("%s: could not cut %s back to its last line: %s", self.moos_name, path,
+                          trim_exc)
+        self.stop()
+
+    def run(self) -> int:
+        """As MOOSApp.run; 1 when logging stopped because the log could not be written."""
+        rc = super().run()
+        return 1 if self.write_error else rc
 
     def _exclusion_file(self) -> IO[Any]:
         if self.xlog is None:
@@ -215,6 +273,17 @@ class Logger(MOOSApp):
         return any(wildcard_match(p, var) for p in self.omit)
 
     def on_new_mail(self, mail: List[Any]) -> bool:
+        if self.write_error:
+            return True
+        try:
+            self._log_mail(mail)
+        except OSError as exc:
+            if exc.errno not in DISK_FULL:
+                raise
+            self._write_failed(exc)
+        return True
+
+    def _log_mail(self, mail: List[Any]) -> None:
         for msg in mail:
             key = msg.key()
             if key == "LOGGER_RESTART":
@@ -228,7 +297,6 @@ class Logger(MOOSApp):
                     self._write(self.alog, msg)
             elif self.exclusion_log and self.wildcard and self.omitted(key):
                 self._write(self._exclusion_file(), msg)
-        return True
 
     def _source(self, msg: Any) -> str:
         src = msg.source()
@@ -244,9 +312,9 @@ class Logger(MOOSApp):
         if msg.is_binary():
             payload = msg.binary_data()
             prefix = format_line(when, msg.key(), src, "")[:-2]  # the alog line up to its value
-            self.blog.write(prefix.encode("utf-8", "surrogateescape"))
+            self._write_binary(prefix.encode("utf-8", "surrogateescape"))
             offset = self.blog.tell()
-            self.blog.write(payload + b"\n")
+            self._write_binary(payload + b"\n")
             value: Any = BinaryRef(self.root + ".blog", offset, len(payload))
         elif msg.is_double():
             value = msg.double()
@@ -254,6 +322,12 @@ class Logger(MOOSApp):
             value = msg.string()
         out.write(format_line(when, msg.key(), src, value, self.precision, self.mark_type))
         self.lines_logged[msg.key()] = self.lines_logged.get(msg.key(), 0) + 1
+
+    def _write_binary(self, data: bytes) -> None:
+        """Straight to the .blog (unbuffered): a short write means the disk is full."""
+        written = self.blog.write(data)
+        if written is not None and written < len(data):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), self.blog.name)
 
     def _command(self, text: str) -> None:
         key, _, arg = text.partition("=")
@@ -282,8 +356,16 @@ class Logger(MOOSApp):
     # -- loop ----------------------------------------------------------------------------------
 
     def iterate(self) -> bool:
-        for f in self._files:
-            f.flush()
+        if self.write_error:
+            return True
+        try:
+            for f in self._files:
+                f.flush()
+        except OSError as exc:
+            if exc.errno not in DISK_FULL:
+                raise
+            self._write_failed(exc)
+            return True
         if self.curr_time - self._last_directory_post >= DIRECTORY_PERIOD:
             self.notify("LOGGER_DIRECTORY", self.directory)
             self._last_directory_post = self.curr_time
