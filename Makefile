@@ -19,9 +19,11 @@ $(STAMP): setup.cfg pyproject.toml
 
 venv: $(STAMP)
 
+# the whole mission end to end (issue 12): `make demo [PRESET=paper] [DEMOS=dir]`; opens nothing, prints
+# where out/demo/report/index.html is
+PRESET ?= small
 demo: $(STAMP)
-	mkdir -p out
-	$(BIN)/splash sim play --blue heuristic:hard --red heuristic:medium --games 32 --seed 0 --plot out/demo_game.png
+	$(BIN)/splash demo --out out/demo --preset $(PRESET) $(if $(DEMOS),--demos $(DEMOS))
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

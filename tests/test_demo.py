@@ -1,0 +1,104 @@
+"""`splash demo` end to end at the tiny scale: every step's output exists and agrees with the step
+before it (demos -> BC provenance -> rollouts of that policy -> the game played by it -> the logs'
+score and the reward curve of step 3's model in the report), and a second run reuses everything."""
+import glob
+import json
+import os
+import re
+
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+pytest.importorskip("splash.demos.generate", reason="splash demos (issue 7) has not landed")
+pytest.importorskip("torch")
+
+from field_tools.demo import STEPS, demo, sha256_of  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("demo"))
+    result = CliRunner().invoke(demo, ["--out", out, "--preset", "tiny", "--no-progress", "--json"])
+    assert result.exit_code == 0, result.output + repr(result.exception)
+    return out, json.loads(result.stdout[result.stdout.index("{"):])
+
+
+def _step(out, step):
+    with open(os.path.join(out, step, "step.json")) as fh:
+        return json.load(fh)
+
+
+@pytest.mark.slow
+def test_every_step_wrote_its_outputs(run):
+    out, summary = run
+    for step in STEPS:
+        manifest = _step(out, step)
+        assert manifest["outputs"], step
+        for path in manifest["outputs"].values():
+            assert os.path.exists(path), (step, path)
+    page = os.path.join(out, "report", "index.html")
+    text = open(page, encoding="utf-8").read()
+    assert text.count("<img") >= 3 and "data:image/png;base64," in text   # figures embedded: one file
+    assert "Events" in text and "Table I" in text
+    assert all(summary["checks"].values()), summary["checks"]
+
+
+@pytest.mark.slow
+def test_each_step_agrees_with_the_one_before(run):
+    from moos_missions.moos.alog import iter_records
+    from splash.runtime import load_model
+
+    out, summary = run
+    demos = _step(out, "1_demos")["result"]
+    assert len(demos["files"]) == demos["games"] == 3
+    # 2: the BC files were trained on exactly these demonstration files
+    options = load_model(_step(out, "2_bc")["outputs"]["options_bc"], kind="options_policy")
+    assert options.meta["provenance"]["demos_sha256"] == sha256_of(demos["files"])
+    # 3: the rollouts are of that options-BC file
+    with open(os.path.join(out, "3_reward", "rollouts", "rollouts.json")) as fh:
+        assert json.load(fh)["policy"] == "bc:" + _step(out, "2_bc")["outputs"]["options_bc"]
+    # 4: the blue players loaded that file (POLICY_MODEL in their logs), red the heuristic
+    blue_logs = glob.glob(os.path.join(out, "4_game", "logs", "LOG_*_BLUE_*", "*.alog"))
+    assert len(blue_logs) == 2
+    for alog in blue_logs:
+        models = [r.value for r in iter_records(alog) if r.var == "POLICY_MODEL"]
+        assert models and options.sha256 in models[0], (alog, models)
+    assert len(_step(out, "4_game")["result"]["logdirs"]) == 5   # shoreside + 4 players
+
+
+@pytest.mark.slow
+def test_report_score_and_reward_come_from_the_logs_and_step3(run):
+    from field_tools.cli import load_game
+    from field_tools.game import grid
+    from field_tools.scores import load_reward, score
+    from splash.runtime import load_model
+
+    out, summary = run
+    game = load_game([os.path.join(out, "4_game", "logs")], quiet=True)
+    logged = game.summary()["captures"]
+    printed = {t: _step(out, "4_game")["result"][t]["captures"] for t in ("blue", "red")}
+    assert logged == printed == summary["log_score"] == summary["game_score"]
+    page = open(os.path.join(out, "report", "index.html"), encoding="utf-8").read()
+    table_one = re.search(r"<h2>Table I</h2>(.*?)</table>", page, flags=re.S).group(1)
+    for team in ("blue", "red"):
+        row = re.search(rf"<tr><td>{team}</td><td>[^<]*</td><td>(\d+)</td>", table_one)
+        assert int(row.group(1)) == logged[team], team
+    # the reward curve: step 3's SPLASH model, by hash and by value
+    model_path = os.path.join(out, "3_reward", "models", "splash.npz")
+    sha = load_model(model_path, kind="reward").sha256
+    assert summary["reward_sha256"] == sha and f"sha256 {sha}" in page
+    scores = score(game, grid(game, 10.0), load_reward(model_path), model_path)
+    written = pd.read_csv(os.path.join(out, "5_field", "scores.csv"))
+    assert np.allclose(written[scores.names].to_numpy(), scores.reward, equal_nan=True)
+
+
+@pytest.mark.slow
+def test_second_run_reuses_every_step(run):
+    out, summary = run
+    before = {s: _step(out, s)["finished"] for s in STEPS}
+    result = CliRunner().invoke(demo, ["--out", out, "--preset", "tiny", "--no-progress"])
+    assert result.exit_code == 0, result.output
+    assert result.output.count("reused") == len(STEPS)
+    assert {s: _step(out, s)["finished"] for s in STEPS} == before
