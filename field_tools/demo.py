@@ -51,11 +51,11 @@ class Scale:
 
 
 SCALES = {
-    "small": Scale(20, 3, 100, (RED,), "small", None, None, 300.0, 10.0),
+    "small": Scale(20, 3, 50, (RED,), "small", None, None, 300.0, 10.0),
     "paper": Scale(50, 10, 100, ("heuristic:easy", "heuristic:medium", "heuristic:hard"), "paper", None, None,
                    600.0, 10.0),
     # CI only: seconds per step, numbers without meaning
-    "tiny": Scale(3, 1, 3, (RED,), "small", 3, 2, 40.0, 20.0, game_time=60.0),
+    "tiny": Scale(3, 1, 3, (RED,), "small", 2, 2, 30.0, 20.0, game_time=30.0),
 }
 
 
