@@ -93,8 +93,10 @@ def _red_of(demos, red: Optional[str], team_size: int) -> List[str]:
 
 
 def run_experiment(preset: str, demos_dir: str, out: str, seed: int, policy: Optional[str], red: Optional[str],
-                   trainer: str, workers: int, progress: bool, sizes=None) -> Dict[str, object]:
-    """The experiment behind the command; returns metrics.json's content."""
+                   trainer: str, workers: int, progress: bool, sizes=None,
+                   methods: Optional[Sequence[str]] = None) -> Dict[str, object]:
+    """The experiment behind the command; returns metrics.json's content. ``methods``: a subset of
+    ``experiment.METHODS`` to train (default all; a sweep's --methods)."""
     from splash.reward import experiment as ex
 
     p = sizes or ex.PRESETS[preset]
@@ -130,7 +132,7 @@ def run_experiment(preset: str, demos_dir: str, out: str, seed: int, policy: Opt
     fine = ex.fine_bank(roll_dir, trajs, roles)
     timings["load_fine"] = time.perf_counter() - t
     hist = ex.train_methods(bank, fine, train, pruned, full, cfg, os.path.join(out, "models"), seed, p.epochs,
-                            trainer, progress=progress)
+                            trainer, methods=methods or ex.METHODS, progress=progress)
     for m, h in hist.items():
         timings[f"train_{m}"] = h["wall_seconds"]
     t = time.perf_counter()
@@ -369,3 +371,85 @@ def score(model, trajectories, as_json) -> None:
     for r in rows:
         click.echo(f"{r['file'][-40:]:<40} {r['index']:>3} {r['states']:>6} {r['return']:>9.4f} "
                    f"{str(r['eta']):>4} {str(r['psi']):>4}")
+
+
+# ---- sweep ----------------------------------------------------------------------------------------
+def _csv(text: str) -> List[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+@reward.command(short_help="The experiment over a grid of seeds/methods/opponents/team sizes/profiles, "
+                           "on a process pool or Ray; summary with 95 % intervals.")
+@click.option("--preset", type=click.Choice(["paper", "small"]), default="small", show_default=True)
+@click.option("--seeds", required=True, metavar="A-B[,C]", help="Seeds, e.g. 0-9 or 0,3,5.")
+@click.option("--methods", default="all", show_default=True, metavar="M[,M]",
+              help="Methods to train in each run: all, or some of splash, drex, splash_no_pruning, splash_no_if, "
+                   "splash_no_dr.")
+@click.option("--opponents", default="heuristic:easy", show_default=True, metavar="SPEC[,SPEC]",
+              help="Red teams, one run each; a mixed team joins its per-agent specs with '+' "
+                   "(attacker:easy+defender:easy).")
+@click.option("--team-size", "team_sizes", default="2", show_default=True, metavar="N[,N]", help="Team sizes (1-3).")
+@click.option("--profile", "profiles", default=PROFILES[0], show_default=True, metavar="P[,P]",
+              help=f"Dynamics profiles ({', '.join(PROFILES)}).")
+@click.option("--demos", type=click.Path(exists=True), help="Demonstrations for every run (must match the grid's "
+              "single profile and team size); default: the scripted demonstrator's, generated per profile and "
+              "team size into OUT/demos/.")
+@click.option("--demo-games", type=click.IntRange(min=1), default=20, show_default=True,
+              help="Demonstrations generated per profile and team size (without --demos).")
+@click.option("--games", type=click.IntRange(min=2), help="Rollouts per training bin (overrides the preset).")
+@click.option("--unseen-games", type=click.IntRange(min=1), help="Rollouts per unseen bin (overrides the preset).")
+@click.option("--max-time", type=click.FloatRange(min=0, min_open=True),
+              help="Game length s of rollouts and generated demonstrations (overrides the preset).")
+@click.option("--trainer", type=click.Choice(["fast", "paper"]), default="fast", show_default=True)
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True,
+              help="Process-pool size (runs at once); ignored with --ray.")
+@click.option("--ray", "ray_address", metavar="auto|local|ADDRESS",
+              help="Run on Ray: 'auto' joins the running cluster, 'local' starts one here, else a cluster "
+                   "address (needs the 'ray' extra).")
+@click.option("--out", type=click.Path(file_okay=False), required=True, help="Sweep folder.")
+@click.option("--dry-run", is_flag=True, help="List the runs and which are already finished; run nothing.")
+@click.option("--json", "as_json", is_flag=True, help="Print summary.json.")
+def sweep(preset, seeds, methods, opponents, team_sizes, profiles, demos, demo_games, games, unseen_games, max_time,
+          trainer, workers, ray_address, out, dry_run, as_json) -> None:
+    """Each run is `splash reward experiment` into OUT/runs/<condition>_s<seed>/ with its done.json
+    written last; a rerun skips finished runs (a sweep stopped halfway resumes) and reruns failed or
+    partial ones. A failed run is reported (OUT/runs/.../error.json) and the others go on. Writes
+    OUT/summary.md, OUT/summary.json (per condition, method and split: mean, std and 95 % interval
+    of each metric over seeds) and OUT/kendall_tau.png. Exit status 1 if any run failed."""
+    from dataclasses import asdict
+
+    from splash.reward import sweep as sw
+
+    try:
+        sizes_ = [int(t) for t in _csv(team_sizes)]
+        if any(n not in (1, 2, 3) for n in sizes_):
+            raise ValueError(f"--team-size: {team_sizes!r}: team sizes are 1, 2 or 3")
+        bad = [p for p in _csv(profiles) if p not in PROFILES]
+        if bad:
+            raise ValueError(f"--profile: unknown {bad}; known: {', '.join(PROFILES)}")
+        specs = sw.expand(preset, sw.parse_seeds(seeds), sw.METHODS if methods == "all" else _csv(methods), [o.replace("+", ",") for o in _csv(opponents)],
+                          sizes_, _csv(profiles), games=games, unseen_games=unseen_games, max_time=max_time,
+                          trainer=trainer)
+    except ValueError as exc:
+        raise click.UsageError(str(exc)) from None
+    if dry_run:
+        rows = []
+        for s in specs:
+            d = dict(asdict(s), methods=list(s.methods))
+            rows.append({"run": s.name, "finished": sw.finished(os.path.join(out, "runs", s.name), d) is not None})
+        click.echo(_dump(rows) if as_json else "\n".join(f"{r['run']}: {'finished' if r['finished'] else 'to run'}"
+                                                        for r in rows))
+        return
+    try:
+        demo_dirs = sw.prepare_demos(out, specs, demos, demo_games, max_time)
+        summary = sw.run_sweep(specs, demo_dirs, out, sw.make_executor(ray_address, workers),
+                               on_event=lambda name, what: click.echo(f"{name}: {what}", err=True))
+    except (ValueError, RuntimeError, OSError) as exc:
+        _fail(exc)
+    if as_json:
+        click.echo(_dump(summary))
+    else:
+        with open(os.path.join(out, "summary.md")) as f:
+            click.echo(f.read())
+    if summary["failed"]:
+        sys.exit(1)
