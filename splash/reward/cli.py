@@ -403,6 +403,9 @@ def _csv(text: str) -> List[str]:
 @click.option("--trainer", type=click.Choice(["fast", "paper"]), default="fast", show_default=True)
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True,
               help="Process-pool size (runs at once); ignored with --ray.")
+@click.option("--rollout-workers", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Rollout processes inside each run (part of a run's settings: its seeds depend on it); "
+                   "Ray reserves this many CPUs a run.")
 @click.option("--ray", "ray_address", metavar="auto|local|ADDRESS",
               help="Run on Ray: 'auto' joins the running cluster, 'local' starts one here, else a cluster "
                    "address (needs the 'ray' extra).")
@@ -410,14 +413,12 @@ def _csv(text: str) -> List[str]:
 @click.option("--dry-run", is_flag=True, help="List the runs and which are already finished; run nothing.")
 @click.option("--json", "as_json", is_flag=True, help="Print summary.json.")
 def sweep(preset, seeds, methods, opponents, team_sizes, profiles, demos, demo_games, games, unseen_games, max_time,
-          trainer, workers, ray_address, out, dry_run, as_json) -> None:
+          trainer, workers, rollout_workers, ray_address, out, dry_run, as_json) -> None:
     """Each run is `splash reward experiment` into OUT/runs/<condition>_s<seed>/ with its done.json
     written last; a rerun skips finished runs (a sweep stopped halfway resumes) and reruns failed or
     partial ones. A failed run is reported (OUT/runs/.../error.json) and the others go on. Writes
     OUT/summary.md, OUT/summary.json (per condition, method and split: mean, std and 95 % interval
     of each metric over seeds) and OUT/kendall_tau.png. Exit status 1 if any run failed."""
-    from dataclasses import asdict
-
     from splash.reward import sweep as sw
 
     try:
@@ -427,22 +428,21 @@ def sweep(preset, seeds, methods, opponents, team_sizes, profiles, demos, demo_g
         bad = [p for p in _csv(profiles) if p not in PROFILES]
         if bad:
             raise ValueError(f"--profile: unknown {bad}; known: {', '.join(PROFILES)}")
-        specs = sw.expand(preset, sw.parse_seeds(seeds), sw.METHODS if methods == "all" else _csv(methods), [o.replace("+", ",") for o in _csv(opponents)],
-                          sizes_, _csv(profiles), games=games, unseen_games=unseen_games, max_time=max_time,
-                          trainer=trainer)
+        specs = sw.expand(preset, sw.parse_seeds(seeds), sw.METHODS if methods == "all" else _csv(methods),
+                          [o.replace("+", ",") for o in _csv(opponents)], sizes_, _csv(profiles), games=games, unseen_games=unseen_games, max_time=max_time,
+                          trainer=trainer, rollout_workers=rollout_workers)
     except ValueError as exc:
         raise click.UsageError(str(exc)) from None
     if dry_run:
-        rows = []
-        for s in specs:
-            d = dict(asdict(s), methods=list(s.methods))
-            rows.append({"run": s.name, "finished": sw.finished(os.path.join(out, "runs", s.name), d) is not None})
+        rows = [{"run": s.name, "finished": sw.finished(os.path.join(out, "runs", s.name), s.as_dict(),
+                                                         demos or sw.demos_folder(out, s)) is not None}
+                for s in specs]
         click.echo(_dump(rows) if as_json else "\n".join(f"{r['run']}: {'finished' if r['finished'] else 'to run'}"
                                                         for r in rows))
         return
     try:
         demo_dirs = sw.prepare_demos(out, specs, demos, demo_games, max_time)
-        summary = sw.run_sweep(specs, demo_dirs, out, sw.make_executor(ray_address, workers),
+        summary = sw.run_sweep(specs, demo_dirs, out, sw.make_executor(ray_address, workers, rollout_workers),
                                on_event=lambda name, what: click.echo(f"{name}: {what}", err=True))
     except (ValueError, RuntimeError, OSError) as exc:
         _fail(exc)

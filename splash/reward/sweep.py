@@ -41,6 +41,7 @@ class RunSpec:
     unseen_games: Optional[int] = None
     max_time: Optional[float] = None
     trainer: str = "fast"
+    rollout_workers: int = 1    # a run's rollout processes (its bins' seeds depend on how they are dealt)
 
     @property
     def condition(self) -> str:
@@ -49,6 +50,10 @@ class RunSpec:
     @property
     def name(self) -> str:
         return f"{self.condition}_s{self.seed}"
+
+    def as_dict(self) -> Dict[str, object]:
+        """JSON-able (done.json's ``spec``; ``RunSpec(**d)`` rebuilds it, methods as a list)."""
+        return dict(asdict(self), methods=list(self.methods))
 
     def sizes(self) -> Preset:
         p = preset_with(self.preset, self.games, self.unseen_games)
@@ -121,7 +126,10 @@ class PoolExecutor(Executor):
                 while pending:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for f in done:
-                        res, err = f.result()
+                        try:
+                            res, err = f.result()
+                        except Exception as exc:  # a worker killed (OOM, signal): that run failed
+                            res, err = None, f"{type(exc).__name__}: {exc}"
                         yield futs[f], res, err
             finally:
                 for f in futs:
@@ -129,10 +137,11 @@ class PoolExecutor(Executor):
 
 
 class RayExecutor(Executor):
-    """Ray tasks, one CPU each (a run's rollouts use one process). ``address``: "auto" joins the
-    running cluster, "local" starts a private one on this machine (loopback, no dashboard), anything
-    else is a cluster address. An already initialized Ray (a test's, a notebook's) is used as is and
-    left running; one started here is shut down after the sweep."""
+    """Ray tasks of ``cpus_per_run`` CPUs each (a run's rollout processes, on the task's node).
+    ``address``: "auto" joins the running cluster, "local" starts a private one on this machine
+    (loopback, no dashboard), anything else is a cluster address. An already initialized Ray (a
+    test's, a notebook's) is used as is and left running; one started here is shut down after.
+    A run's rollout shards stay on its task's node (local spawned processes)."""
 
     def __init__(self, address: str = "auto", cpus_per_run: float = 1.0):
         self.address, self.cpus_per_run = address, cpus_per_run
@@ -172,8 +181,9 @@ class RayExecutor(Executor):
                 ray.shutdown()
 
 
-def make_executor(ray_address: Optional[str], workers: int) -> Executor:
-    return PoolExecutor(workers) if not ray_address else RayExecutor(ray_address)
+def make_executor(ray_address: Optional[str], workers: int, cpus_per_run: int = 1) -> Executor:
+    """The pool of ``workers`` runs at once, or Ray (``--ray``) scheduling by ``cpus_per_run``."""
+    return PoolExecutor(workers) if not ray_address else RayExecutor(ray_address, cpus_per_run)
 
 
 # ---- one run -------------------------------------------------------------------------------------
@@ -190,9 +200,9 @@ def run_one(spec: Dict[str, object], demos_dir: str, folder: str) -> Dict[str, o
         shutil.rmtree(folder)
     os.makedirs(folder)
     t0 = time.perf_counter()
-    metrics = run_experiment(s.preset, demos_dir, folder, s.seed, None, s.opponent, s.trainer, 1, False,
-                             s.sizes(), methods=s.methods)
-    result = {"spec": spec, "seconds": round(time.perf_counter() - t0, 2), "metrics": metrics}
+    metrics = run_experiment(s.preset, demos_dir, folder, s.seed, None, s.opponent, s.trainer, s.rollout_workers,
+                             False, s.sizes(), methods=s.methods)
+    result = {"spec": spec, "demos": demos_dir, "seconds": round(time.perf_counter() - t0, 2), "metrics": metrics}
     _write_json(os.path.join(folder, DONE), result)
     return result
 
@@ -204,14 +214,14 @@ def _write_json(path: str, obj) -> None:
     os.replace(tmp, path)
 
 
-def finished(folder: str, spec: Dict[str, object]) -> Optional[Dict[str, object]]:
-    """The result of a finished run of exactly this spec, else None."""
+def finished(folder: str, spec: Dict[str, object], demos_dir: str) -> Optional[Dict[str, object]]:
+    """The result of a finished run of exactly this spec on these demonstrations, else None."""
     try:
         with open(os.path.join(folder, DONE)) as f:
             result = json.load(f)
     except (OSError, ValueError):
         return None
-    return result if result.get("spec") == spec else None
+    return result if result.get("spec") == spec and result.get("demos") == demos_dir else None
 
 
 # ---- the sweep -----------------------------------------------------------------------------------
@@ -225,15 +235,13 @@ def run_sweep(specs: Sequence[RunSpec], demos: Dict[Tuple[str, int], str], out: 
     errors: Dict[str, str] = {}
     todo = []
     for s in specs:
-        d = asdict(s)
-        d["methods"] = list(s.methods)
-        folder = os.path.join(runs_dir, s.name)
-        prev = finished(folder, d)
+        folder, demos_dir = os.path.join(runs_dir, s.name), demos[(s.profile, s.team_size)]
+        prev = finished(folder, s.as_dict(), demos_dir)
         if prev is not None:
             results[s.name] = prev
             on_event(s.name, "skipped (finished before)")
         else:
-            todo.append((s, (d, demos[(s.profile, s.team_size)], folder)))
+            todo.append((s, (s.as_dict(), demos_dir, folder)))
     t0 = time.perf_counter()
     for k, res, err in executor.run(run_one, [job for _, job in todo]):
         s = todo[k][0]
@@ -241,8 +249,6 @@ def run_sweep(specs: Sequence[RunSpec], demos: Dict[Tuple[str, int], str], out: 
         if err is None:
             results[s.name] = res
             on_event(s.name, f"done in {res['seconds']:.1f} s")
-            if os.path.exists(os.path.join(folder, ERROR)):
-                os.remove(os.path.join(folder, ERROR))
         else:
             errors[s.name] = err
             os.makedirs(folder, exist_ok=True)
@@ -374,6 +380,11 @@ def kendall_plot(path: str, summary: Dict[str, object]) -> None:
 
 
 # ---- demonstrations per (profile, team size) -----------------------------------------------------
+def demos_folder(out: str, spec: RunSpec) -> str:
+    """Where a sweep generates the demonstrations of a run's profile and team size."""
+    return os.path.join(out, "demos", f"{spec.profile}_{spec.team_size}v{spec.team_size}")
+
+
 def prepare_demos(out: str, specs: Sequence[RunSpec], given: Optional[str], n_games: int,
                   max_time: Optional[float]) -> Dict[Tuple[str, int], str]:
     """The demonstrations folder of each (profile, team size) of the grid: ``given`` if it matches
@@ -381,7 +392,8 @@ def prepare_demos(out: str, specs: Sequence[RunSpec], given: Optional[str], n_ga
     against heuristic:easy (seed 0) in OUT/demos/<profile>_<N>vN/, generated once and reused."""
     from splash.reward.experiment import check_demos, load_dir
 
-    keys = sorted({(s.profile, s.team_size) for s in specs})
+    first = {(s.profile, s.team_size): s for s in reversed(specs)}    # one spec per (profile, team size)
+    keys = sorted(first)
     if given:
         demos = load_dir(given)
         check_demos(demos, given)
@@ -396,7 +408,7 @@ def prepare_demos(out: str, specs: Sequence[RunSpec], given: Optional[str], n_ga
 
     out_map = {}
     for p, n in keys:
-        folder = os.path.join(out, "demos", f"{p}_{n}v{n}")
+        folder = demos_folder(out, first[(p, n)])
         path = os.path.join(folder, "demos.npz")
         if not os.path.exists(path):           # save_trajectories replaces a file only when complete
             cfg = replace(demo_config(p, max_time or DEMO_MAX_TIME), team_size=n)

@@ -47,7 +47,9 @@ def test_pool_executor_reports_a_failed_job_and_runs_the_others():
 
 def test_summary_tables_and_plot_from_results(tmp_path):
     specs = sw.expand("small", [0, 1, 2], ["splash", "drex"], ["heuristic:easy"], [2], ["splash2024"])
-    split = lambda k: {"pearson": 0.1 * k, "spearman": 0.2, "kendall": 0.3 + 0.1 * k, "pair_accuracy": 0.6, "n": 5}  # noqa: E731
+    def split(k):
+        return {"pearson": 0.1 * k, "spearman": 0.2, "kendall": 0.3 + 0.1 * k, "pair_accuracy": 0.6, "n": 5}
+
     results = {s.name: {"metrics": {m: {"validation": split(s.seed), "unseen": split(s.seed),
                                          "event_sign_accuracy": 0.5, "score_diff_correlation": 0.4}
                                      for m in ("splash", "drex")}} for s in specs[:2]}
@@ -115,6 +117,7 @@ def test_pool_sweep_killed_midway_resumes_and_ray_gives_the_same_results(tmp_pat
     for f in ("summary.md", "summary.json", "kendall_tau.png"):
         assert os.path.getsize(os.path.join(pool_out, f)) > 0
     # 3. the same sweep on a local Ray started here (2 CPUs, loopback, no dashboard), same demonstrations
+    before = {p.pid for p in psutil.Process().children(recursive=True)}   # e.g. multiprocessing's resource tracker
     ray.init(num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False)
     try:
         r = CliRunner().invoke(main, [*args, "--demos", os.path.join(pool_out, "demos", "splash2024_2v2"),
@@ -124,7 +127,10 @@ def test_pool_sweep_killed_midway_resumes_and_ray_gives_the_same_results(tmp_pat
     finally:
         ray.shutdown()
     assert _results(ray_out) == _results(pool_out)
-    deadline = time.time() + 30                           # no raylet, GCS or worker outlives the shutdown
-    while psutil.Process().children(recursive=True) and time.time() < deadline:
+    def left():                                           # no raylet, GCS or worker outlives the shutdown
+        return [p for p in psutil.Process().children(recursive=True) if p.pid not in before]
+
+    deadline = time.time() + 30
+    while left() and time.time() < deadline:
         time.sleep(0.5)
-    assert not psutil.Process().children(recursive=True)
+    assert not left()
