@@ -73,14 +73,17 @@ def test_bad_grid_is_a_usage_error(tmp_path):
 
 
 def _results(out) -> dict:
-    """Per run: metrics (NaN-safe text) and every model's SHA-256."""
+    """Per run: metrics (NaN-safe text; NaN at this size: no captures in 12 s games), every model's
+    SHA-256 (the real check: same weights) and the rollouts' summaries."""
     got = {}
     for name in sorted(os.listdir(os.path.join(out, "runs"))):
         with open(os.path.join(out, "runs", name, "done.json")) as f:
             done = json.load(f)
         with open(os.path.join(out, "runs", name, "training.json")) as f:
             shas = {m: h["sha256"] for m, h in json.load(f).items()}
-        got[name] = (json.dumps(done["metrics"], sort_keys=True), shas)
+        with open(os.path.join(out, "runs", name, "rollouts", "rollouts.json")) as f:
+            rollouts = json.load(f)["bins"]
+        got[name] = (json.dumps(done["metrics"], sort_keys=True), shas, rollouts)
     return got
 
 
