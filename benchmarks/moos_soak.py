@@ -125,11 +125,50 @@ class _Tally:
         self.delivered += 1
 
 
+# latency histogram bins, 1 us to 100 s, 2 % wide: run-long percentiles in constant memory
+_BINS = np.geomspace(1e-6, 100.0, 930)
+
+
+class _Latency:
+    """Latencies by time window: a window's list is reduced to p50/p99/max once it is over."""
+
+    def __init__(self) -> None:
+        self.window = -1
+        self.current: List[float] = []
+        self.windows: Dict[int, Tuple[float, float, float, int]] = {}
+        self.hist = np.zeros(len(_BINS) + 1, dtype=np.int64)
+        self.worst = 0.0
+
+    def add(self, window: int, latency: float) -> None:
+        if window != self.window:
+            self.close_window()
+            self.window = window
+        self.current.append(latency)
+
+    def close_window(self) -> None:
+        if self.current:
+            v = np.asarray(self.current)
+            self.windows[self.window] = (float(np.percentile(v, 50)) * 1e3,
+                                         float(np.percentile(v, 99)) * 1e3,
+                                         float(v.max()) * 1e3, len(v))
+            self.hist += np.bincount(np.searchsorted(_BINS, v), minlength=len(self.hist))
+            self.worst = max(self.worst, float(v.max()))
+        self.current = []
+
+    def percentile(self, q: float) -> float:
+        """From the histogram, in ms (upper bin edge)."""
+        cum = np.cumsum(self.hist)
+        if cum[-1] == 0:
+            return float("nan")
+        i = int(np.searchsorted(cum, q / 100.0 * cum[-1]))
+        return float(_BINS[min(i, len(_BINS) - 1)]) * 1e3
+
+
 def _run_subscribers(port: int, ready, stop, t0_box, window: float, out) -> None:
     subs = subscriptions()
     tallies: Dict[Tuple[str, str], _Tally] = {}
     lock = threading.Lock()
-    lat: Dict[int, List[float]] = {}
+    lat = _Latency()
     clients = []
     for name, wanted in subs.items():
         comms = pymoos.comms()
@@ -154,7 +193,7 @@ def _run_subscribers(port: int, ready, stop, t0_box, window: float, out) -> None
                         continue
                     tally.add(seq_of(msg))
                     if t0 > 0:
-                        lat.setdefault(int((now - t0) / window), []).append(now - msg.time())
+                        lat.add(int((now - t0) / window), now - msg.time())
             return True
 
         comms.set_on_connect_callback(on_connect)
@@ -167,15 +206,12 @@ def _run_subscribers(port: int, ready, stop, t0_box, window: float, out) -> None
     ready.set()
     stop.wait()
     with lock:
-        windows = {k: (float(np.percentile(v, 50)) * 1e3, float(np.percentile(v, 99)) * 1e3,
-                       float(np.max(v)) * 1e3, len(v)) for k, v in lat.items()}
-        all_lat = np.concatenate([np.asarray(v) for v in lat.values()]) if lat else np.zeros(1)
+        lat.close_window()
         result = {"tallies": {"%s|%s" % k: (t.delivered, t.duplicated, t.reordered, t.last,
                                             len(t.missing)) for k, t in tallies.items()},
-                  "windows": windows,
-                  "p50_ms": float(np.percentile(all_lat, 50)) * 1e3,
-                  "p99_ms": float(np.percentile(all_lat, 99)) * 1e3,
-                  "max_ms": float(np.max(all_lat)) * 1e3,
+                  "windows": lat.windows,
+                  "p50_ms": lat.percentile(50), "p99_ms": lat.percentile(99),
+                  "max_ms": lat.worst * 1e3,
                   "dropped": sum(c.get_number_of_dropped_messages() for c in clients)}
     for comms in clients:
         comms.close(False)

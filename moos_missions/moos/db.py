@@ -28,6 +28,9 @@ SEND_QUEUE_LIMIT = 16 * 2 ** 20  # bytes held for one client before it is droppe
 _WRITE_HIGH_WATER = 256 * 1024
 _BANNER_TEXT = BANNER.rstrip(b"\0")  # compared case-insensitively, up to the first NUL
 _SWEEP_PERIOD = 0.1
+# pending connections the kernel holds for us: a fleet's apps restarting together (200 at once)
+# must not overflow asyncio's default of 100 into SYN retries a second or more apart
+LISTEN_BACKLOG = 1024
 
 
 class _Connection(asyncio.Protocol):
@@ -244,7 +247,7 @@ class MOOSDB:
         """Listen; ``self.port`` is the real port afterwards."""
         loop = asyncio.get_running_loop()
         self._server = await loop.create_server(lambda: _Connection(self), self.host, self.port,
-                                                reuse_address=True)
+                                                reuse_address=True, backlog=LISTEN_BACKLOG)
         self.port = self._server.sockets[0].getsockname()[1]
         self._sweeper = loop.create_task(self._sweep())
         log.info("MOOSDB %s listening on %s:%d", self.engine.name, self.host, self.port)
