@@ -277,7 +277,7 @@ def _run_publishers(port: int, go, stop, out) -> None:
     for t in threads:
         t.join()
     time.sleep(0.5)
-    counts["unconfirmed"] = sum(c._client.unconfirmed_at_hangup for c in clients)
+    counts["unconfirmed"] = sum(c.get_number_of_unconfirmed_messages() for c in clients)
     counts["dropped"] = sum(c.get_number_of_dropped_messages() for c in clients)
     for comms in clients:
         comms.close(True)
