@@ -130,30 +130,35 @@ _BINS = np.geomspace(1e-6, 100.0, 930)
 
 
 class _Latency:
-    """Latencies by time window: a window's list is reduced to p50/p99/max once it is over."""
+    """Latencies by time window, in one preallocated buffer: a window is reduced to p50/p99/max
+    and folded into a histogram once it is over, so the subscribers' memory stays flat."""
 
-    def __init__(self) -> None:
+    def __init__(self, capacity: int = 1 << 20) -> None:
         self.window = -1
-        self.current: List[float] = []
+        self.buf = np.empty(capacity)
+        self.n = 0
         self.windows: Dict[int, Tuple[float, float, float, int]] = {}
         self.hist = np.zeros(len(_BINS) + 1, dtype=np.int64)
         self.worst = 0.0
 
     def add(self, window: int, latency: float) -> None:
-        if window != self.window:
+        if window > self.window:  # mail stamped in an earlier window counts in the current one
             self.close_window()
             self.window = window
-        self.current.append(latency)
+        if self.n == len(self.buf):
+            self.close_window()  # a window longer than the buffer: its stats are of the last part
+        self.buf[self.n] = latency
+        self.n += 1
 
     def close_window(self) -> None:
-        if self.current:
-            v = np.asarray(self.current)
-            self.windows[self.window] = (float(np.percentile(v, 50)) * 1e3,
-                                         float(np.percentile(v, 99)) * 1e3,
-                                         float(v.max()) * 1e3, len(v))
+        if self.n:
+            v = self.buf[:self.n]
+            p50, p99 = np.percentile(v, [50, 99])
+            self.windows[self.window] = (float(p50) * 1e3, float(p99) * 1e3,
+                                         float(v.max()) * 1e3, self.n)
             self.hist += np.bincount(np.searchsorted(_BINS, v), minlength=len(self.hist))
             self.worst = max(self.worst, float(v.max()))
-        self.current = []
+        self.n = 0
 
     def percentile(self, q: float) -> float:
         """From the histogram, in ms (upper bin edge)."""
