@@ -46,3 +46,20 @@ def test_drex_snippets_follow_the_progress_prior_and_train():
         _, hist = train_drex(bank, snips, TrainConfig(trainer=trainer, epochs=1, drex_unit_frac=0.5),
                              progress=False)
         assert hist["pair_visits"] == len(snips)
+
+
+def test_exported_reward_scores_like_the_net_with_numpy_only(tmp_path):
+    from splash.ctf.config import CTFConfig
+    from splash.reward import export_reward, make_net
+    from splash.runtime import load_model
+
+    cfg = CTFConfig()
+    net = make_net(cfg.obs_dim, seed=5)
+    path = str(tmp_path / "r.npz")
+    sha = export_reward(net, path, cfg, {"method": "splash"})
+    model = load_model(path, kind="reward")
+    x = np.random.default_rng(0).uniform(-1, 1, (50, cfg.obs_dim)).astype(np.float32)
+    assert model.sha256 == sha and model.meta["method"] == "splash"
+    np.testing.assert_allclose(model.forward(x)[:, 0], state_rewards(net, x), rtol=1e-4, atol=1e-5)
+    with pytest.raises(ValueError, match="kind"):
+        load_model(path, kind="options_policy")
