@@ -4,6 +4,10 @@ held-out Kendall τ, both measured in the same run (the machine is shared: compa
 The paper trainer (32 pairs a step, Adam 1e-5) is run for ``--paper-steps`` steps and its full
 10-epoch time extrapolated from its measured rate; the fast trainer runs its full 10 epochs. Usage:
     .venv/bin/python benchmarks/reward_trainers.py OUT/rollouts --pairs OUT/pairs.npz --paper-steps 400
+    .venv/bin/python benchmarks/reward_trainers.py --paper-scale 8     # speed only, paper-sized data
+``--paper-scale N`` times N steps of each trainer on a bank of the paper's size (5 bins x 160 agent
+trajectories x 188 states, 256,000 pairs; random states, so quality is not measured) and reports
+seconds per pair visit.
 """
 import argparse
 import json
@@ -13,6 +17,7 @@ import numpy as np
 import torch
 
 from splash.evaluate import correlations, unit_returns
+from splash.pairs import AgentBank, build_pairs
 from splash.reward import LossConfig, TrainConfig, state_rewards, train_splash
 from splash.reward import experiment as ex
 
@@ -21,16 +26,46 @@ def kendall(net, bank) -> float:
     return correlations(unit_returns(bank, state_rewards(net, bank.states)), bank.eta)["kendall"]
 
 
+def paper_scale(steps: int, seed: int) -> dict:
+    """Seconds per pair visit of both trainers on paper-sized random data."""
+    rng = np.random.default_rng(seed)
+    bins = ["0.50", "0.67", "0.83", "1.00", "noop"]
+    k, length = 160, 188
+    n = k * len(bins)
+    bank = AgentBank(rng.uniform(-1, 1, (n * length, 41)).astype(np.float32), np.arange(n + 1) * length,
+                     eta=np.zeros(n), psi=np.zeros(n), bin=np.repeat(np.array(bins, object), k),
+                     game=np.arange(n) // 2, agent=np.arange(n) % 2)
+    pairs = build_pairs(bank, prune=False)
+    train_splash(bank, pairs, LossConfig(), TrainConfig(trainer="paper", max_steps=2), progress=False)  # warm-up
+    out = {"pairs": len(pairs), "steps_timed": steps, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+    for trainer in ("fast", "paper"):
+        cfg = TrainConfig(trainer=trainer, seed=seed, max_steps=steps)
+        _, hist = train_splash(bank, pairs, LossConfig(), cfg, progress=True, desc=trainer)
+        per_visit = hist["seconds"] / hist["pair_visits"]
+        out[trainer] = {"seconds": round(hist["seconds"], 2), "pair_visits": hist["pair_visits"],
+                        "states_per_step": hist["state_evaluations"] / hist["steps"],
+                        "seconds_per_pair_visit": per_visit,
+                        "seconds_for_10_epochs": round(per_visit * 10 * len(pairs))}
+    out["speedup_per_pair_visit"] = out["paper"]["seconds_per_pair_visit"] / out["fast"]["seconds_per_pair_visit"]
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("rollouts")
-    ap.add_argument("--pairs", required=True)
+    ap.add_argument("rollouts", nargs="?")
+    ap.add_argument("--pairs")
+    ap.add_argument("--paper-scale", type=int, metavar="STEPS", help="Time STEPS steps of each trainer on paper-sized data.")
     ap.add_argument("--paper-steps", type=int, default=400)
     ap.add_argument("--epochs", type=float, default=10.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
+    if args.paper_scale:
+        print(json.dumps(paper_scale(args.paper_scale, args.seed), indent=1))
+        return
+    if not (args.rollouts and args.pairs):
+        ap.error("ROLLOUTS and --pairs are needed (or --paper-scale)")
     trajs, roles = ex.load_rollouts(args.rollouts)
     bank = ex.role_bank(trajs, roles, "train")
     train, pruned, _ = ex.load_pairs(args.pairs, bank)
