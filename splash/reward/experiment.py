@@ -90,15 +90,17 @@ def plan(preset_name: str, seed: int, p: Optional[Preset] = None, team_size: int
     pairs = math.comb(n_train_bins, 2) * per_bin ** 2
     steps = int(round(p.max_time / 0.1))
     agent_steps = sum(b.games for b in bins) * steps * 2 * team_size
-    # rough rates measured here (2 shared cores): ~4e5 agent-steps/s over both cores with options
-    # and BC in the loop; ~40 s per fast-trainer SPLASH run on the paper preset
-    est = agent_steps / 4e5 + 5 * 40.0 * pairs / 256_000 + 30
+    # rates measured on this project's 2-core machine (BENCHMARKS.md), scaled to an idle machine:
+    # ~3e4 agent-steps/s over both workers with an options-level policy in the loop; ~400 s per
+    # fast-trainer run of 256,000 pairs x 10 epochs (5 runs: SPLASH, 3 ablations, D-REX)
+    est = agent_steps / 3e4 + 5 * 400.0 * pairs / 256_000 * p.epochs / 10 + 60
     return {"preset": preset_name, "seed": seed, "rollouts_per_training_bin": p.games,
             "bins": [{"name": b.name, "eps": b.eps, "role": b.role, "rollouts": b.games} for b in bins],
             "split": {"train": p.train_frac, "validation": round(1 - p.train_frac, 6)},
             "max_time": p.max_time, "max_score": p.max_score, "discard_eta_above": p.max_eta,
             "downsample": DOWNSAMPLE, "pairs_before_pruning": pairs, "methods": list(METHODS),
-            "estimated_seconds": round(est)}
+            "estimated_seconds": round(est),
+            "estimate_note": "idle 2-core machine; a busy one takes several times longer"}
 
 
 def rollout_stage(cfg: CTFConfig, policy: str, red: Sequence[str], preset: Preset, seed: int, out_dir: str,
