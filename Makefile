@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast bench venv clean reward-demo
+.PHONY: demo test test-fast bench venv clean
 
 $(STAMP): setup.cfg pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -19,15 +19,11 @@ $(STAMP): setup.cfg pyproject.toml
 
 venv: $(STAMP)
 
+# the whole mission end to end (issue 12): `make demo [PRESET=paper] [DEMOS=dir]`; opens nothing, prints
+# where out/demo/report/index.html is
+PRESET ?= small
 demo: $(STAMP)
-	mkdir -p out
-	$(BIN)/splash sim play --blue heuristic:hard --red heuristic:medium --games 32 --seed 0 --plot out/demo_game.png
-	$(MAKE) reward-demo
-
-# the SPLASH pipeline at its small preset: demonstrations -> options-BC -> rollouts -> rewards -> metrics
-reward-demo: $(STAMP)
-	$(BIN)/splash demos generate --n 10 --seed 0 --out out/demos --no-progress
-	$(BIN)/splash reward experiment --preset small --demos out/demos --out out/reward --seed 0
+	$(BIN)/splash demo --out out/demo --preset $(PRESET) $(if $(DEMOS),--demos $(DEMOS))
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -106,7 +106,8 @@ def timeline(game: RebuiltGame) -> Figure:
     ax.set_yticklabels(roles + ["(other)"], fontsize=8)
     ax.set_xlabel("time (s since the shoreside LOGSTART); grey bars: tagged")
     ax.set_xlim(game.start - 5, game.end + 5)
-    ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.35 if len(roles) < 5 else -0.2))
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.35 if len(roles) < 5 else -0.2))
     ax.set_title("events", fontsize=9)
     fig.tight_layout()
     return fig
@@ -122,7 +123,7 @@ def reward_curve(game: RebuiltGame, scores: Scores) -> Figure:
             ax.axvline(e.time, color=TEAM_COLOURS.get(e.team, "black"), ls="--", lw=1.0)
     ax.plot([], [], "k--", lw=1.0, label="capture")
     ax.set_xlabel("time (s since the shoreside LOGSTART)")
-    ax.set_ylabel("reward (sum over the team)")
+    ax.set_ylabel("reward (mean over the team)")
     ax.set_title(f"learned reward (runtime file sha256 {scores.sha256[:12]}...)", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()

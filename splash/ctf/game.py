@@ -16,6 +16,7 @@ from typing import Optional
 
 import numpy as np
 
+from splash.ctf import keepout2024
 from splash.ctf.actions import action_map, actions_to_commands
 from splash.ctf.config import HERON_PROFILES, CTFConfig
 from splash.ctf.dynamics import DynamicsMemory, params_for, step_2024, step_moos, step_pyquaticus
@@ -24,7 +25,7 @@ from splash.ctf.observation import compass, compute_obs, normalize, wrap180
 # state arrays a frozen (finished) game keeps through a step
 _FROZEN_STATE = ("pos", "prev_pos", "heading", "speed", "tagged", "has_flag", "on_side", "cooldown",
                  "flag_pos", "flag_taken", "captures", "grabs", "tags", "steps", "time",
-                 "oob", "made_tag", "grabbed", "captured")
+                 "oob", "made_tag", "grabbed", "captured", "_speed32")
 
 
 class CTFGame:
@@ -60,6 +61,8 @@ class CTFGame:
         self._heron = cfg.profile in HERON_PROFILES
         self._moos = self._params.moos is not None   # step_moos also reads the heading
         self._dynamics = step_pyquaticus if self._heron else partial(step_2024, fixed=cfg.fixed)
+        # the 2024 original's own arithmetic (float32 velocity round trip, its orders of operations)
+        self._original = not self._heron and not cfg.fixed
         self._mem = DynamicsMemory(self._params, (G, A))
         w, h = cfg.world_size
         r = cfg.agent_radius
@@ -78,6 +81,8 @@ class CTFGame:
         self.prev_pos = np.zeros((G, A, 2))
         self.heading = np.zeros((G, A))
         self.speed = np.zeros((G, A))
+        self._speed32 = np.zeros((G, A), dtype=bool)   # speed holds a float32 value (see _speed_error_2024)
+        self._trig = None                              # (heading, sin, cos) of the last update
         self.tagged = np.zeros((G, A), dtype=bool)
         self.has_flag = np.zeros((G, A), dtype=bool)
         self.on_side = np.ones((G, A), dtype=bool)
@@ -134,6 +139,7 @@ class CTFGame:
         self.prev_pos[sel] = new_pos
         self.heading[sel] = new_heading
         self.speed[sel] = new_speed
+        self._speed32[sel] = False
         self._mem.restart(sel, self._params, new_heading, new_speed)
         x = new_pos[..., 0]
         self.on_side[sel] = np.where(self._team == 0, x >= self.cfg.scrimmage_x, x <= self.cfg.scrimmage_x)
@@ -258,19 +264,35 @@ class CTFGame:
             to_home = self._own_home[ai] - pos[gi, ai]
             desired_speed, heading_error = desired_speed.copy(), heading_error.copy()
             desired_speed[gi, ai] = cfg.max_speed
-            heading_error[gi, ai] = wrap180(compass(to_home) - self.heading[gi, ai])
+            if self._original:
+                heading_error[gi, ai] = _relative_bearing_2024(to_home, self.heading[gi, ai])
+            else:
+                heading_error[gi, ai] = wrap180(compass(to_home) - self.heading[gi, ai])
         speed = self.speed
         if self._moos:
             new_speed, turn = step_moos(self._params, self._mem, speed, desired_speed, heading_error,
                                         cfg.tau, self.heading)
+        elif self._original:
+            new_speed, turn = self._dynamics(self._params, self._mem, speed, desired_speed, heading_error,
+                                             cfg.tau, speed_error=self._speed_error_2024(desired_speed))
         else:
             new_speed, turn = self._dynamics(self._params, self._mem, speed, desired_speed, heading_error,
                                              cfg.tau)
         start = pos.copy()
-        self._keep_out(start, new_speed, turn, oob)
+        if self._original:
+            new_heading = wrap180(self.heading + turn)
+            kept = self._keep_out_2024(start, new_speed, new_heading, oob)
+        else:
+            self._keep_out(start, new_speed, turn, oob)
         if any_oob:  # what a bounce restores, taken before the state moves on
             back, back_heading = self.prev_pos[oob], self.heading[oob]
 
+        if self._original:
+            self._integrate_2024(start, new_speed, new_heading, oob, kept)
+            if any_oob:
+                self._bounce(oob, back, back_heading)
+            self._carry_flags()
+            return
         # position by mean speed along the mean of old and new heading (|turn| < 180°, so the
         # half-way angle is that mean)
         mean = np.radians(self.heading + 0.5 * turn)
@@ -286,19 +308,111 @@ class CTFGame:
             self._bounce(oob, back, back_heading)
         self._carry_flags()
 
-    def _keep_out(self, start: np.ndarray, new_speed: np.ndarray, turn: np.ndarray,
-                  oob: np.ndarray) -> None:
-        """Own-flag keep-out (pre-move check): back to where the path entered, radial velocity removed."""
+    def _speed_error_2024(self, desired_speed: np.ndarray) -> np.ndarray:
+        """desired − current speed as the original computes it (ctf.md §2.1, float32 notes).
+
+        The original hands every action to its controllers as a float32 (speed, heading) pair, and a
+        speed re-derived from its float32 velocity is a float32 too: where both are float32 (an
+        untagged agent whose last update re-derived its speed) the difference is taken in float32.
+        Tagged agents are driven at the float64 max speed; other speeds (0 after a bounce, the max
+        after clipping, a slow boat's) are float64.
+        """
+        both32 = self._speed32 & ~self.tagged
+        error = desired_speed - self.speed
+        f32 = desired_speed.astype(np.float32) - self.speed.astype(np.float32)
+        np.copyto(error, f32, where=both32)
+        return error
+
+    def _integrate_2024(self, start: np.ndarray, new_speed: np.ndarray, new_heading: np.ndarray,
+                        oob: np.ndarray, kept: np.ndarray) -> None:
+        """New heading, speed and position in the 2024 original's arithmetic (ctf.md §2.1 steps 7-9).
+
+        The original turns (speed, new heading) into a float32 velocity vector and, when the speed
+        is above 0.1 m/s, reads speed and heading back from it: the stored speed is that vector's
+        float32 length. Speeds change by exactly 0.1 m/s per step so often that the accel clamp's
+        test sits on ties, and these last bits decide it. Agents slid by the keep-out get their
+        speed and heading from the (float64) slid velocity instead (``_keep_out_2024``); bounced
+        agents are left to ``_bounce``.
+        """
+        cfg = self.cfg
+        speed = self.speed
+        fast = (new_speed > 0.1) & ~oob & ~kept
+        rad = np.radians(_fold360(90.0 - new_heading))
+        vx = (new_speed * np.cos(rad)).astype(np.float32)
+        vy = (new_speed * np.sin(rad)).astype(np.float32)
+        np.copyto(new_speed, np.sqrt(vx * vx + vy * vy), where=fast)
+        np.copyto(new_heading, _compass_2024(vx.astype(float), vy.astype(float)), where=fast)
+        total = new_speed + speed
+        # float32 + float32 stays float32 in the original
+        np.copyto(total, new_speed.astype(np.float32) + speed.astype(np.float32), where=fast & self._speed32)
+        sin0, cos0 = self._heading_trig()
+        h1 = np.radians(new_heading)
+        sin1, cos1 = np.sin(h1), np.cos(h1)
+        # unit vector of the mean heading atan2(Σsin, Σcos): the original takes sin and cos of that
+        # angle; normalizing the sums is the same direction to ~1e-16 at a tenth of the cost (the
+        # old and new heading are never opposite: a turn is at most ~10° per update)
+        east, north = sin1 + sin0, cos1 + cos0
+        norm = np.sqrt(east * east + north * north)
+        norm[norm == 0.0] = 1.0   # (no direction only if both sums vanish: then no motion either)
+        step = total / 2.0
+        self.pos[..., 0] = start[..., 0] + east / norm * step * cfg.tau
+        self.pos[..., 1] = start[..., 1] + north / norm * step * cfg.tau
+        self.prev_pos[...] = start
+        self.heading[...] = new_heading
+        self._trig = (new_heading, sin1, cos1)
+        self._speed32[...] = fast & (new_speed <= cfg.max_speed)
+        np.clip(new_speed, 0.0, cfg.max_speed, out=self.speed)
+
+    def _heading_trig(self):
+        """sin and cos of the current headings (rad), kept from the last update where the heading
+        has not changed since (bounces, resets and frozen games are recomputed)."""
+        if self._trig is None:
+            rad = np.radians(self.heading)
+            return np.sin(rad), np.cos(rad)
+        cached, sin, cos = self._trig
+        changed = cached != self.heading
+        if changed.any():
+            rad = np.radians(self.heading[changed])
+            sin, cos = sin.copy(), cos.copy()
+            sin[changed], cos[changed] = np.sin(rad), np.cos(rad)
+        return sin, cos
+
+    def _keep_out_hits(self, start: np.ndarray, oob: np.ndarray) -> np.ndarray:
+        """(G, A) agents inside their own flag's keep-out (pre-move) while that flag is home."""
         cfg, n = self.cfg, self._n
         rel = start - self._own_home
         inside = np.einsum("gai,gai->ga", rel, rel) < cfg.flag_keepout ** 2
         if not inside.any():
-            return
+            return inside
         own_taken = self.flag_taken[:, self._team].copy()
         # agents move in id order: a blue carrier bouncing this update has already returned the red
         # flag when the red agents (later ids) are checked
         own_taken[:, n:] &= ~(oob[:, :n] & self.has_flag[:, :n]).any(1, keepdims=True)
-        hit = inside & ~own_taken & ~oob
+        return inside & ~own_taken & ~oob
+
+    def _keep_out_2024(self, start: np.ndarray, new_speed: np.ndarray, new_heading: np.ndarray,
+                       oob: np.ndarray) -> np.ndarray:
+        """The keep-out slide in the 2024 original's arithmetic (splash/ctf/keepout2024.py): the
+        agent is placed on the circle, and above 0.1 m/s its speed and heading come from the slid
+        float64 velocity. Returns the (G, A) mask of the agents it moved."""
+        hit = self._keep_out_hits(start, oob)
+        for g, a in zip(*np.nonzero(hit)):
+            s, h = new_speed[g, a], new_heading[g, a]
+            rad = np.radians(np.mod(90.0 - h, 360.0))
+            vel32 = np.array([s * np.cos(rad), s * np.sin(rad)], dtype=np.float32)
+            point, vel = keepout2024.slide(start[g, a], self.prev_pos[g, a], self._own_home[a],
+                                           self.cfg.flag_keepout, vel32)
+            start[g, a] = point
+            if s > 0.1:   # (scalar math here, as the original: np.arctan2 can differ in the last bit)
+                new_speed[g, a] = np.linalg.norm(vel)
+                new_heading[g, a] = keepout2024.compass(vel)
+        return hit
+
+    def _keep_out(self, start: np.ndarray, new_speed: np.ndarray, turn: np.ndarray,
+                  oob: np.ndarray) -> None:
+        """Own-flag keep-out (pre-move check): back to where the path entered, radial velocity removed."""
+        cfg = self.cfg
+        hit = self._keep_out_hits(start, oob)
         if not hit.any():
             return
         gi, ai = np.nonzero(hit)
@@ -347,6 +461,7 @@ class CTFGame:
         self.prev_pos[oob] = back
         self.heading[oob] = back_heading
         self.speed[oob] = 0.0
+        self._speed32[oob] = False
         self._mem.thrust[oob] = 0.0
         if cfg.tag_on_wall_collision:
             self.tagged |= oob
@@ -467,6 +582,26 @@ class CTFGame:
         """(G, A, obs_dim) observation of every agent (ctf.md §4), normalized to [−1, 1] by default."""
         raw = compute_obs(self.cfg, self)
         return normalize(self.cfg, raw) if normalized else raw
+
+
+def _fold360(deg: np.ndarray) -> np.ndarray:
+    """``deg mod 360`` for deg in [−360, 360) (a float mod that is exact there, without np.mod's cost)."""
+    return np.where(deg < 0.0, deg + 360.0, deg)
+
+
+def _compass_2024(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Nautical direction of (x, y) as the original computes it: (90 − atan2(y, x)) mod 360, folded
+    to (−180, 180]."""
+    deg = _fold360(90.0 - np.degrees(np.arctan2(y, x)))
+    return np.where(deg > 180.0, deg - 360.0, deg)
+
+
+def _relative_bearing_2024(vec: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """The original's bearing of ``vec`` relative to ``heading`` (its mag_bearing_to arithmetic):
+    compass = (90 − atan2(y, x)) mod 360 folded to (−180, 180], then (compass − heading) mod 360
+    folded the same way. Same angle as ``wrap180(compass(vec) - heading)``, other last bits."""
+    rel = np.mod(_compass_2024(vec[..., 0], vec[..., 1]) - heading, 360.0)
+    return np.where(rel > 180.0, rel - 360.0, rel)
 
 
 def _selection(games: np.ndarray, n_games: int) -> np.ndarray:
