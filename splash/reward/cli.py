@@ -1,9 +1,8 @@
 """``splash reward``: the paper's experiment in one command, and each of its stages on its own."""
 import json
 import os
-import sys
 import time
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence
 
 import click
 import numpy as np

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from splash.ctf.config import CTFConfig
-from splash.options import OPTIONS, FixedOption
-from splash.rollouts import BinSpec, EpsGreedy, noisy_policy, play_games, run_bins
+from splash.options import OPTIONS
+from splash.rollouts import BinSpec, EpsGreedy, noisy_policy, run_bins
 
 
 def test_eps_greedy_has_the_probabilities_of_eq_5():
