@@ -20,7 +20,7 @@ from splash.ctf.game import CTFGame
 from splash.ctf.observation import wrap180
 
 # the original's settings for every trace (README): 2v2, 600 s, max score 100, default start
-REFERENCE_CONFIG = CTFConfig(team_size=2, max_time=600.0, max_score=100)
+REFERENCE_CONFIG = CTFConfig(team_size=2, max_time=600.0, max_score=100, varied_start=False)
 # tolerances of a match: the traces are written with 6 decimals
 TOLERANCE = {"x": 1e-4, "y": 1e-4, "heading": 1e-3, "speed": 1e-5}
 SCORES = ("blue_captures", "red_captures", "blue_tags", "red_tags", "blue_grabs", "red_grabs")
@@ -89,11 +89,11 @@ def trace_paths(folder: str) -> List[Path]:
     return sorted(Path(folder).glob("*.csv.gz"))
 
 
-def compare(game: CTFGame, trace: ReferenceTrace, step: int) -> Optional[Divergence]:
-    """Game 0 of ``game`` against row ``step`` of the trace; None when every field is within tolerance."""
+def compare(game: CTFGame, trace: ReferenceTrace, step: int, g: int = 0) -> Optional[Divergence]:
+    """Game ``g`` of ``game`` against row ``step`` of the trace; None when every field is within tolerance."""
     ref = trace.state
-    ours = {"x": game.pos[0, :, 0], "y": game.pos[0, :, 1], "heading": game.heading[0],
-            "speed": game.speed[0], "tagged": game.tagged[0], "has_flag": game.has_flag[0]}
+    ours = {"x": game.pos[g, :, 0], "y": game.pos[g, :, 1], "heading": game.heading[g],
+            "speed": game.speed[g], "tagged": game.tagged[g], "has_flag": game.has_flag[g]}
     fields, mine, theirs = [], {}, {}
     for name, value in ours.items():
         want = ref[name][step]
@@ -106,7 +106,7 @@ def compare(game: CTFGame, trace: ReferenceTrace, step: int) -> Optional[Diverge
             key = f"{name}[{a}]"
             fields.append(key)
             mine[key], theirs[key] = float(value[a]), float(want[a])
-    scores = np.concatenate([game.captures[0], game.tags[0], game.grabs[0]])  # SCORES order
+    scores = np.concatenate([game.captures[g], game.tags[g], game.grabs[g]])  # SCORES order
     for k, name in enumerate(SCORES):
         got = int(scores[k])
         if got != trace.scores[step, k]:
@@ -123,19 +123,37 @@ def replay(trace: ReferenceTrace, policies: Optional[Sequence] = None,
     for its action from the engine's observation before each step, and a choice other than the
     recorded one is a divergence too (field ``action[i]``).
     """
+    if policies is None:
+        return replay_all([trace], cfg)[0]
     game = CTFGame(cfg, n_games=1, seed=0)
     for step in range(1, trace.steps + 1):
         actions = trace.action[step]
-        if policies is not None:
-            raw = game.observe(normalized=False)
-            chosen = np.array([int(p.act(raw[:, i])[0]) for i, p in enumerate(policies)])
-            wrong = np.nonzero(chosen != actions)[0]
-            if wrong.size:
-                keys = [f"action[{a}]" for a in wrong]
-                return Divergence(step, keys, {k: float(chosen[a]) for k, a in zip(keys, wrong)},
-                                  {k: float(actions[a]) for k, a in zip(keys, wrong)})
+        raw = game.observe(normalized=False)
+        chosen = np.array([int(p.act(raw[:, i])[0]) for i, p in enumerate(policies)])
+        wrong = np.nonzero(chosen != actions)[0]
+        if wrong.size:
+            keys = [f"action[{a}]" for a in wrong]
+            return Divergence(step, keys, {k: float(chosen[a]) for k, a in zip(keys, wrong)},
+                              {k: float(actions[a]) for k, a in zip(keys, wrong)})
         game.step(actions[None].astype(np.int64))
         found = compare(game, trace, step)
         if found is not None:
             return found
     return None
+
+
+def replay_all(traces: Sequence[ReferenceTrace], cfg: CTFConfig = REFERENCE_CONFIG) -> List[Optional[Divergence]]:
+    """``replay`` of several traces at once, one game each in one batch: per trace its first
+    divergence or None."""
+    game = CTFGame(cfg, n_games=len(traces), seed=0)
+    found: List[Optional[Divergence]] = [None] * len(traces)
+    longest = max(t.steps for t in traces)
+    for step in range(1, longest + 1):
+        actions = np.stack([t.action[min(step, t.steps)] for t in traces]).astype(np.int64)
+        game.step(actions)
+        for g, t in enumerate(traces):
+            if found[g] is None and step <= t.steps:
+                found[g] = compare(game, t, step, g)
+        if all(f is not None for f in found):
+            break
+    return found
