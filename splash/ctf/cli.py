@@ -99,7 +99,7 @@ _PROFILES_EPILOG = "\b\nProfiles (--profile), each faithful to:\n" + "\n".join(
                    "team's half, headings by up to ±45° (CTFConfig.varied_start).")
 @click.option("--rendered-physics", is_flag=True,
               help="Step as the original does with its render mode on: 3 motion updates of 1/30 s "
-                   "per 0.1 s step (how ctf.md §6.4's match scores were measured). Default: headless.")
+                   "per 0.1 s step. Only that; ctf.md §6.4's reference scores are headless (the default).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               callback=_picture_path, help="Save a Fig. 2-style picture of game 0 (.png, .pdf, .svg).")
 @click.option("--animate", "animate_path", type=click.Path(dir_okay=False), default=None,

@@ -340,13 +340,7 @@ HEADLESS_REFERENCE = [
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("blue, red, captures, tags, grabs", [
-    HEADLESS_REFERENCE[0],
-    pytest.param(*HEADLESS_REFERENCE[1], marks=pytest.mark.xfail(
-        strict=True, reason="issue 6: headless engine gives 1:1 / 4:4 / 2:1 (trace diverges at step 191)")),
-    pytest.param(*HEADLESS_REFERENCE[2], marks=pytest.mark.xfail(
-        strict=True, reason="issue 6: headless engine gives 2:0 / 0:2 / 3:0 (trace diverges at step 191)")),
-])
+@pytest.mark.parametrize("blue, red, captures, tags, grabs", HEADLESS_REFERENCE)
 def test_headless_engine_gives_the_reference_match_scores(blue, red, captures, tags, grabs):
     result = run_match(CTFConfig(max_time=600.0, max_score=100), blue, red, n_games=1, seed=0)
     assert result.end_time[0] == pytest.approx(600.0)
