@@ -72,7 +72,9 @@ def test_constant_turn_actions_turn_at_the_measured_rates(action, spec_rate, spe
     per_step = 0.35 * err * 0.7 * 0.1 * thrust / 50       # δ·(70/100)·dt·(1 + (|T| − 50)/50)
     assert trace[1][3] == pytest.approx(thrust)
     headings = np.unwrap(np.radians([t[2] for t in trace]))
-    np.testing.assert_allclose(np.degrees(np.diff(headings[1:])), per_step, atol=1e-9)
+    # the original reads the heading back from a float32 velocity each update (ctf.md §2.1), so
+    # each step's turn carries float32 rounding of up to a few 1e-6 deg
+    np.testing.assert_allclose(np.degrees(np.diff(headings[1:])), per_step, atol=1e-5)
     assert all(t[1] == pytest.approx(1.5) for t in trace[1:])
     rate = per_step * 10
     assert rate == pytest.approx(spec_rate, abs=0.1)
