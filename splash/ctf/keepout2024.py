@@ -44,7 +44,7 @@ def exit_point(pos: np.ndarray, prev: np.ndarray, centre: np.ndarray, radius: fl
     if length == 0:
         if np.all(pos == centre):  # dead centre: the original recurses forever; leave north
             return centre + np.array([0.0, radius + BUFFER])
-        return exit_point(pos, centre, centre, radius)
+        return exit_point(centre, pos, centre, radius)   # the ray from the centre through pos
     unit = toward / length
     points = _circle_points(pos, prev, centre, radius + BUFFER)
     if np.all(points[0] == points[1]):

@@ -100,9 +100,14 @@ def test_keep_out_places_on_the_circle_and_removes_radial_velocity():
 def test_keep_out_head_on_stops_dead_and_a_start_inside_is_pushed_out():
     game = make([(134.9, 40.0), PARK["red"]], [90.0, 90.0], [1.5, 0.0])
     act(game, STRAIGHT, NOOP)            # x = 135.05: 4.95 m from (140, 40)
-    act(game, STRAIGHT, NOOP)            # entry at x = 134.9; the velocity is all radial -> speed 0
-    assert game.pos[0, 0, 0] == pytest.approx(134.9 + 0.1 * (0.0 + 1.5) / 2)
-    assert game.speed[0, 0] == pytest.approx(0.0, abs=1e-9) and game.heading[0, 0] == 90.0
+    act(game, STRAIGHT, NOOP)            # entry at x = 134.9; the velocity is all radial -> speed ~0
+    # The original removes the radial part by turning the mirrored velocity (−1.5, 0) into the
+    # flag's frame and back by ±90°; cos(π/2) = 6.1e-17 leaves (−5.6e-33, −9.2e-17): a speed of
+    # ~1e-16 m/s that points south, so the heading becomes 180° and the agent moves 0.1·0.75 m
+    # along the mean of 90° and 180° (135°) from the entry point.
+    assert game.speed[0, 0] == pytest.approx(0.0, abs=1e-9) and game.heading[0, 0] == 180.0
+    np.testing.assert_allclose(game.pos[0, 0], [134.9 + 0.075 * np.sin(np.radians(135.0)),
+                                                40.0 + 0.075 * np.cos(np.radians(135.0))], atol=1e-9)
     game = make([(138.0, 41.0), PARK["red"]], [0.0, 90.0])   # at rest inside, no path to follow
     act(game, NOOP, NOOP)
     out = np.array([-2.0, 1.0]) / np.sqrt(5.0)
