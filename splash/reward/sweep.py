@@ -157,7 +157,7 @@ class RayExecutor(Executor):
         started = not ray.is_initialized()
         if started:
             if self.address == "local":
-                ray.init(include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False)
+                init_local_ray()
             else:
                 ray.init(address=self.address, log_to_driver=False)
         try:
@@ -179,6 +179,19 @@ class RayExecutor(Executor):
         finally:
             if started:
                 ray.shutdown()
+
+
+def init_local_ray(num_cpus: Optional[int] = None) -> None:
+    """A private one-machine Ray on 127.0.0.1 only, no dashboard. Ray maps a 127.0.0.1 node address
+    to the machine's public one unless its one-machine mode (the Windows/macOS default, env
+    RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0) is on; that mode is set before Ray is imported, and inherited
+    by its GCS, raylet and workers, so every socket they listen on is on loopback."""
+    os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+    import ray
+    from ray._private import ray_constants
+
+    ray_constants.ENABLE_RAY_CLUSTER = False       # in case Ray was imported before the variable was set
+    ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
 
 
 def make_executor(ray_address: Optional[str], workers: int, cpus_per_run: int = 1) -> Executor:

@@ -121,7 +121,8 @@ def test_pool_sweep_killed_midway_resumes_and_ray_gives_the_same_results(tmp_pat
         assert os.path.getsize(os.path.join(pool_out, f)) > 0
     # 3. the same sweep on a local Ray started here (2 CPUs, loopback, no dashboard), same demonstrations
     before = {p.pid for p in psutil.Process().children(recursive=True)}   # e.g. multiprocessing's resource tracker
-    ray.init(num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False)
+    sw.init_local_ray(num_cpus=2)
+    assert ray.util.get_node_ip_address() == "127.0.0.1"
     try:
         r = CliRunner().invoke(main, [*args, "--demos", os.path.join(pool_out, "demos", "splash2024_2v2"),
                                       "--ray", "auto", "--out", ray_out])
