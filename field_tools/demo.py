@@ -55,7 +55,7 @@ SCALES = {
     "paper": Scale(50, 10, 100, ("heuristic:easy", "heuristic:medium", "heuristic:hard"), "paper", None, None,
                    600.0, 10.0),
     # CI only: seconds per step, numbers without meaning
-    "tiny": Scale(3, 1, 3, (RED,), "small", 2, 2, 30.0, 20.0, game_time=30.0),
+    "tiny": Scale(3, 1, 3, (RED,), "small", 2, 2, 30.0, 10.0, game_time=30.0),
 }
 
 
@@ -240,8 +240,15 @@ class Pipeline:
             if os.path.isdir(logdir):   # a rerun must not leave the old game's logs beside the new one's
                 import shutil
                 shutil.rmtree(logdir)
-            result = run_game("bc:" + bc["outputs"]["options_bc"], RED, warp=s.warp, duration=s.game_duration,
-                              logdir=logdir, seed=self.seed)
+            from tqdm import tqdm
+
+            bar = tqdm(total=s.game_duration, unit="s", desc="MOOS game", disable=not self.progress, leave=False)
+            try:
+                result = run_game("bc:" + bc["outputs"]["options_bc"], RED, warp=s.warp, duration=s.game_duration,
+                                  logdir=logdir, seed=self.seed,
+                                  progress=lambda t: bar.update(max(0.0, min(t, s.game_duration) - bar.n)))
+            finally:
+                bar.close()
             path = os.path.join(folder, "score.json")
             with open(path, "w") as fh:
                 json.dump(result, fh, indent=1)
@@ -387,6 +394,10 @@ def _md_table(path: str) -> str:
     return "\n".join(parts)
 
 
+def _score(captures: dict) -> str:
+    return f"blue {captures['blue']} : red {captures['red']}"
+
+
 def render_index(summary: dict, manifests: Dict[str, dict]) -> str:
     """report/index.html: one page, every figure embedded; the field report's content at its end."""
     here = os.path.join(summary["out"], "report")
@@ -405,8 +416,8 @@ def render_index(summary: dict, manifests: Dict[str, dict]) -> str:
                      manifests[s]["finished"]] for s in STEPS]),
              "<h2>Checks</h2>",
              f"<p>Score in the game's logs (field tools) equals the score the game printed: "
-             f"{ok(summary['checks']['log_score_equals_game_score'])} (logs {summary['log_score']}, game "
-             f"{summary['game_score']}).<br>The reward curve below comes from step 3's SPLASH model: "
+             f"{ok(summary['checks']['log_score_equals_game_score'])} (logs {_score(summary['log_score'])}, game "
+             f"{_score(summary['game_score'])}).<br>The reward curve below comes from step 3's SPLASH model: "
              f"{ok(summary['checks']['report_reward_is_step3_splash'])} (sha256 {summary['reward_sha256']}).</p>"]
     dr = d["result"]
     parts += ["<h2>1. Demonstrations</h2>",
@@ -496,7 +507,7 @@ def demo(out: str, preset: str, demos: Optional[str], seed: int, force: bool, as
     say("")
     for step in STEPS:
         say(f"{TITLES[step]:<32} {pipeline.folder(step)}  ({summary['seconds'][step]:.0f} s)")
-    say(f"game score {summary['game_score']}, in the logs {summary['log_score']}; "
+    say(f"game score {_score(summary['game_score'])}, in the logs {_score(summary['log_score'])}; "
         f"reward sha256 {summary['reward_sha256'][:16]}...")
     say(f"open {summary['outputs']['report']['index']}")
     if not all(summary["checks"].values()):
