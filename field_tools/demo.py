@@ -111,10 +111,11 @@ class Pipeline:
             self.say(f"      reused (finished {manifest['finished']}; --force runs it again)")
         else:
             os.makedirs(self.folder(step), exist_ok=True)
-            t0 = time.perf_counter()
+            t0, cpu0 = time.perf_counter(), cpu_seconds()
             outputs, result = run(self.folder(step))
             manifest = {"step": step, "key": key, "outputs": outputs, "result": result,
                         "seconds": round(time.perf_counter() - t0, 1),
+                        "cpu_seconds": round(cpu_seconds() - cpu0, 1),
                         "finished": time.strftime("%Y-%m-%d %H:%M:%S")}
             with open(self._manifest_path(step), "w") as fh:
                 json.dump(manifest, fh, indent=1)
@@ -288,6 +289,7 @@ class Pipeline:
         field = self.field(game, reward)
         summary = {"preset": self.preset, "scale": asdict(self.scale), "seed": self.seed, "out": self.out,
                    "seconds": {s: self.manifests[s]["seconds"] for s in STEPS},
+                   "cpu_seconds": {s: self.manifests[s].get("cpu_seconds") for s in STEPS},
                    "wall_seconds_this_run": round(time.perf_counter() - t0, 1),
                    "game_score": {t: game["result"][t]["captures"] for t in ("blue", "red")},
                    "log_score": field["result"]["captures"],
@@ -306,6 +308,13 @@ class Pipeline:
             fh.write(render_index(summary, self.manifests))
         summary["outputs"]["report"] = {"index": page, "summary": os.path.join(folder, "summary.json")}
         return summary
+
+
+def cpu_seconds() -> float:
+    """CPU time of this process and its finished children (the rollout workers): the machine's load
+    stretches wall time, not this."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def load_demos(files: Sequence[str]) -> list:
@@ -411,9 +420,9 @@ def render_index(summary: dict, manifests: Dict[str, dict]) -> str:
              f"{html.escape(summary['date'])} on {html.escape(summary['machine'])}. Each step's folder holds its "
              "outputs and a <code>step.json</code>; rerunning <code>splash demo</code> reuses them "
              "(<code>--force</code> runs everything again).</p>",
-             _rows(["step", "folder", "seconds", "finished"],
+             _rows(["step", "folder", "wall s", "CPU s", "finished"],
                    [[TITLES[s], os.path.relpath(os.path.join(summary["out"], s), here), manifests[s]["seconds"],
-                     manifests[s]["finished"]] for s in STEPS]),
+                     manifests[s].get("cpu_seconds", ""), manifests[s]["finished"]] for s in STEPS]),
              "<h2>Checks</h2>",
              f"<p>Score in the game's logs (field tools) equals the score the game printed: "
              f"{ok(summary['checks']['log_score_equals_game_score'])} (logs {_score(summary['log_score'])}, game "
