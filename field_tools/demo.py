@@ -111,6 +111,8 @@ class Pipeline:
             self.say(f"      reused (finished {manifest['finished']}; --force runs it again)")
         else:
             os.makedirs(self.folder(step), exist_ok=True)
+            if os.path.exists(self._manifest_path(step)):   # a step cut short is never taken as done
+                os.remove(self._manifest_path(step))
             t0, cpu0 = time.perf_counter(), cpu_seconds()
             outputs, result = run(self.folder(step))
             manifest = {"step": step, "key": key, "outputs": outputs, "result": result,
