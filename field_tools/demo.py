@@ -55,7 +55,7 @@ SCALES = {
     "paper": Scale(50, 10, 100, ("heuristic:easy", "heuristic:medium", "heuristic:hard"), "paper", None, None,
                    600.0, 10.0),
     # CI only: seconds per step, numbers without meaning
-    "tiny": Scale(3, 1, 3, (RED,), "small", 2, 2, 30.0, 10.0, game_time=30.0),
+    "tiny": Scale(3, 1, 3, (RED,), "small", 3, 2, 30.0, 10.0, game_time=30.0),
 }
 
 
