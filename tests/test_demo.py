@@ -5,24 +5,31 @@ import glob
 import json
 import os
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
 import pytest
-from click.testing import CliRunner
 
 pytest.importorskip("splash.demos.generate", reason="splash demos (issue 7) has not landed")
 pytest.importorskip("torch")
 
-from field_tools.demo import STEPS, demo, sha256_of  # noqa: E402
+from field_tools.demo import STEPS, sha256_of  # noqa: E402
+
+
+def _splash_demo(out, *extra):
+    """`splash demo` in its own process, as a user runs it (one BLAS thread: numpy not yet imported)."""
+    cmd = [sys.executable, "-m", "splash.cli", "demo", "--out", out, "--preset", "tiny", "--no-progress", *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
 
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     out = str(tmp_path_factory.mktemp("demo"))
-    result = CliRunner().invoke(demo, ["--out", out, "--preset", "tiny", "--no-progress", "--json"])
-    assert result.exit_code == 0, result.output + repr(result.exception)
-    return out, json.loads(result.stdout[result.stdout.index("{"):])
+    proc = _splash_demo(out, "--json")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out, json.loads(proc.stdout)
 
 
 def _step(out, step):
@@ -98,7 +105,7 @@ def test_report_score_and_reward_come_from_the_logs_and_step3(run):
 def test_second_run_reuses_every_step(run):
     out, summary = run
     before = {s: _step(out, s)["finished"] for s in STEPS}
-    result = CliRunner().invoke(demo, ["--out", out, "--preset", "tiny", "--no-progress"])
-    assert result.exit_code == 0, result.output
-    assert result.output.count("reused") == len(STEPS)
+    proc = _splash_demo(out)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.count("reused") == len(STEPS)
     assert {s: _step(out, s)["finished"] for s in STEPS} == before
