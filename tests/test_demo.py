@@ -5,6 +5,7 @@ import glob
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
 
@@ -12,16 +13,21 @@ import numpy as np
 import pandas as pd
 import pytest
 
-pytest.importorskip("splash.demos.generate", reason="splash demos (issue 7) has not landed")
-pytest.importorskip("torch")
-
-from field_tools.demo import STEPS, sha256_of  # noqa: E402
+from field_tools.demo import STEPS, sha256_of
 
 
 def _splash_demo(out, *extra):
-    """`splash demo` in its own process, as a user runs it (one BLAS thread: numpy not yet imported)."""
+    """`splash demo` in its own process group, as a user runs it (one BLAS thread: numpy not yet
+    imported); on a timeout the whole group (rollout workers, game communities) is killed."""
     cmd = [sys.executable, "-m", "splash.cli", "demo", "--out", out, "--preset", "tiny", "--no-progress", *extra]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        stdout, stderr = proc.communicate(timeout=1200)
+    except BaseException:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        raise
+    return subprocess.CompletedProcess(cmd, proc.returncode, stdout, stderr)
 
 
 @pytest.fixture(scope="module")
