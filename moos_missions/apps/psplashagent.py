@@ -248,7 +248,8 @@ class SplashAgent(MOOSApp):
         except (ValueError, OSError) as exc:       # RuntimeFileError is a ValueError
             raise ValueError("%s: policy = %s: %s" % (where, self.spec, exc)) from None
         self.policy.reset()
-        model = getattr(self.policy, "model", None)
+        # vanilla BC holds its network; options-BC's is its option chooser's
+        model = getattr(self.policy, "model", None) or getattr(getattr(self.policy, "chooser", None), "model", None)
         self.model_sha = str(getattr(model, "sha256", "") or "none")
         wanted = (c.get("policy_sha256") or "").strip().lower()
         if wanted and wanted != self.model_sha.lower():
