@@ -82,3 +82,14 @@ def test_options_policy_posts_the_option(tmp_path):
     for _ in range(5):
         _tick(app, field, game)
     assert commands(app) and set(posted(app, "SPLASH_OPTION")) <= set(OPTIONS) | {"auto_return"}
+
+
+def test_options_policy_file_checked_against_its_hash(tmp_path):
+    from splash.options import OPTIONS
+    field, cfg, game = game_state(steps=10)
+    path = tmp_path / "options.npz"
+    sha = _save(path, "options_policy", cfg, len(OPTIONS))
+    app = make_app("  policy_sha256 = %s\n" % sha, policy="bc:%s" % path)
+    assert app.model_sha == sha and posted(app, "POLICY_MODEL") == ["spec=bc:%s,sha256=%s" % (path, sha)]
+    with pytest.raises(ValueError, match="policy_sha256 = 00ff but bc:.* has %s" % sha):
+        make_app("  policy_sha256 = 00ff\n", policy="bc:%s" % path)
