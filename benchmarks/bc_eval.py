@@ -115,7 +115,7 @@ def observe_ratio(n_games: int, rounds: int, calls: int) -> Dict[str, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--policy", help="BC runtime file (default: an untrained stand-in)")
-    ap.add_argument("--games", type=int, default=100)
+    ap.add_argument("--games", type=int, default=100, help="0 skips the evaluation figure")
     ap.add_argument("--opponent", default="heuristic:easy")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--batch", type=int, default=1024, help="batch size of the batch latency")
@@ -128,15 +128,17 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         policy = args.policy or untrained_policy(os.path.join(tmp, "untrained.npz"), cfg)
         label = args.policy or "untrained options network (stand-in)"
-        t0 = time.perf_counter()
-        ev = evaluate_bc(policy, games=args.games, opponent=args.opponent, seed=args.seed)
-        spent = time.perf_counter() - t0
-        s = ev.summary()
-        steps = float(ev.result.end_time.sum() / cfg.step_dt)
-        print(f"\n1. evaluation: {label} ({s['kind']}) vs {args.opponent}, {args.games} games, "
-              f"{EVAL_MAX_TIME:g} s, max {EVAL_MAX_SCORE} captures")
-        print(f"   {spent:.1f} s: {args.games / spent:.2f} games/s, {steps * cfg.n_agents / spent:,.0f} agent-steps/s "
-              f"(wins {s['wins']}, losses {s['losses']}, draws {s['draws']}, mean score {s['mean_score']:.2f})")
+        if args.games > 0:
+            t0 = time.perf_counter()
+            ev = evaluate_bc(policy, games=args.games, opponent=args.opponent, seed=args.seed)
+            spent = time.perf_counter() - t0
+            s = ev.summary()
+            steps = float(ev.result.end_time.sum() / cfg.step_dt)
+            print(f"\n1. evaluation: {label} ({s['kind']}) vs {args.opponent}, {args.games} games, "
+                  f"{EVAL_MAX_TIME:g} s, max {EVAL_MAX_SCORE} captures")
+            print(f"   {spent:.1f} s: {args.games / spent:.2f} games/s, {steps * cfg.n_agents / spent:,.0f} "
+                  f"agent-steps/s (wins {s['wins']}, losses {s['losses']}, draws {s['draws']}, "
+                  f"mean score {s['mean_score']:.2f})")
         print(f"\n2. decision latency ({args.reps} decisions each)")
         for name, lat in decision_latency(policy, cfg, args.batch, args.reps).items():
             print(f"   {name:<28} p50 {lat['p50_us']:>9.1f} us   p99 {lat['p99_us']:>9.1f} us")
