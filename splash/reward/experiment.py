@@ -75,24 +75,32 @@ def bins_of(preset: Preset) -> List[BinSpec]:
     return out
 
 
-def plan(preset_name: str, seed: int, team_size: int = 2) -> Dict[str, object]:
+def preset_with(name: str, games: Optional[int] = None, unseen_games: Optional[int] = None) -> Preset:
+    """A preset with its rollout counts overridden (to run a measured fraction of it)."""
+    p = PRESETS[name]
+    return replace(p, games=games or p.games, unseen_games=unseen_games or p.unseen_games)
+
+
+def plan(preset_name: str, seed: int, p: Optional[Preset] = None, team_size: int = 2) -> Dict[str, object]:
     """What an experiment will do, without doing it (``--dry-run``)."""
-    p = PRESETS[preset_name]
+    p = p or PRESETS[preset_name]
     bins = bins_of(p)
     n_train_bins = len(p.train_eps) + 1
     per_bin = int(round(p.train_frac * p.games)) * team_size
     pairs = math.comb(n_train_bins, 2) * per_bin ** 2
     steps = int(round(p.max_time / 0.1))
     agent_steps = sum(b.games for b in bins) * steps * 2 * team_size
-    # rough rates measured here (2 shared cores): ~4e5 agent-steps/s over both cores with options
-    # and BC in the loop; ~40 s per fast-trainer SPLASH run on the paper preset
-    est = agent_steps / 4e5 + 5 * 40.0 * pairs / 256_000 + 30
-    return {"preset": preset_name, "seed": seed,
+    # rates measured on this project's 2-core machine (BENCHMARKS.md), scaled to an idle machine:
+    # ~3e4 agent-steps/s over both workers with an options-level policy in the loop; ~400 s per
+    # fast-trainer run of 256,000 pairs x 10 epochs (5 runs: SPLASH, 3 ablations, D-REX)
+    est = agent_steps / 3e4 + 5 * 400.0 * pairs / 256_000 * p.epochs / 10 + 60
+    return {"preset": preset_name, "seed": seed, "rollouts_per_training_bin": p.games,
             "bins": [{"name": b.name, "eps": b.eps, "role": b.role, "rollouts": b.games} for b in bins],
             "split": {"train": p.train_frac, "validation": round(1 - p.train_frac, 6)},
             "max_time": p.max_time, "max_score": p.max_score, "discard_eta_above": p.max_eta,
             "downsample": DOWNSAMPLE, "pairs_before_pruning": pairs, "methods": list(METHODS),
-            "estimated_seconds": round(est)}
+            "estimated_seconds": round(est),
+            "estimate_note": "idle 2-core machine; a busy one takes several times longer"}
 
 
 def rollout_stage(cfg: CTFConfig, policy: str, red: Sequence[str], preset: Preset, seed: int, out_dir: str,
