@@ -104,7 +104,8 @@ def test_report_score_and_reward_come_from_the_logs_and_step3(run):
     assert summary["reward_sha256"] == sha and f"sha256 {sha}" in page
     scores = score(game, grid(game, 10.0), load_reward(model_path), model_path)
     written = pd.read_csv(os.path.join(out, "5_field", "scores.csv"))
-    assert np.allclose(written[scores.names].to_numpy(), scores.reward, equal_nan=True)
+    # float32 forward passes: batch blocking (BLAS threads) moves the last digits, another model all of them
+    assert np.allclose(written[scores.names].to_numpy(), scores.reward, rtol=1e-4, atol=1e-5, equal_nan=True)
 
 
 @pytest.mark.slow
