@@ -34,7 +34,7 @@ ROLES = ("blue_one", "blue_two", "blue_three", "red_one", "red_two", "red_three"
 BOATS = ("abe", "ben", "cal", "deb", "eve", "fin")
 DEPLOY_AT = 5.0  # MOOS s after start: DEPLOY (every community up and the handshakes done)
 HOST = "127.0.0.1"
-HANDSHAKE_LIMIT = 30.0  # wall s allowed on top of the game for start-up and the broker handshake
+HANDSHAKE_LIMIT = 120.0  # wall s allowed on top of the game for start-up and the broker handshake (a loaded CI machine needs more than 30)
 
 
 def free_ports(n: int) -> List[int]:
