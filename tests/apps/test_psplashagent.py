@@ -295,8 +295,6 @@ def test_runs_without_torch():
 @pytest.mark.parametrize("spec", ["option:attack", "option:guard", "demonstrator"])
 def test_options_level_specs_post_their_option(spec):
     """An options policy: the option's intra-option policy gives the command; its name is posted."""
-    if spec == "demonstrator":
-        pytest.importorskip("splash.demos.demonstrator")      # lands with the demonstrations
     from splash.options import OPTIONS, option_commands
     field, cfg, game = game_state("charles-2025", steps=20)
     app = make_app(policy=spec, field="charles-2025")

@@ -3,9 +3,8 @@ observation layout, and the live reward SPLASH_REWARD."""
 import numpy as np
 import pytest
 
-runtime = pytest.importorskip("splash.runtime")   # lands with the options/BC issue
-
-from tests.apps.agent_helpers import commands, game_state, mail_of, make_app, posted  # noqa: E402
+from splash import runtime
+from tests.apps.agent_helpers import commands, game_state, mail_of, make_app, posted
 
 
 def _save(path, kind, cfg, out_dim, seed=0):
@@ -73,7 +72,6 @@ def test_live_reward(tmp_path):
 
 
 def test_options_policy_posts_the_option(tmp_path):
-    pytest.importorskip("splash.options")
     from splash.options import OPTIONS
     field, cfg, game = game_state(steps=10)
     path = tmp_path / "options.npz"
