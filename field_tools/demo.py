@@ -52,9 +52,11 @@ class Scale:
 
 
 SCALES = {
-    "small": Scale(20, 3, 50, (RED,), "small", None, None, 300.0, 10.0),
+    # warp 5: the highest at which the MOOS apps kept their tick rates on a loaded 2-core machine
+    # (BENCHMARKS.md, the simulated MOOS game); at warp 10 they fell to half rate and the game changed
+    "small": Scale(20, 3, 50, (RED,), "small", None, None, 300.0, 5.0),
     "paper": Scale(50, 10, 100, ("heuristic:easy", "heuristic:medium", "heuristic:hard"), "paper", None, None,
-                   600.0, 10.0),
+                   600.0, 5.0),
     # CI only: seconds per step, numbers without meaning
     "tiny": Scale(3, 1, 3, (RED,), "small", 3, 2, 30.0, 10.0, game_time=30.0),
 }
