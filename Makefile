@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast bench venv clean
+.PHONY: demo test test-fast bench venv clean mutation
 
 $(STAMP): setup.cfg pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -34,5 +34,15 @@ test-fast: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/sim_throughput.py
 
+# mutation check (issue 15; not CI, slow): mutmut mutates splash/ctf/{game,dynamics,observation}.py and
+# moos_missions/moos/{codec,db_engine}.py ([mutmut] in setup.cfg) and runs the fast tests that reach
+# each mutant. `make mutation MUTANTS='moos_missions.moos.codec*'` limits it to one file's mutants;
+# `.venv/bin/python -m mutmut results` lists the survivors, `... mutmut show NAME` shows one.
+MUTANTS ?=
+mutation: $(STAMP)
+	$(BIN)/pip install -q -e '.[dev]'
+	$(BIN)/python -m mutmut run --max-children 2 $(MUTANTS)
+	$(BIN)/python -m mutmut results
+
 clean:
-	rm -rf $(VENV) out build *.egg-info
+	rm -rf $(VENV) out build *.egg-info mutants
