@@ -136,16 +136,16 @@ def test_a_message_running_into_the_next_packet_is_refused_on_the_fast_path():
 # ---- the same streams through a real DB -------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def db_port():
+def db():
     server = MOOSDB(port=0, community="delivery", handshake_timeout=1.0)
     with server.running_in_thread() as port:
-        yield port
+        yield server, port
 
 
 @pytest.fixture(scope="module")
-def watcher(db_port):
+def watcher(db):
     """A client subscribed to every variable of every app."""
-    with RawClient(db_port, "watcher") as client:
+    with RawClient(db[1], "watcher") as client:
         client.wildcard("AppPattern=*,VarPattern=*,Interval=0")
         client.sync()
         yield client
@@ -153,10 +153,11 @@ def watcher(db_port):
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(shape=packets_st, spoil=spoiling)
-def test_db_passes_on_exactly_the_well_formed_messages(db_port, watcher, shape, spoil):
+def test_db_passes_on_exactly_the_well_formed_messages(db, watcher, shape, spoil):
+    server, port = db
     prefix = f"DLV{next(_examples)}_"
-    data, packets, bad, clean, _ = _stream(prefix, shape, spoil)
-    publisher = RawClient(db_port, "pub")
+    data, packets, bad, clean, reason = _stream(prefix, shape, spoil)
+    publisher = RawClient(port, "pub")
     try:
         publisher.send_raw(data)
         assert publisher.is_closed_by_peer(), "the DB kept a client that sent a bad packet"
@@ -166,3 +167,5 @@ def test_db_passes_on_exactly_the_well_formed_messages(db_port, watcher, shape, 
     expected = [m for p in packets[:bad] for m in p] + packets[bad][:clean]
     assert [(m.key, m.data_type, m.string, m.src) for m in seen] == \
         [(m.key, m.data_type, m.string, m.src) for m in expected]
+    label, why = server.drops[-1]
+    assert "pub" in label and re.search("bad packet: " + reason.lstrip("^"), why), why
