@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from splash.ctf import keepout2024
+from splash.ctf import CTFGame
 from splash.ctf.config import CTFConfig
 from splash.ctf.dynamics import DynamicsMemory, params_2024, step_2024
 from splash.ctf.match import run_match
@@ -61,14 +62,18 @@ class _Boat:
 
 
 class ScalarGame:
-    """2v2, 2024 rules, no obstacles; every agent handled in id order as ctf.md describes."""
+    """n v n (2v2 unless told), 2024 rules, no obstacles; every agent handled in id order as ctf.md
+    describes. ``start`` = (positions, headings) of all agents replaces the §1.13 spawn."""
 
     W, H, R, CATCH, KEEPOUT, COOL, VMAX, DT = 160.0, 80.0, 2.0, 10.0, 5.0, 30.0, 1.5, 0.1
     HOME = ((140.0, 40.0), (20.0, 40.0))
 
-    def __init__(self):
-        self.boats = [_Boat(i, i // 2, [120.0 if i < 2 else 40.0, 80.0 / 3 * (i % 2 + 1)],
-                            -90.0 if i < 2 else 90.0) for i in range(4)]
+    def __init__(self, n: int = 2, start=None):
+        if start is None:
+            start = ([[120.0 if i < n else 40.0, 80.0 / (n + 1) * (i % n + 1)] for i in range(2 * n)],
+                     [-90.0 if i < n else 90.0 for i in range(2 * n)])
+        self.boats = [_Boat(i, i // n, [float(v) for v in start[0][i]], float(start[1][i]))
+                      for i in range(2 * n)]
         self.flag = [list(self.HOME[0]), list(self.HOME[1])]
         self.taken = [False, False]
         self.captures, self.grabs, self.tags = [0, 0], [0, 0], [0, 0]
@@ -283,6 +288,32 @@ def test_short_easy_match_follows_the_scalar_rules_step_by_step():
     assert gap.max() < 1e-3, f"engine leaves the scalar rules at step {int(np.argmax(gap >= 1e-3))}"
     np.testing.assert_array_equal(result.tags[0], game.tags)
     np.testing.assert_array_equal(result.grabs[0], game.grabs)
+
+
+@pytest.mark.parametrize("team_size, seed", [(2, 8), (3, 2), (3, 7), (3, 8)])   # seeds with tags and grabs
+def test_crowded_random_games_follow_the_scalar_rules_from_both_sides(team_size, seed):
+    """Issue 15: short games of random actions started crowded around the scrimmage line and near
+    both flags, so that both teams tag, re-meet tagged agents, grab, drop and untag; 2v2 and 3v3.
+    Every step's positions and the per-team tags, grabs and captures must be the oracle's."""
+    rng = np.random.default_rng(seed)
+    n, steps = team_size, 300
+    cfg = CTFConfig(team_size=n, max_time=steps * 0.1, max_score=10)
+    pos = np.column_stack([rng.uniform(62.0, 98.0, 2 * n), rng.uniform(25.0, 55.0, 2 * n)])
+    pos[0], pos[n] = (30.0, 40.0), (130.0, 40.0)       # one raider by each flag
+    heading = rng.uniform(-180.0, 180.0, 2 * n)
+    actions = rng.integers(0, 17, (steps, 2 * n))
+    game = CTFGame(cfg)
+    game.reset(pos=[pos], heading=[heading])
+    oracle = ScalarGame(n, (pos.tolist(), heading.tolist()))
+    for t in range(steps):
+        game.step(actions[t][None].astype(np.int64))
+        oracle.step(actions[t].tolist())
+        gap = np.abs(game.pos[0] - np.array([b.pos for b in oracle.boats])).max()
+        assert gap < 1e-6, f"step {t + 1}: engine leaves the scalar rules by {gap:.3g} m"
+        assert [list(game.tags[0]), list(game.grabs[0]), list(game.captures[0])] == \
+            [oracle.tags, oracle.grabs, oracle.captures], f"step {t + 1}"
+        assert list(game.tagged[0]) == [b.tagged for b in oracle.boats], f"step {t + 1}"
+    assert sum(oracle.tags) >= 2 and sum(oracle.grabs) >= 1, "too quiet a game to check the rules"
 
 
 # ---- the §6.4 matches --------------------------------------------------------------------------
