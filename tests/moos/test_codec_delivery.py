@@ -16,7 +16,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from moos_missions.moos.codec import MOOSMsg, PacketReader, ProtocolError, encode_message, encode_packet
+from moos_missions.moos.codec import (MOOSMsg, PacketReader, ProtocolError, decode_packet, encode_message,
+                                      encode_packet)
 from moos_missions.moos.db import MOOSDB
 
 from .db_helpers import RawClient
@@ -169,3 +170,40 @@ def test_db_passes_on_exactly_the_well_formed_messages(db, watcher, shape, spoil
         [(m.key, m.data_type, m.string, m.src) for m in expected]
     label, why = server.drops[-1]
     assert "pub" in label and re.search("bad packet: " + reason.lstrip("^"), why), why
+
+
+# ---- small contracts the mutation check found untested ------------------------------------------------
+
+def test_protocol_error_keeps_what_it_is_given_and_defaults_to_nothing():
+    m = _message("K", b"v", "pub")
+    bare = ProtocolError("why")
+    assert (str(bare), bare.reason, bare.messages, bare.packets) == ("why", "why", [], [])
+    full = ProtocolError("why", [m], [[m], [m, m]])
+    assert full.messages == [m] and full.packets == [[m], [m, m]]
+
+
+def test_bad_type_characters_and_short_packets_are_named():
+    with pytest.raises(ProtocolError, match=r"^msg_type must be a single byte-sized character, got 'NN'$"):
+        encode_message(MOOSMsg("NN", "S", "K"))
+    with pytest.raises(ProtocolError, match=r"^data_type must be a single byte-sized character, got ''$"):
+        encode_message(MOOSMsg("N", "", "K"))
+    with pytest.raises(ProtocolError, match=r"^packet truncated: 5 bytes, header needs 9$"):
+        decode_packet(b"\0" * 5)
+
+
+def test_reader_rejects_a_bad_length_as_soon_as_its_four_bytes_are_in():
+    reader = PacketReader()
+    assert reader.feed(b"\x03\0") == [] and reader.pending == 2
+    with pytest.raises(ProtocolError, match=r"^packet length 3 is below the 9-byte header$"):
+        reader.feed(b"\0\0")
+    assert reader.broken == "packet length 3 is below the 9-byte header"
+
+
+@pytest.mark.parametrize("kind", [bytearray, memoryview])
+def test_reader_takes_any_bytes_like_feed(kind):
+    packets = [[_message("K", b"v1", "pub"), _message("K", b"v2", "pub")], [_message("K", b"v3", "pub")]]
+    data = b"".join(encode_packet(p) for p in packets)
+    reader = PacketReader()
+    assert reader.feed(kind(data)) == packets
+    got = reader.feed(kind(data[:20])) + reader.feed(kind(data[20:]))
+    assert got == packets
