@@ -189,6 +189,8 @@ def test_bad_type_characters_and_short_packets_are_named():
         encode_message(MOOSMsg("N", "", "K"))
     with pytest.raises(ProtocolError, match=r"^packet truncated: 5 bytes, header needs 9$"):
         decode_packet(b"\0" * 5)
+    with pytest.raises(ProtocolError, match=r"^refusing to encode an empty packet$"):
+        encode_packet([])
 
 
 def test_reader_rejects_a_bad_length_as_soon_as_its_four_bytes_are_in():
