@@ -25,6 +25,16 @@ def test_split_keeps_games_whole_and_pairs_never_mix_splits():
     assert not np.array_equal(split_games(bank, 0.8, seed=1), split_games(bank, 0.8, seed=2))
 
 
+def test_small_bins_keep_a_validation_game():
+    bank = synthetic_bank(games_per_bin=2)
+    train = split_games(bank, 0.8, seed=0)
+    for b in BINS:
+        in_bin = bank.bin == b
+        assert len(np.unique(bank.game[in_bin & train])) == 1
+        assert len(np.unique(bank.game[in_bin & ~train])) == 1
+    assert split_games(bank, 1.0, seed=0).all()
+
+
 def test_lower_noise_preferred_full_cross_product_between_bins_only():
     bank = synthetic_bank(games_per_bin=3, agents=1)
     w, b = cross_pairs(bank)
