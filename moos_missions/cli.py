@@ -35,8 +35,8 @@ def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: i
 
     One MOOSDB per community (the shoreside and one per player), all on 127.0.0.1, each with its
     apps as threads of the community's own process: simulated Herons, helm stand-ins, pShare routes opened by the
-    broker handshake, the game managers and a pLogger per community. The players are pSplashAgent
-    (the stand-in pPolicyPlayer until it is installed). DEPLOY is pressed once every vehicle is
+    broker handshake, the game managers and a pLogger per community. The players are pSplashAgent.
+    DEPLOY is pressed once every vehicle is
     brokered, PAUSE after DURATION; everything is stopped on the way out, Ctrl-C included.
     """
     import os
@@ -79,11 +79,10 @@ def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: i
 
 def _app_classes() -> list:
     from moos_missions.apps.game_managers import FlagManager, TagManager
-    from moos_missions.apps.policy_player import PolicyPlayer
     from moos_missions.apps.share import GameClock, MissionHash, NodeBroker, NodeComms, Share, ShoreBroker
     from moos_missions.apps.vehicle import HelmSplash, NodeReporter, NodeReportParse, RangeEvent, SimHeron
     return [SimHeron, NodeReporter, HelmSplash, RangeEvent, NodeReportParse, Share, NodeBroker, ShoreBroker,
-            NodeComms, TagManager, FlagManager, MissionHash, GameClock, PolicyPlayer]
+            NodeComms, TagManager, FlagManager, MissionHash, GameClock]
 
 
 class _Apps(click.Group):

@@ -40,6 +40,7 @@ from splash.ctf.policy import make_policy
 from ..missions.field import FIELDS, Field, FieldError
 from ..missions.tracker import GameTracker
 from ..moos.app import MOOSApp, Setting, Var
+from ..moos.moostime import stale_limit
 
 log = logging.getLogger(__name__)
 
@@ -212,9 +213,9 @@ class SplashAgent(MOOSApp):
         self.max_speed = min(number("max_speed", 2.0), HELM_MAX_SPEED)
         safe_speed = min(number("safe_speed", 0.0), self.max_speed)
         self.safe_action = (c.get("safe_action") or "CONTROL").strip()
-        floor = number("stale_floor", 0.5) * self.time_warp      # MOOS s
-        self.nav_stale = max(number("nav_stale", 1.5), floor)
-        self.report_stale = max(number("report_stale", 3.0), floor)
+        floor = number("stale_floor", 0.5)                       # real s
+        self.nav_stale = stale_limit(number("nav_stale", 1.5), floor, self.time_warp)
+        self.report_stale = stale_limit(number("report_stale", 3.0), floor, self.time_warp)
         self.auto_return = c.get_bool("auto_return", True)
         self.boundary_margin = number("boundary_margin", 0.0)
         self.boundary_action = (c.get("boundary_action") or "DEFEND_E").strip()

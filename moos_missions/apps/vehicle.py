@@ -4,7 +4,8 @@ range event that asks for tags and the node-report parser.
 ``uSimHeron`` is uSimMarineV22 + pMarinePIDV22 in one app: DESIRED_SPEED / DESIRED_HEADING in, NAV_*
 out at its own tick (every second update, as uSimMarineV22), moving on the simulator's ``heron``
 dynamics (splash.ctf.dynamics.HeronVehicles, not a copy),
-stopping on tardy helm input (2 s) and on manual override as pMarinePID does. ``pHelmSplash``
+stopping on tardy helm input (2 s; at time warp W at least W x 0.5 s, as
+nostarve, so a loaded machine's stall is not taken for a dead helm) and on manual override as pMarinePID does. ``pHelmSplash``
 stands in for pHelmIvP with the charles-2025 behaviour set reduced to what decides a game: parked
 until MOOS_MANUAL_OVERRIDE=false, all-stop while DEPLOY is false, BHV_RLAgent under ``nostarve``
 (RLA_SPEED / RLA_HEADING older than ``nostarve`` s: all-stop), OpRegionRecover near the boundary,
@@ -20,12 +21,14 @@ from moos_missions.missions.gamevars import (GameVarError, format_node_report, f
                                               parse_bool, parse_node_report,
                                               parse_point, parse_pts)
 from moos_missions.moos.app import MOOSApp, Setting, Var
+from moos_missions.moos.moostime import stale_limit
 from splash.ctf.dynamics import HeronVehicles
 
 from .game_rules import inside
 
 MIN_STEP, MAX_STEP = 0.01, 0.5  # MOOS s of one update: skip a too-early tick, cap a stall
 TARDY_HELM = 2.0  # s: pMarinePID's tardy_helm_threshold
+STALE_FLOOR = 0.5  # real s: at warp W no staleness limit is below W x this (as pSplashAgent's stale_floor)
 
 
 def _mail_value(msg: Any) -> Any:
@@ -53,6 +56,7 @@ class SimHeron(MOOSApp):
         Setting("max_speed", "2.0", "top speed in m/s (the heron profile's)"),
         Setting("profile", "heron", "heron (uSimMarineV22 + pMarinePIDV22) or heron-legacy"),
         Setting("prefix", "NAV", "prefix of the navigation outputs"),
+        Setting("stale_floor", "0.5", "real s: at time warp W the 2 s tardy-helm limit is at least W x this"),
     )
     subscribes = (
         Var("DESIRED_SPEED", "m/s from the helm"), Var("DESIRED_HEADING", "compass deg from the helm"),
@@ -76,6 +80,7 @@ class SimHeron(MOOSApp):
                                        % (cfg.get("start_pos"), cfg.get("profile"), exc))
             return False
         self.prefix = cfg.get("prefix", "NAV") or "NAV"
+        self.tardy_helm = stale_limit(TARDY_HELM, cfg.get_float("stale_floor", STALE_FLOOR), self.time_warp)
         self.desired = {"DESIRED_SPEED": (0.0, -1e300), "DESIRED_HEADING": (float(self.boat.heading[0]), -1e300)}
         self.override = True
         self.last_time = self.moos_time()
@@ -102,7 +107,7 @@ class SimHeron(MOOSApp):
         self.last_time = now
         speed_cmd, speed_t = self.desired["DESIRED_SPEED"]
         heading_cmd, heading_t = self.desired["DESIRED_HEADING"]
-        tardy = now - min(speed_t, heading_t) > TARDY_HELM
+        tardy = now - min(speed_t, heading_t) > self.tardy_helm
         self.boat.advance(0.0 if self.override or tardy else speed_cmd, heading_cmd, dt)
         if self.boat.nav_posted:
             self._post_nav()
@@ -170,6 +175,7 @@ class HelmSplash(MOOSApp):
     default_app_tick = 4.0
     settings = (
         Setting("nostarve", "2.0", "s after which RLA_SPEED/RLA_HEADING are stale: all-stop"),
+        Setting("stale_floor", "0.5", "real s: at time warp W nostarve is at least W x this (wall-clock jitter)"),
         Setting("max_speed", "2.0", "speed cap of the helm domain (m/s)"),
         Setting("own_flag", "x=20,y=40", "own flag home (waypt_untag's target)"),
         Setting("enemy_flag", "x=140,y=40", "enemy flag home (the grab endflag's)"),
@@ -200,7 +206,8 @@ class HelmSplash(MOOSApp):
         except GameVarError as exc:
             self.report_config_warning(str(exc))
             return False
-        self.nostarve = cfg.get_float("nostarve", 2.0)
+        self.nostarve = stale_limit(cfg.get_float("nostarve", 2.0), cfg.get_float("stale_floor", STALE_FLOOR),
+                                    self.time_warp)
         self.max_speed = cfg.get_float("max_speed", 2.0)
         self.flag_range = cfg.get_float("flag_range", 10.0)
         self.buffer = cfg.get_float("recover_buffer", 3.0)

@@ -130,7 +130,7 @@ def render_python(outdir: str, community: str, macros: Dict[str, str], players: 
     host = macros["SHORE_IP"] if community == "shoreside" else macros["IP_ADDR"]
     m = dict(macros, HOST="127.0.0.1" if host == "localhost" else host,
              LOGDIR=os.path.abspath(macros.get("LOGPATH", "./logs")), SHORE_PORT=str(SHORE_MOOS_PORT),
-             PLAYER="pPolicyPlayer", POLICY=policy, PLAYERS=players, SEED=str(seed), DEPLOY_AT="5",
+             PLAYER="pSplashAgent", POLICY=policy, PLAYERS=players, SEED=str(seed), DEPLOY_AT="5",
              GAME_TIME="0", NODES=str(len(players.split(","))))
     if community == "shoreside":
         src, dest = "sim_shoreside.moos", "targ_shoreside.python.moos"

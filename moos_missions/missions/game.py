@@ -10,7 +10,6 @@ same seed starts both engines alike. Everything started is stopped in ``finally`
 whose parent is gone stops itself): a Ctrl-C leaves no thread, socket or process behind.
 """
 import contextlib
-import importlib
 import os
 import socket
 import threading
@@ -19,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
 
 from moos_missions.apps.game_managers import FlagManager, TagManager
+from moos_missions.apps.psplashagent import SplashAgent
 from moos_missions.apps.share import GameClock, MissionHash, NodeBroker, NodeComms, Share, ShoreBroker
 from moos_missions.apps.vehicle import HelmSplash, NodeReporter, NodeReportParse, RangeEvent, SimHeron
 from moos_missions.moos.db import MOOSDB
@@ -50,16 +50,6 @@ def free_ports(n: int) -> List[int]:
         for s in socks:
             s.close()
     return ports
-
-
-def player_app() -> type:
-    """pSplashAgent (issue 9) when it is installed, else the stand-in pPolicyPlayer."""
-    try:
-        module = importlib.import_module("moos_missions.apps.psplashagent")
-        return getattr(module, "SplashAgent")
-    except (ImportError, AttributeError):
-        from moos_missions.apps.policy_player import PolicyPlayer
-        return PolicyPlayer
 
 
 @dataclass
@@ -124,7 +114,7 @@ def start_poses(fld: Field, team_size: int, seed: int) -> Dict[str, Tuple[float,
 
 def render_missions(logdir: str, blue: str, red: str, warp: float, duration: float, seed: int,
                     team_size: int = 2, field_name: str = "popolopen", tag_interval: float = 30.0,
-                    player: str = "pPolicyPlayer") -> Tuple[Dict[str, Tuple[str, int]], Dict[str, str]]:
+                    player: str = "pSplashAgent") -> Tuple[Dict[str, Tuple[str, int]], Dict[str, str]]:
     """Render targ_shoreside.moos and targ_<role>.moos into ``logdir``.
 
     Returns ({community: (mission path, port)}, {role: boat}).
@@ -166,8 +156,12 @@ def communities(missions: Dict[str, Tuple[str, int]], player: type) -> Iterator[
     built: Dict[str, Community] = {}
     try:
         for name, (path, port) in missions.items():
+            mission = MissionFile.read(path)
+            # the process-wide warp before any DB clock is read: a DB started at warp 1 answers the
+            # first clients' skew handshakes in unwarped time, and every stamp is off by (W-1) x unix time
+            moostime.set_time_warp(float(mission.value("MOOSTimeWarp") or 1.0))
             apps = SHORE_APPS if name == "shoreside" else VEHICLE_APPS + (player,)
-            built[name] = Community(name, port, MissionFile.read(path), apps)
+            built[name] = Community(name, port, mission, apps)
             built[name].start_db()
         for community in built.values():
             community.start_apps()
@@ -193,7 +187,7 @@ def _community_process(name: str, path: str, port: int, status: Any, stop: Any, 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.chdir(os.path.dirname(path))  # pLogger's .LastOpenedMOOSLogDirectory lands in the log dir
     try:
-        with communities({name: (path, port)}, player_app()) as built:
+        with communities({name: (path, port)}, SplashAgent) as built:
             community = built[name]
             clock = community.app(GameClock) if name == "shoreside" else None
             while not stop.wait(0.2):
@@ -235,7 +229,7 @@ def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, l
     import queue as queue_mod
 
     os.makedirs(logdir, exist_ok=True)
-    cls = player_app()
+    cls = SplashAgent
     missions, boats = render_missions(os.path.abspath(logdir), blue, red, warp, duration, seed, team_size,
                                       player=cls.app_name)
     ctx = multiprocessing.get_context("spawn")
@@ -312,5 +306,5 @@ def run_community(path: str, stop: threading.Event) -> None:
     mission = MissionFile.read(path, strict=True)
     name = mission.value("Community") or "shoreside"
     port = int(mission.value("ServerPort") or 9000)
-    with communities({name: (path, port)}, player_app()):
+    with communities({name: (path, port)}, SplashAgent):
         stop.wait()

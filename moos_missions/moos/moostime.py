@@ -5,6 +5,7 @@ a process shares them, and ``moos_time()`` is what a message timestamp means eve
 Warped time is not offset from start-up, so at warp 10 it is about ten times unix time.
 """
 import time as _time
+from typing import Optional
 
 MAX_TIME_WARP = 400.0
 SKEW_TOLERANCE = 5.0  # seconds; IsSkewed() in MOOS
@@ -40,6 +41,16 @@ def set_time_warp(warp: float) -> bool:
 
 def get_time_warp() -> float:
     return _warp
+
+
+def stale_limit(moos_seconds: float, floor_real: float, warp: Optional[float] = None) -> float:
+    """A staleness limit in MOOS s that is never below ``floor_real`` real seconds at the time warp.
+
+    At warp W a limit of L MOOS s lasts L/W real s: at warp 5 a 2 s nostarve is 0.4 s of wall clock,
+    which one scheduler stall of a loaded machine exceeds although nothing is stale in game time.
+    At warp 1 a floor below the limit changes nothing, so a real boat keeps the configured limit.
+    """
+    return max(float(moos_seconds), float(floor_real) * (_warp if warp is None else float(warp)))
 
 
 def warped_seconds(seconds: float) -> float:
