@@ -23,6 +23,7 @@ from moos_missions.apps.share import GameClock, MissionHash, NodeBroker, NodeCom
 from moos_missions.apps.vehicle import HelmSplash, NodeReporter, NodeReportParse, RangeEvent, SimHeron
 from moos_missions.moos.db import MOOSDB
 from moos_missions.moos.logger import Logger
+from moos_missions.moos import moostime
 from moos_missions.moos.mission import MissionFile
 from moos_missions.moos.nsplug import render
 
