@@ -39,7 +39,7 @@ from splash.ctf.policy import make_policy
 
 from ..missions.field import FIELDS, Field, FieldError
 from ..missions.tracker import GameTracker
-from ..moos.app import MOOSApp, Setting, Var
+from ..moos.app import MOOSApp, Setting, Var, mail_value
 from ..moos.moostime import stale_limit
 
 log = logging.getLogger(__name__)
@@ -296,7 +296,7 @@ class SplashAgent(MOOSApp):
         for msg in mail:
             key = msg.key()
             try:
-                value = msg.double() if msg.is_double() else msg.string()
+                value = mail_value(msg)
                 if not self.tracker.handle(key, value, min(msg.time(), now), msg.source()):
                     self.ignored[key] += 1
             except Exception as exc:  # noqa: BLE001 - one bad message must not cost the rest of the batch

@@ -20,7 +20,7 @@ from moos_missions.missions.field import team_of
 from moos_missions.missions.gamevars import (GameVarError, format_node_report, format_vname,
                                               parse_bool, parse_node_report,
                                               parse_point, parse_pts)
-from moos_missions.moos.app import MOOSApp, Setting, Var
+from moos_missions.moos.app import MOOSApp, Setting, Var, mail_value
 from moos_missions.moos.moostime import stale_limit
 from splash.ctf.dynamics import HeronVehicles
 
@@ -29,10 +29,6 @@ from .game_rules import inside
 MIN_STEP, MAX_STEP = 0.01, 0.5  # MOOS s of one update: skip a too-early tick, cap a stall
 TARDY_HELM = 2.0  # s: pMarinePID's tardy_helm_threshold
 STALE_FLOOR = 0.5  # real s: at warp W no staleness limit is below W x this (as pSplashAgent's stale_floor)
-
-
-def _mail_value(msg: Any) -> Any:
-    return msg.double() if msg.is_double() else msg.string()
 
 
 def node_reports(app: MOOSApp, mail: List[Any]) -> Iterator[Tuple[Any, Any]]:
@@ -94,7 +90,7 @@ class SimHeron(MOOSApp):
                 self.desired[key] = (msg.double(), msg.time())
             elif key == "MOOS_MANUAL_OVERRIDE":
                 try:
-                    self.override = parse_bool(_mail_value(msg), key)
+                    self.override = parse_bool(mail_value(msg), key)
                 except GameVarError as exc:
                     self.report_run_warning(str(exc))
         return True
@@ -226,13 +222,13 @@ class HelmSplash(MOOSApp):
             key = msg.key()
             try:
                 if key in ("RLA_SPEED", "RLA_HEADING", "NAV_X", "NAV_Y", "NAV_HEADING"):
-                    value = msg.double() if msg.is_double() else float(msg.string())
+                    value = float(mail_value(msg))
                     (self.nav if key.startswith("NAV") else self.vars)[key] = value
                     self.stamps[key] = msg.time()
                 elif key == "ACTION":
                     self.vars[key] = msg.string().strip().upper()
                 elif key in self.vars:
-                    self.vars[key] = parse_bool(_mail_value(msg), key)
+                    self.vars[key] = parse_bool(mail_value(msg), key)
             except (ValueError, GameVarError) as exc:
                 self.report_run_warning("%s: %s" % (key, exc))
         return True

@@ -12,6 +12,7 @@ import socket
 import time
 from typing import Any, Dict, List, NamedTuple, Optional
 
+from moos_missions.moos.app import mail_value
 from moos_missions.moos.mission import MissionFile
 
 WATCHED = ("IM300_RAW_NMEA", "NAV_X", "M300_BATT_VOLTAGE", "RC_CTRL_ENABLED", "PROC_WATCH_SUMMARY",
@@ -54,8 +55,7 @@ def read_vars(host: str, port: int, names=WATCHED, wait: float = 2.0, pymoos: An
 
     def on_mail() -> bool:
         for msg in comms.fetch():
-            value = msg.double() if msg.is_double() else msg.string()
-            found[msg.key()] = (value, msg.time())
+            found[msg.key()] = (mail_value(msg), msg.time())
         return True
 
     comms.set_on_connect_callback(on_connect)

@@ -84,6 +84,11 @@ _MEMORY_CACHE: List[Any] = [-1e300, {}]  # (monotonic time read, values): one re
 MEMORY_READ_PERIOD = 1.0
 
 
+def mail_value(msg: Any) -> Union[float, str]:
+    """A mail message's value: the double of a DOUBLE, else the string (BINARY included)."""
+    return msg.double() if msg.is_double() else msg.string()
+
+
 def _memory_kb() -> Dict[str, int]:
     """Resident and peak memory from /proc (Linux); empty elsewhere.
 
