@@ -5,24 +5,37 @@ import glob
 import json
 import os
 import re
+import signal
+import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
 import pytest
-from click.testing import CliRunner
 
-pytest.importorskip("splash.demos.generate", reason="splash demos (issue 7) has not landed")
-pytest.importorskip("torch")
+from field_tools.demo import STEPS, sha256_of
 
-from field_tools.demo import STEPS, demo, sha256_of  # noqa: E402
+
+def _splash_demo(out, *extra):
+    """`splash demo` in its own process group, as a user runs it (one BLAS thread: numpy not yet
+    imported); on a timeout the whole group (rollout workers, game communities) is killed."""
+    cmd = [sys.executable, "-m", "splash.cli", "demo", "--out", out, "--preset", "tiny", "--no-progress", *extra]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        stdout, stderr = proc.communicate(timeout=1200)
+    except BaseException:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        raise
+    return subprocess.CompletedProcess(cmd, proc.returncode, stdout, stderr)
 
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     out = str(tmp_path_factory.mktemp("demo"))
-    result = CliRunner().invoke(demo, ["--out", out, "--preset", "tiny", "--no-progress", "--json"])
-    assert result.exit_code == 0, result.output + repr(result.exception)
-    return out, json.loads(result.stdout[result.stdout.index("{"):])
+    proc = _splash_demo(out, "--json")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out, json.loads(proc.stdout)
 
 
 def _step(out, step):
@@ -91,14 +104,15 @@ def test_report_score_and_reward_come_from_the_logs_and_step3(run):
     assert summary["reward_sha256"] == sha and f"sha256 {sha}" in page
     scores = score(game, grid(game, 10.0), load_reward(model_path), model_path)
     written = pd.read_csv(os.path.join(out, "5_field", "scores.csv"))
-    assert np.allclose(written[scores.names].to_numpy(), scores.reward, equal_nan=True)
+    # float32 forward passes: batch blocking (BLAS threads) moves the last digits, another model all of them
+    assert np.allclose(written[scores.names].to_numpy(), scores.reward, rtol=1e-4, atol=1e-5, equal_nan=True)
 
 
 @pytest.mark.slow
 def test_second_run_reuses_every_step(run):
     out, summary = run
     before = {s: _step(out, s)["finished"] for s in STEPS}
-    result = CliRunner().invoke(demo, ["--out", out, "--preset", "tiny", "--no-progress"])
-    assert result.exit_code == 0, result.output
-    assert result.output.count("reused") == len(STEPS)
+    proc = _splash_demo(out)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.count("reused") == len(STEPS)
     assert {s: _step(out, s)["finished"] for s in STEPS} == before
