@@ -22,6 +22,7 @@ import json
 import os
 import platform
 import re
+import sys
 import time
 from dataclasses import asdict, dataclass
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
@@ -51,11 +52,13 @@ class Scale:
 
 
 SCALES = {
-    "small": Scale(20, 3, 50, (RED,), "small", None, None, 300.0, 10.0),
+    # warp 5: the highest at which the MOOS apps kept their tick rates on a loaded 2-core machine
+    # (BENCHMARKS.md, the simulated MOOS game); at warp 10 they fell to half rate and the game changed
+    "small": Scale(20, 3, 50, (RED,), "small", None, None, 300.0, 5.0),
     "paper": Scale(50, 10, 100, ("heuristic:easy", "heuristic:medium", "heuristic:hard"), "paper", None, None,
-                   600.0, 10.0),
+                   600.0, 5.0),
     # CI only: seconds per step, numbers without meaning
-    "tiny": Scale(3, 1, 3, (RED,), "small", 2, 2, 30.0, 20.0, game_time=30.0),
+    "tiny": Scale(3, 1, 3, (RED,), "small", 3, 2, 30.0, 10.0, game_time=30.0),
 }
 
 
@@ -111,10 +114,13 @@ class Pipeline:
             self.say(f"      reused (finished {manifest['finished']}; --force runs it again)")
         else:
             os.makedirs(self.folder(step), exist_ok=True)
-            t0 = time.perf_counter()
+            if os.path.exists(self._manifest_path(step)):   # a step cut short is never taken as done
+                os.remove(self._manifest_path(step))
+            t0, cpu0 = time.perf_counter(), cpu_seconds()
             outputs, result = run(self.folder(step))
             manifest = {"step": step, "key": key, "outputs": outputs, "result": result,
                         "seconds": round(time.perf_counter() - t0, 1),
+                        "cpu_seconds": round(cpu_seconds() - cpu0, 1),
                         "finished": time.strftime("%Y-%m-%d %H:%M:%S")}
             with open(self._manifest_path(step), "w") as fh:
                 json.dump(manifest, fh, indent=1)
@@ -240,8 +246,15 @@ class Pipeline:
             if os.path.isdir(logdir):   # a rerun must not leave the old game's logs beside the new one's
                 import shutil
                 shutil.rmtree(logdir)
-            result = run_game("bc:" + bc["outputs"]["options_bc"], RED, warp=s.warp, duration=s.game_duration,
-                              logdir=logdir, seed=self.seed)
+            from tqdm import tqdm
+
+            bar = tqdm(total=s.game_duration, unit="s", desc="MOOS game", disable=not self.progress, leave=False)
+            try:
+                result = run_game("bc:" + bc["outputs"]["options_bc"], RED, warp=s.warp, duration=s.game_duration,
+                                  logdir=logdir, seed=self.seed,
+                                  progress=lambda t: bar.update(max(0.0, min(t, s.game_duration) - bar.n)))
+            finally:
+                bar.close()
             path = os.path.join(folder, "score.json")
             with open(path, "w") as fh:
                 json.dump(result, fh, indent=1)
@@ -281,6 +294,7 @@ class Pipeline:
         field = self.field(game, reward)
         summary = {"preset": self.preset, "scale": asdict(self.scale), "seed": self.seed, "out": self.out,
                    "seconds": {s: self.manifests[s]["seconds"] for s in STEPS},
+                   "cpu_seconds": {s: self.manifests[s].get("cpu_seconds") for s in STEPS},
                    "wall_seconds_this_run": round(time.perf_counter() - t0, 1),
                    "game_score": {t: game["result"][t]["captures"] for t in ("blue", "red")},
                    "log_score": field["result"]["captures"],
@@ -299,6 +313,25 @@ class Pipeline:
             fh.write(render_index(summary, self.manifests))
         summary["outputs"]["report"] = {"index": page, "summary": os.path.join(folder, "summary.json")}
         return summary
+
+
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def single_threaded_blas() -> None:
+    """One BLAS thread for this process (unless the user set one), taking effect when numpy has not been
+    imported yet: the policies' matrix products are small, and a BLAS thread pool on a busy 2-core
+    machine spins (measured here: 50 evaluation games x 100 steps took 6.8 CPU s with it, 0.9 without)."""
+    if "numpy" not in sys.modules:
+        for name in BLAS_THREADS:
+            os.environ.setdefault(name, "1")
+
+
+def cpu_seconds() -> float:
+    """CPU time of this process and its finished children (the rollout workers): the machine's load
+    stretches wall time, not this."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def load_demos(files: Sequence[str]) -> list:
@@ -387,6 +420,10 @@ def _md_table(path: str) -> str:
     return "\n".join(parts)
 
 
+def _score(captures: dict) -> str:
+    return f"blue {captures['blue']} : red {captures['red']}"
+
+
 def render_index(summary: dict, manifests: Dict[str, dict]) -> str:
     """report/index.html: one page, every figure embedded; the field report's content at its end."""
     here = os.path.join(summary["out"], "report")
@@ -400,13 +437,13 @@ def render_index(summary: dict, manifests: Dict[str, dict]) -> str:
              f"{html.escape(summary['date'])} on {html.escape(summary['machine'])}. Each step's folder holds its "
              "outputs and a <code>step.json</code>; rerunning <code>splash demo</code> reuses them "
              "(<code>--force</code> runs everything again).</p>",
-             _rows(["step", "folder", "seconds", "finished"],
+             _rows(["step", "folder", "wall s", "CPU s", "finished"],
                    [[TITLES[s], os.path.relpath(os.path.join(summary["out"], s), here), manifests[s]["seconds"],
-                     manifests[s]["finished"]] for s in STEPS]),
+                     manifests[s].get("cpu_seconds", ""), manifests[s]["finished"]] for s in STEPS]),
              "<h2>Checks</h2>",
              f"<p>Score in the game's logs (field tools) equals the score the game printed: "
-             f"{ok(summary['checks']['log_score_equals_game_score'])} (logs {summary['log_score']}, game "
-             f"{summary['game_score']}).<br>The reward curve below comes from step 3's SPLASH model: "
+             f"{ok(summary['checks']['log_score_equals_game_score'])} (logs {_score(summary['log_score'])}, game "
+             f"{_score(summary['game_score'])}).<br>The reward curve below comes from step 3's SPLASH model: "
              f"{ok(summary['checks']['report_reward_is_step3_splash'])} (sha256 {summary['reward_sha256']}).</p>"]
     dr = d["result"]
     parts += ["<h2>1. Demonstrations</h2>",
@@ -484,6 +521,7 @@ def demo(out: str, preset: str, demos: Optional[str], seed: int, force: bool, as
       splash demo --out out/demo                 # the small preset
       splash demo --out out/paper --preset paper --demos my_demos/
     """
+    single_threaded_blas()
     say = (lambda line: click.echo(line, err=True)) if as_json else click.echo
     pipeline = Pipeline(out, preset, demos, seed, force, progress, say)
     try:
@@ -496,7 +534,7 @@ def demo(out: str, preset: str, demos: Optional[str], seed: int, force: bool, as
     say("")
     for step in STEPS:
         say(f"{TITLES[step]:<32} {pipeline.folder(step)}  ({summary['seconds'][step]:.0f} s)")
-    say(f"game score {summary['game_score']}, in the logs {summary['log_score']}; "
+    say(f"game score {_score(summary['game_score'])}, in the logs {_score(summary['log_score'])}; "
         f"reward sha256 {summary['reward_sha256'][:16]}...")
     say(f"open {summary['outputs']['report']['index']}")
     if not all(summary["checks"].values()):
