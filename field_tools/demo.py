@@ -16,7 +16,6 @@ in ``field_tools`` because it uses every package (tests/test_layers.py).
 """
 import base64
 import glob
-import hashlib
 import html
 import json
 import os
@@ -28,6 +27,8 @@ from dataclasses import asdict, dataclass
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import click
+
+from splash.runtime.model_file import files_sha256
 
 STEPS = ("1_demos", "2_bc", "3_reward", "4_game", "5_field")
 TITLES = {"1_demos": "demonstrations", "2_bc": "behavioural cloning", "3_reward": "SPLASH and D-REX rewards",
@@ -61,15 +62,6 @@ SCALES = {
     "tiny": Scale(3, 1, 3, (RED,), "small", 3, 2, 30.0, 10.0, game_time=30.0),
 }
 
-
-def sha256_of(paths: Sequence[str]) -> str:
-    """One SHA-256 over the files' bytes in the given order (what a step's inputs were)."""
-    h = hashlib.sha256()
-    for path in paths:
-        with open(path, "rb") as fh:
-            for chunk in iter(lambda: fh.read(1 << 20), b""):
-                h.update(chunk)
-    return h.hexdigest()
 
 
 class Pipeline:
@@ -134,7 +126,7 @@ class Pipeline:
             files = sorted(glob.glob(os.path.join(self.demos_dir, "*.npz")))
             if not files:
                 raise click.ClickException(f"--demos {self.demos_dir}: no .npz demonstration files")
-            key = {"source": self.demos_dir, "sha256": sha256_of(files)}
+            key = {"source": self.demos_dir, "sha256": files_sha256(files)}
         else:
             key = {"source": "demonstrator", "n": self.scale.demos, "opponent": RED, "seed": self.seed,
                    "max_time": self.scale.game_time}
@@ -162,7 +154,7 @@ class Pipeline:
             outputs = {"record": record_path, "demos_dir": os.path.dirname(demo_files[0])}
             result = {k: record[k] for k in ("games", "wins", "losses", "draws", "eta_positive", "mean_eta",
                                              "demonstrator")}
-            return outputs, dict(result, files=demo_files, sha256=sha256_of(demo_files))
+            return outputs, dict(result, files=demo_files, sha256=files_sha256(demo_files))
 
         return self.step(1, "1_demos", key, run)
 

@@ -13,7 +13,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from field_tools.demo import STEPS, sha256_of
+from field_tools.demo import STEPS
+from splash.runtime.model_file import files_sha256
 
 
 def _splash_demo(out, *extra):
@@ -68,7 +69,7 @@ def test_each_step_agrees_with_the_one_before(run):
     assert len(demos["files"]) == demos["games"] == 3
     # 2: the BC files were trained on exactly these demonstration files
     options = load_model(_step(out, "2_bc")["outputs"]["options_bc"], kind="options_policy")
-    assert options.meta["provenance"]["demos_sha256"] == sha256_of(demos["files"])
+    assert options.meta["provenance"]["demos_sha256"] == files_sha256(demos["files"])
     # 3: the rollouts are of that options-BC file
     with open(os.path.join(out, "3_reward", "rollouts", "rollouts.json")) as fh:
         assert json.load(fh)["policy"] == "bc:" + _step(out, "2_bc")["outputs"]["options_bc"]

@@ -7,7 +7,6 @@ reproducible from its seed: the seed fixes the initial weights and the shuffling
 one thread).
 """
 import dataclasses
-import hashlib
 import json
 import os
 from typing import Dict, List, Sequence, Tuple
@@ -18,7 +17,7 @@ from tqdm import tqdm
 
 from splash.options import LOW_LEVEL_ACTIONS, OPTIONS
 from splash.runtime.layout import obs_layout
-from splash.runtime.model_file import platform_versions, save_model
+from splash.runtime.model_file import files_sha256, platform_versions, save_model
 
 KIND_NAMES = {"options": "options_policy", "vanilla": "vanilla_policy"}
 
@@ -112,15 +111,6 @@ def train_bc(x: np.ndarray, y: np.ndarray, n_classes: int, seed: int = 0,
         torch.set_num_threads(threads)
     return net, history
 
-
-def files_sha256(paths: Sequence[str]) -> str:
-    """One SHA-256 over the bytes of ``paths`` in the given order (the demonstrations' provenance)."""
-    h = hashlib.sha256()
-    for path in paths:
-        with open(path, "rb") as fh:
-            for chunk in iter(lambda: fh.read(1 << 20), b""):
-                h.update(chunk)
-    return h.hexdigest()
 
 
 def save_bc(out: str, kind: str, net: torch.nn.Sequential, cfg, provenance: Dict) -> str:

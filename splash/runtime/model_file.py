@@ -225,3 +225,14 @@ def _check_shapes(path: PathLike, header: Dict[str, object], layers: List[Layer]
             raise RuntimeFileError(path, "shape", f"layer {k} has W {w.shape}, b {b.shape}; header says "
                                                   f"{size}, input width {width}")
         width = w.shape[1]
+
+
+def files_sha256(paths: Sequence[str]) -> str:
+    """One SHA-256 over the bytes of ``paths`` in the given order: the provenance a runtime file
+    records of its training data (and what a pipeline step's inputs were)."""
+    h = hashlib.sha256()
+    for path in paths:
+        with open(path, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+    return h.hexdigest()

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from splash.bc.train import files_sha256
+from splash.runtime.model_file import files_sha256
 from splash.cli import main
 from splash.ctf import CTFConfig, CTFGame
 from splash.ctf.policy import make_policy
