@@ -98,16 +98,20 @@ def test_pool_sweep_killed_midway_resumes_and_ray_gives_the_same_results(tmp_pat
     proc = subprocess.Popen([sys.executable, "-m", "splash.cli", *args, "--workers", "1", "--out", pool_out],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     first = os.path.join(pool_out, "runs", "small_splash2024_2v2_heuristic-easy_s0", "done.json")
+    second = os.path.join(pool_out, "runs", "small_splash2024_2v2_heuristic-easy_s1")
     try:
         deadline = time.time() + 300
         while not os.path.exists(first) and proc.poll() is None and time.time() < deadline:
-            time.sleep(0.5)
+            time.sleep(0.02)
         assert os.path.exists(first), "the first run did not finish"
-        time.sleep(2.0)                                   # seed 1 is under way
+        # seed 1 is next on the one worker: kill as soon as its folder exists (it is under way); a tiny
+        # run takes seconds on an idle machine, so a fixed sleep here could let it finish first
+        deadline = time.time() + 5
+        while not os.path.isdir(second) and proc.poll() is None and time.time() < deadline:
+            time.sleep(0.02)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-    second = os.path.join(pool_out, "runs", "small_splash2024_2v2_heuristic-easy_s1")
     assert not os.path.exists(os.path.join(second, "done.json"))
     kept = os.stat(first).st_mtime_ns
     # 2. resume: seed 0 skipped (untouched), seed 1 run again from scratch
