@@ -22,7 +22,7 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
-from splash.ctf.config import CTFConfig
+from splash.ctf.config import CTFConfig, config_from_dict, config_to_dict
 from splash.ctf.observation import normalize
 
 FORMAT = "splash-trajectories"
@@ -120,20 +120,6 @@ class Trajectory:
         return Trajectory(self.obs[rows], self.raw_obs[rows], self.option[rows], self.action[rows],
                           self.time[rows], meta)
 
-
-def config_to_dict(cfg: CTFConfig) -> Dict[str, Any]:
-    """CTFConfig -> plain JSON-able dict of its fields."""
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(cfg).items()}
-
-
-def config_from_dict(fields: Any) -> CTFConfig:
-    """CTFConfig from ``config_to_dict`` output; ValueError names the bad field."""
-    if not isinstance(fields, dict):
-        raise ValueError(f"field 'config': {fields!r:.60} is not a JSON object of CTFConfig fields")
-    try:
-        return CTFConfig(**fields)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"field 'config': {exc}") from None
 
 
 def save_trajectories(path: str, trajs: Sequence[Trajectory]) -> None:

@@ -5,10 +5,11 @@ reads the same numbers. Values the profile changes (the Heron's top speed) defau
 resolved in ``__post_init__``, so ``CTFConfig(profile="heron")`` is complete and an explicit value
 still wins.
 """
+import dataclasses
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Optional, Tuple
+from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -163,3 +164,18 @@ class CTFConfig:
     def obs_dim(self) -> int:
         """2024-IRL observation length: 20 own entries + 7 per other agent."""
         return 20 + 7 * (self.n_agents - 1)
+
+
+def config_to_dict(cfg: CTFConfig) -> Dict[str, Any]:
+    """CTFConfig -> plain JSON-able dict of its fields (what traces and trajectories store)."""
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(cfg).items()}
+
+
+def config_from_dict(fields: Any) -> CTFConfig:
+    """CTFConfig from stored fields; a ValueError names the bad field."""
+    if not isinstance(fields, dict):
+        raise ValueError(f"field 'config': {fields!r:.60} is not a JSON object of CTFConfig fields")
+    try:
+        return CTFConfig(**fields)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"field 'config': {exc}") from None

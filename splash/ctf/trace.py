@@ -14,7 +14,7 @@ from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
-from splash.ctf.config import CTFConfig
+from splash.ctf.config import CTFConfig, config_from_dict, config_to_dict
 
 TRACE_VERSION = 1
 
@@ -102,7 +102,7 @@ class Trace:
         """Write a pickle-free ``.npz`` to exactly ``path`` (no ".npz" appended), creating its folder:
         every field, the engine game indices, version and config JSON. An existing file is replaced
         only once the new one is complete."""
-        meta = {"trace_version": TRACE_VERSION, "config": dataclasses.asdict(self.config)}
+        meta = {"trace_version": TRACE_VERSION, "config": config_to_dict(self.config)}
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         partial = path + ".part"   # a failed write never leaves a cut file where a good one was
         with open(partial, "wb") as out:
@@ -146,13 +146,7 @@ def _config_from_meta(stored: np.ndarray) -> CTFConfig:
     version = meta.get("trace_version")
     if version != TRACE_VERSION:
         raise ValueError(f"trace_version {version!r}, this reader knows {TRACE_VERSION}")
-    config = meta.get("config")
-    if not isinstance(config, dict):
-        raise ValueError(f"field 'config': {config!r} is not a JSON object of CTFConfig fields")
-    try:
-        return CTFConfig(**config)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"field 'config': {exc}") from None
+    return config_from_dict(meta.get("config"))
 
 
 class TraceRecorder:
