@@ -1,0 +1,168 @@
+"""Hand-worked values for the dynamics rules the mutation check found untested (issue 15).
+
+Each test pins one rule of ctf.md §2 with numbers worked out by hand: the 2024 no-turn threshold
+from both sides, the Heron thrust floor and rudder cut, the zero-turn-at-rest rule, the profile
+constants of §2.2 and the mission files, the MOOS apps' NAV_* phase per game, and the
+`HeronVehicles` defaults and limits the MOOS vehicle app relies on.
+"""
+import numpy as np
+import pytest
+
+from splash.ctf import CTFConfig, CTFGame
+from splash.ctf.dynamics import (DynamicsMemory, HeronVehicles, params_2024, params_heron, params_heron_legacy,
+                                 params_heron_pyquaticus, step_2024, step_moos, step_pyquaticus)
+
+DT = 0.1
+
+
+def one(step, params, mem, speed, desired, error, **kw):
+    """One update of a single agent: (new speed, heading change)."""
+    arr = lambda v: np.array([float(v)])  # noqa: E731
+    extra = {k: arr(v) for k, v in kw.items()}
+    new, turn = step(params, mem, arr(speed), arr(desired), arr(error), DT, **extra)
+    return float(new[0]), float(turn[0])
+
+
+# ---- 2024: no turn while the mean speed is below 0.5 m/s ------------------------------------------
+@pytest.mark.parametrize("speed, thrust, turns", [(0.4, 8.0, False), (0.6, 12.0, True)])
+def test_2024_turns_only_when_the_mean_of_old_and_new_speed_reaches_half_a_metre(speed, thrust, turns):
+    p = params_2024()
+    mem = DynamicsMemory(p, (1,))
+    mem.thrust[:] = thrust                  # the thrust that holds `speed` (map 20 -> 1 m/s)
+    mem.heading_pid.prev_error[:] = 10.0    # same error as last update: no D term
+    new, turn = one(step_2024, p, mem, speed, speed, 10.0)
+    # δ = 0.35·10 = 3.5; loss 0.85·0.035 = 0.02975 subtracted (2024 quirk); no accel clamp
+    assert new == pytest.approx(speed - 0.02975)
+    # mean (s + s − 0.02975)/2 = 0.385 (< 0.5: no turn; a 0.25 threshold would turn) or 0.585
+    # turn = δ·0.7·dt·(1 + (T − 50)/50): T = 12 -> 3.5·0.07·0.24 = 0.0588
+    assert turn == (pytest.approx(3.5 * 0.07 * (1 + (thrust - 50) / 50)) if turns else 0.0)
+
+
+# ---- Heron (pyquaticus 2025 and the MOOS apps): thrust floor, rudder cut, zero turn at rest --------
+def test_pyquaticus_thrust_below_a_hundredth_is_cut_and_small_thrust_still_steers():
+    p = params_heron_pyquaticus()
+    mem = DynamicsMemory(p, (1,))
+    one(step_pyquaticus, p, mem, 0.0, 0.005, 0.0)
+    assert mem.thrust[0] == 0.0                        # 0.005 < 0.01 -> 0
+    mem = DynamicsMemory(p, (1,))
+    one(step_pyquaticus, p, mem, 0.0, 0.01, 0.0)
+    assert mem.thrust[0] == 0.01                       # "thrust < 0.01 -> 0": 0.01 itself stays
+    mem = DynamicsMemory(p, (1,))
+    new, turn = one(step_pyquaticus, p, mem, 0.0, 0.5, 10.0)
+    # T = 0.5 (> 0: the rudder works); δ = 0.9·10 = 9 (no D on the first call); map(0.5) = 0.0125
+    assert mem.thrust[0] == 0.5
+    assert new == pytest.approx(0.0125 * (1 - 0.85 * 0.09))
+    assert turn == pytest.approx(9 * 0.5 * 0.6 * DT / 50)   # δ·T·(turn_rate/100)·dt/50
+
+
+def test_moos_small_thrust_runs_the_yaw_loop_and_steers():
+    p = params_heron()
+    mem = DynamicsMemory(p, (1,))
+    new, turn = one(step_moos, p, mem, 0.0, 0.5, 10.0, heading=0.0)
+    assert mem.thrust[0] == 0.5 and mem.heading_pid.count[0] == 1
+    # δ = 9; new = map(0.5)·(1 − 0.85·0.09); rate = 60·new/5 (turn-speed map)
+    assert new == pytest.approx(0.0125 * (1 - 0.85 * 0.09))
+    assert turn == pytest.approx(9 * 0.5 * (60 * new / 5 / 100) * DT / 50)
+
+
+@pytest.mark.parametrize("step", [step_pyquaticus, step_moos])
+def test_heron_turns_at_a_new_speed_of_exactly_one_metre_per_second(step):
+    """Only a new speed of 0 stops the turn: braking from 1.05 m/s lands on exactly 1.0 and turns."""
+    p = params_heron() if step is step_moos else params_heron_pyquaticus()
+    mem = DynamicsMemory(p, (1,))
+    mem.restart(np.array([0]), p, np.zeros(1), np.array([1.05]))   # thrust 43 holds 1.05 m/s
+    kw = {"heading": 0.0} if step is step_moos else {}
+    new, turn = one(step, p, mem, 1.05, 1.05, 10.0, **kw)
+    # δ = 9: map speed 1.05·(1 − 0.0765) = 0.9697 is below the braking limit 1.05 − 0.5·0.1 = 1.0
+    assert new == 1.0
+    rate = 60.0 * (1.0 / 5.0 if step is step_moos else 1.0)
+    assert turn == pytest.approx(9 * 43.0 * rate / 100 * DT / 50)
+
+
+def test_legacy_yaw_loop_runs_without_thrust_the_v22_one_waits():
+    legacy = params_heron_legacy()
+    mem = DynamicsMemory(legacy, (1,))
+    mem.restart(np.array([0]), legacy, np.zeros(1), np.array([1.0]))
+    one(step_moos, legacy, mem, 1.0, 0.0, 30.0, heading=0.0)
+    assert mem.thrust[0] == 0.0 and mem.heading_pid.count[0] == 1   # desired 0 cuts thrust; loop ran
+    v22 = params_heron()
+    mem = DynamicsMemory(v22, (1,))
+    one(step_moos, v22, mem, 0.0, 0.0, 30.0, heading=0.0)
+    assert mem.thrust[0] == 0.0 and mem.heading_pid.count[0] == 0   # no thrust: the loop waits
+
+
+# ---- the profile constants (ctf.md §2.2; mission files charles-2025) -------------------------------
+@pytest.mark.parametrize("make", [params_heron, params_heron_legacy, params_heron_pyquaticus])
+def test_heron_profiles_have_the_documented_constants(make):
+    p = make()
+    assert p.max_speed == 2.0 and make(1.7).max_speed == 1.7
+    assert (p.map_thrust, p.map_speed) == ((0.0, 40.0, 100.0), (0.0, 1.0, 2.0))
+    assert (p.max_thrust, p.max_rudder, p.turn_rate, p.turn_loss, p.max_acc, p.max_dec) == \
+        (100.0, 100.0, 60.0, 0.85, 0.0, 0.5)
+    assert (p.speed_pid.kp, p.speed_pid.kd, p.speed_pid.ki) == (1.0, 0.0, 0.0)
+    assert (p.heading_pid.kp, p.heading_pid.kd, p.heading_pid.ki) == (0.9, 0.6, 0.0)
+    if make is params_heron_pyquaticus:
+        assert p.moos is None and p.heading_pid.zero_first_derivative is True
+    else:
+        legacy = make is params_heron_legacy
+        m = p.moos
+        assert (m.deriv_samples, m.nav_every, m.nav_speed_step) == (9, 2, 0.01)
+        assert m.turn_full_speed == (0.0 if legacy else 5.0)
+        assert m.yaw_needs_thrust is (not legacy) and m.stop_cuts_thrust is legacy
+
+
+def test_nav_phase_is_kept_per_game_when_one_game_is_reset():
+    """NAV_* are posted after every second update of each game: resetting one game restarts only its
+    phase, so a reset game moves like a fresh one and the other like it was never touched."""
+    cfg = CTFConfig(profile="heron", team_size=1)
+    start = dict(pos=[[(100.0, 40.0), (30.0, 40.0)]], heading=[[0.0, 90.0]])
+    act = np.array([[2, 16]])   # +90° at full speed: the heading changes every update
+    both = CTFGame(cfg, n_games=2)
+    both.reset(**{k: v * 2 for k, v in start.items()})
+    both.step(np.repeat(act, 2, 0))
+    both.reset(games=[1], **start)
+    for _ in range(3):
+        both.step(np.repeat(act, 2, 0))
+    for g, steps in ((0, 4), (1, 3)):
+        alone = CTFGame(cfg, n_games=1)
+        alone.reset(**start)
+        for _ in range(steps):
+            alone.step(act)
+        np.testing.assert_array_equal(both.heading[g], alone.heading[0])
+        np.testing.assert_array_equal(both.pos[g], alone.pos[0])
+
+
+# ---- HeronVehicles: what the MOOS vehicle app relies on -------------------------------------------
+def test_heron_vehicles_defaults_and_nav_names():
+    boat = HeronVehicles()
+    out = boat.nav()
+    assert sorted(out) == ["NAV_HEADING", "NAV_SPEED", "NAV_X", "NAV_Y"]
+    assert [v.tolist() for v in (out["NAV_X"], out["NAV_Y"], out["NAV_HEADING"], out["NAV_SPEED"])] == \
+        [[0.0], [0.0], [0.0], [0.0]]
+    assert HeronVehicles(heading=-90.0).heading.tolist() == [270.0]
+    assert HeronVehicles(heading=450.0).heading.tolist() == [90.0]
+    assert HeronVehicles(speed=2.0).speed.tolist() == [2.0]        # the top speed itself is allowed
+    legacy = HeronVehicles(profile="heron-legacy")
+    assert legacy.params.moos.stop_cuts_thrust
+    with pytest.raises(ValueError, match=r"\('heron' or 'heron-legacy'\)"):
+        HeronVehicles(profile="splash2024")
+
+
+def test_heron_vehicles_step_a_tenth_of_a_second_by_default_and_clip_the_command():
+    def run(speed_cmd, dt=None):
+        boat = HeronVehicles(speed=1.0, heading=10.0)
+        for _ in range(5):
+            boat.advance(speed_cmd, 40.0) if dt is None else boat.advance(speed_cmd, 40.0, dt)
+        return np.array([boat.x[0], boat.y[0], boat.heading[0], boat.speed[0]])
+
+    np.testing.assert_array_equal(run(1.0), run(1.0, 0.1))
+    np.testing.assert_array_equal(run(-1.0), run(0.0))      # desired speed clipped to [0, max]
+    np.testing.assert_array_equal(run(5.0), run(2.0))
+    assert not np.array_equal(run(0.0), run(2.0))
+
+
+def test_heron_vehicles_heading_wraps_to_0_360():
+    boat = HeronVehicles(speed=1.0, heading=359.0)
+    for _ in range(20):
+        boat.advance(1.0, 30.0)
+    assert 0.0 < boat.heading[0] < 30.0
