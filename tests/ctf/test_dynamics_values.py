@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from splash.ctf import CTFConfig, CTFGame
-from splash.ctf.dynamics import (DynamicsMemory, HeronVehicles, params_2024, params_heron, params_heron_legacy,
-                                 params_heron_pyquaticus, step_2024, step_moos, step_pyquaticus)
+from splash.ctf.dynamics import (DynamicsMemory, HeronVehicles, MarinePIDMemory, PIDGains, _snap, params_2024,
+                                 params_heron, params_heron_legacy, params_heron_pyquaticus, step_2024, step_moos,
+                                 step_pyquaticus)
 
 DT = 0.1
 
@@ -166,3 +167,81 @@ def test_heron_vehicles_heading_wraps_to_0_360():
     for _ in range(20):
         boat.advance(1.0, 30.0)
     assert 0.0 < boat.heading[0] < 30.0
+
+
+# ---- 2024 ties and reverse thrust ---------------------------------------------------------------
+def test_2024_a_change_of_exactly_max_acc_dt_is_not_clamped():
+    p = params_2024()
+    mem = DynamicsMemory(p, (1,))
+    new, _ = one(step_2024, p, mem, 0.0, 0.1, 0.0)    # T = 20·0.1 = 2 -> map 0.1: (0.1 − 0)/0.1 = 1, not > 1
+    assert mem.thrust[0] == 2.0 and new == 0.1
+    new, _ = one(step_2024, p, mem, 0.1, 0.0, 0.0)    # T = 2 − 20·0.1 = 0 -> 0: a drop of exactly 1 m/s²
+    assert mem.thrust[0] == 0.0 and new == 0.0
+
+
+def test_2024_fixed_turns_at_a_mean_speed_of_exactly_half_a_metre():
+    p = params_2024()
+    mem = DynamicsMemory(p, (1,))
+    mem.heading_pid.prev_error[:] = 10.0
+    new, turn = one(step_2024, p, mem, 0.45, 1.5, 10.0, fixed=True)
+    # T = 20·1.05 = 21 -> map 1.05·(1 − 0.02975) = 1.019, accel-limited to 0.45 + 0.1: mean 0.5 turns
+    assert new == 0.55
+    assert turn == pytest.approx(3.5 * 0.07 * (1 + (21 - 50) / 50))
+
+
+def test_2024_reverse_thrust_turns_the_other_way():
+    p = params_2024()
+    mem = DynamicsMemory(p, (1,))
+    mem.thrust[:] = 5.0
+    mem.heading_pid.prev_error[:] = 10.0
+    new, turn = one(step_2024, p, mem, 1.5, 0.5, 10.0)
+    # T = 5 + 20·(0.5 − 1.5) = −15 -> map −0.3; −0.3 − 0.02975, decel quirk −0.1; mean 0.535 ≥ 0.5
+    assert mem.thrust[0] == -15.0
+    assert new == pytest.approx(-0.42975)
+    assert turn == pytest.approx(-3.5 * 0.07 * (1 + (15 - 50) / 50))   # |T| in the rate, sign flipped
+    assert p.thrust_to_speed(np.array([-50.0]))[0] == -1.0              # map −100 -> −2 m/s
+
+
+# ---- Heron: no acceleration limit, speed capped at the profile's max ------------------------------
+@pytest.mark.parametrize("step", [step_pyquaticus, step_moos])
+def test_heron_speed_jumps_up_without_a_limit_and_is_capped_at_max_speed(step):
+    for max_speed, thrust, expected in ((2.0, 40.0, 1.0), (1.0, 100.0, 1.0)):
+        p = params_heron(max_speed) if step is step_moos else params_heron_pyquaticus(max_speed)
+        mem = DynamicsMemory(p, (1,))
+        mem.restart(np.array([0]), p, np.zeros(1), np.array([0.5]))
+        mem.thrust[:] = thrust
+        kw = {"heading": 0.0} if step is step_moos else {}
+        new, _ = one(step, p, mem, 0.5, 0.5, 0.0, **kw)
+        # T stays (no speed error); map(40) = 1.0: from 0.5 in one update (max_acc 0 = unlimited);
+        # map(100) = 2.0 is cut to the 1.0 m/s top speed
+        assert mem.thrust[0] == thrust and new == expected
+
+
+# ---- the MOOS yaw loop with agents that do not all run --------------------------------------------
+def test_yaw_loop_first_run_of_a_late_agent_has_no_derivative_and_counts_its_own_runs():
+    pid = MarinePIDMemory(PIDGains(kp=1.0, kd=1.0), 9, (2,))
+    pid.output(np.array([5.0, 5.0]), DT, np.array([True, False]), 100.0)
+    out = pid.output(np.array([7.0, 3.0]), DT, np.array([True, True]), 100.0)
+    assert out[0] == pytest.approx(7 + (7 - 5) / 0.1)
+    assert out[1] == 3.0                              # agent 1's first run: P only
+    assert pid.count.tolist() == [2, 1]
+    pid.output(np.array([7.0, 3.0]), DT, np.array([False, True]), 100.0)
+    assert pid.count.tolist() == [2, 2]
+
+
+def test_yaw_integral_is_clamped_both_ways_kept_where_the_loop_waits_and_added_to_p():
+    pid = MarinePIDMemory(PIDGains(kp=1.0, ki=0.3, integral_limit=0.3), 9, (2,))
+    both = np.array([True, True])
+    pid.output(np.array([5.0, -5.0]), DT, both, 100.0)         # first run: no time step
+    for _ in range(3):   # +-0.15 a run: 0.15, 0.3, 0.45 -> clamped to +-0.3
+        out = pid.output(np.array([5.0, -5.0]), DT, both, 100.0)
+    assert pid.integral.tolist() == pytest.approx([0.3, -0.3])
+    assert out.tolist() == pytest.approx([5.3, -5.3])           # P + I
+    out = pid.output(np.array([-5.0, -5.0]), DT, np.array([True, False]), 100.0)
+    assert pid.integral.tolist() == pytest.approx([0.15, -0.3])  # agent 1 did not run: kept
+    assert out.tolist() == pytest.approx([-5.0 + 0.15, 0.0])
+
+
+def test_snap_to_a_step_of_zero_leaves_the_value():
+    assert _snap(np.array([0.123]), 0.0).tolist() == [0.123]
+    assert _snap(np.array([0.125]), 0.01).tolist() == pytest.approx([0.13])
