@@ -19,13 +19,14 @@ MUTANTS = ROOT / "mutants"
 
 
 def survivors(source: str) -> list:
-    """Names of the mutants of one source file that the last run marked survived (exit code 0)."""
+    """Mutants of one source file the last run left alive: survived (exit 0) or reached by none of
+    its tests (33)."""
     meta = MUTANTS / f"{source}.meta"
     try:
         codes = json.loads(meta.read_text())["exit_code_by_key"]
     except (OSError, ValueError, KeyError) as exc:
         sys.exit(f"mutants_recheck: cannot read {meta}: {exc} (run `make mutation` first)")
-    return sorted(k for k, v in codes.items() if v == 0)
+    return sorted(k for k, v in codes.items() if v in (0, 33))
 
 
 def run_one(name: str, tests: list) -> int:

@@ -1,0 +1,53 @@
+"""Hand-worked observation values the mutation check found untested (issue 15): compass directions,
+bearings from past a field corner, the helpers' output types and shapes, and `normalize` writing
+into a caller's strided array."""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from splash.ctf.config import CTFConfig
+from splash.ctf.observation import (_centre_and_half_width, compass, compute_obs, normalize, obs_dict, obs_index,
+                                    other_blocks)
+
+CFG = CTFConfig()   # 2v2, 160 x 80 m, blue defends the east half
+
+
+def test_compass_of_the_four_axes_and_a_diagonal():
+    vec = np.array([[0.0, 1.0], [1.0, 0.0], [0.0, -1.0], [-1.0, 0.0], [1.0, 1.0]])   # (east, north)
+    assert compass(vec).tolist() == pytest.approx([0.0, 90.0, 180.0, -90.0, 45.0])
+
+
+def test_walls_seen_from_past_the_south_west_corner_are_north_east():
+    """A blue agent at (−1, −1), heading north: the nearest point of the left and bottom walls and
+    of the scrimmage line's foot is the corner region; by hand (§4.2, blue: wall 2 bottom, 3 left)."""
+    state = SimpleNamespace(
+        pos=np.array([[[-1.0, -1.0], [120.0, 60.0], [40.0, 20.0], [40.0, 60.0]]]),
+        heading=np.zeros((1, 4)), has_flag=np.zeros((1, 4), bool), on_side=np.ones((1, 4), bool),
+        tagged=np.zeros((1, 4), bool), cooldown=np.full((1, 4), 30.0), captures=np.zeros((1, 2), int))
+    row = obs_dict(compute_obs(CFG, state)[0, 0], 2)
+    for wall in ("wall_2", "wall_3"):   # closest point (0, 0): 1 m east and 1 m north
+        assert row[f"{wall}_bearing"] == pytest.approx(45.0)
+        assert row[f"{wall}_distance"] == pytest.approx(np.sqrt(2.0))
+    # scrimmage segment x = 80, y in [0, 80]: closest point (80, 0), 81 m east and 1 m north
+    assert row["scrimmage_line_bearing"] == pytest.approx(np.degrees(np.arctan2(81.0, 1.0)))
+    assert row["scrimmage_line_distance"] == pytest.approx(np.hypot(81.0, 1.0))
+
+
+def test_obs_dict_values_are_floats_and_other_blocks_keep_leading_axes():
+    row = obs_dict(np.arange(41), 2)
+    assert all(type(v) is float for v in row.values()) and row["opponent_0_bearing"] == 27.0
+    obs = np.arange(2 * 4 * 41, dtype=float).reshape(2, 4, 41)   # (games, agents, obs)
+    blocks = other_blocks(obs, 2)
+    assert blocks.shape == (2, 4, 3, 7)
+    assert blocks[1, 2, 1, 0] == obs[1, 2, obs_index(2)["opponent_0_bearing"]]
+
+
+def test_normalize_writes_into_a_strided_out_array():
+    raw = np.random.default_rng(4).uniform(-300, 300, size=(8, 4, 41))
+    mid, half = _centre_and_half_width(CFG)
+    holder = np.zeros((8, 4, 82))
+    out = holder[..., ::2]                         # not contiguous: the reshaping fast path cannot write it
+    assert normalize(CFG, raw, out=out) is out
+    np.testing.assert_array_equal(out, (raw - mid) / half)
+    assert not holder[..., 1::2].any()
