@@ -1,0 +1,126 @@
+"""DBEngine rules the mutation check found untested (issue 15), driven packet by packet on a set clock:
+DB_CLEAR and the write rate, ALL entries' aux and community, the Poison's time, wildcard
+unregistering of never-subscribed variables, DB_VARSUMMARY writers and times, type-lock log lines."""
+import logging
+
+import pytest
+
+from moos_missions.moos import db_vars, moostime
+from moos_missions.moos.codec import (DOUBLE, NOTIFY, POISON, SERVER_REQUEST, STRING, WILDCARD_UNREGISTER,
+                                      MOOSMsg, decode_packet)
+from moos_missions.moos.db_engine import NOT_SET, REFRESH_PERIOD, DBEngine
+
+
+class Clock:
+    """The DB's MOOSTime, set by the test."""
+
+    def __init__(self, t: float = 0.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def engine():
+    eng = DBEngine()
+    eng.local_time = clock = Clock(100.0)
+    eng.start_time = eng._last_refresh = 100.0
+    ok, _ = eng.connect("app", False, 100.0)
+    assert ok
+    return eng, clock
+
+
+def send(eng, *msgs):
+    reply, _ = eng.handle_packet("app", list(msgs))
+    return decode_packet(reply)[1:]   # the sync client's NULL first
+
+
+def note(key, value, **kw):
+    if isinstance(value, str):
+        return MOOSMsg(NOTIFY, STRING, key, string=value, time=0.0, src="app", **kw)
+    return MOOSMsg(NOTIFY, DOUBLE, key, double=value, time=0.0, src="app", **kw)
+
+
+def ask(key):
+    return MOOSMsg(SERVER_REQUEST, STRING, key, src="app", id=7)
+
+
+def all_entries(eng):
+    return {m.key: m for m in send(eng, ask("ALL"))}
+
+
+def test_db_clear_forgets_types_and_rates_and_the_next_refresh_counts_from_zero():
+    eng, clock = engine()
+    clock.t = 100.5
+    send(eng, note("X", 1.0), note("X", 2.0), note("X", 3.0))
+    clock.t = 101.0
+    send(eng, ask("DB_CLEAR"))
+    entries = all_entries(eng)
+    for key, entry in entries.items():
+        assert (entry.data_type, entry.time, entry.double2) == (NOT_SET, -1.0, 0.0), key
+    clock.t = 101.5
+    send(eng, note("X", 4.0), note("X", 5.0), note("X", 6.0))
+    clock.t = 100.0 + REFRESH_PERIOD      # the next packet refreshes: 3 writes in 2 s
+    send(eng, note("Y", 1.0))
+    assert all_entries(eng)["X"].double2 == pytest.approx(3 / REFRESH_PERIOD)
+
+
+def test_all_entries_carry_writer_aux_community_and_time_since_start():
+    eng, clock = engine()
+    clock.t = 104.25
+    send(eng, note("X", 2.5, src_aux="aux1", community="#1"))
+    x = all_entries(eng)["X"]
+    assert (x.double, x.src, x.src_aux, x.community, x.time) == (2.5, "app", "aux1", "#1", 4.25)
+
+
+def test_poison_carries_the_reason_and_the_db_time():
+    eng, clock = engine()
+    clock.t = 123.5
+    ok, packet = eng.connect("app", True, 0.0)
+    assert not ok
+    (msg,) = decode_packet(packet)
+    assert (msg.msg_type, msg.data_type, msg.key, msg.time) == (POISON, STRING, "", 123.5)
+    assert msg.string == b'A client of this name ("app") already exists'
+
+
+def test_wildcard_unregister_of_variables_never_subscribed_is_quiet():
+    eng, _ = engine()
+    send(eng, note("X", 1.0))
+    assert send(eng, MOOSMsg(WILDCARD_UNREGISTER, STRING, string="AppPattern=*,VarPattern=*", src="app")) == []
+    assert "app" not in eng._vars["X"].subscribers
+
+
+def test_var_summary_shows_placeholders_pending_writes_and_write_times():
+    eng, clock = engine()
+    eng.handle_packet("app", [MOOSMsg("R", DOUBLE, "Y", double=0.0, src="app")])   # registered, unwritten
+    clock.t = 101.0
+    send(eng, note("X", 2.5))
+    clock.t = 100.0 + REFRESH_PERIOD
+    send(eng, note("Z", 1.0))            # refresh: DB_VARSUMMARY is the last DB variable posted
+    lines = {line.split()[0]: line for line in eng._vars[db_vars.DB_VARSUMMARY].current.string.decode().split("\n")}
+    warp = moostime.get_time_warp()
+    assert lines["X"] == db_vars.var_summary_line("X", 101.0 / warp, "app", 0.5, DOUBLE, "2.5")
+    assert lines["Y"] == db_vars.var_summary_line("Y", eng._vars["Y"].created, db_vars.NEVER_WRITTEN, 0.0,
+                                                  NOT_SET, "")
+    assert lines[db_vars.DB_VARSUMMARY].split()[2] == db_vars.PLACEHOLDER_WRITER   # not yet posted
+
+
+@pytest.mark.parametrize("second, logged", [
+    (note("V", "text"), "(=text)"),
+    (MOOSMsg(NOTIFY, STRING, "V", string=b"\xff bad", time=0.0, src="app"), "(=\ufffd bad)"),
+    (MOOSMsg(NOTIFY, "B", "V", string=b"\x00" * 5, time=0.0, src="app"), "(=BINARY DATA [0.005 kB])"),
+])
+def test_type_lock_rejections_log_the_value_as_the_real_db(caplog, second, logged):
+    eng, _ = engine()
+    send(eng, note("V", 1.0))
+    with caplog.at_level(logging.INFO, logger="moos_missions.moos.db_engine"):
+        send(eng, second)
+    assert logged in caplog.text and eng._vars["V"].current.double == 1.0
+
+
+def test_type_lock_rejection_of_a_double_logs_it_in_twenty_columns(caplog):
+    eng, _ = engine()
+    send(eng, note("V", "text"))
+    with caplog.at_level(logging.INFO, logger="moos_missions.moos.db_engine"):
+        send(eng, note("V", 2.5))
+    assert "(=2.5000              )" in caplog.text
