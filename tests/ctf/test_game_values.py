@@ -27,3 +27,47 @@ def test_reset_names_a_bad_game_selection():
     game = CTFGame(CTFConfig(team_size=1), n_games=2)
     with pytest.raises(TypeError, match="games must be a bool mask or integer indices, got float64"):
         game.reset(games=np.array([0.5]))
+
+
+def keep_out_game(heading, speed):
+    """Fixed-profile 1v1 game whose blue agent starts the update 0.05 m inside its keep-out circle
+    (radius 5 m round (140, 40)) on its west side, having come straight east from 1 m outside."""
+    game = CTFGame(CTFConfig(team_size=1, fixed=True), n_games=1)
+    game.reset(pos=[[(135.05, 40.0), (30.0, 40.0)]], heading=[[heading, 90.0]], speed=[[speed, 0.0]])
+    game.prev_pos[0, 0] = (134.0, 40.0)
+    return game
+
+
+def test_keep_out_puts_an_agent_back_where_its_path_entered_the_circle():
+    game = keep_out_game(90.0, 0.0)
+    game.step(np.array([[16, 16]]))                 # no-op: it does not move on from there
+    # entry point on the 5.1 m circle along the path (134, 40) -> (135.05, 40)
+    np.testing.assert_allclose(game.pos[0, 0], [140.0 - 5.1, 40.0], atol=1e-12)
+    np.testing.assert_allclose(game.prev_pos[0, 0], [140.0 - 5.1, 40.0], atol=1e-12)
+
+
+def test_keep_out_removes_the_radial_part_of_the_velocity():
+    game = keep_out_game(45.0, 1.5)
+    game.step(np.array([[4, 16]]))                  # straight on at 1.5 m/s (thrust 30 holds it)
+    # at the circle's west point the outward normal is (−1, 0): (sin 45°, cos 45°)·1.5 loses its east
+    # part, leaving 1.5·cos 45° due north; the move uses the mean of old and new speed and heading
+    slid = 1.5 * np.cos(np.radians(45.0))
+    assert game.speed[0, 0] == pytest.approx(slid)
+    assert game.heading[0, 0] == pytest.approx(0.0, abs=1e-9)
+    travel = 0.1 * 0.5 * (slid + 1.5)
+    mean = np.radians(22.5)
+    np.testing.assert_allclose(game.pos[0, 0], [134.9 + travel * np.sin(mean), 40.0 + travel * np.cos(mean)],
+                               atol=1e-9)
+
+
+def test_a_bounce_restores_the_path_start_and_a_float64_speed():
+    game = CTFGame(CTFConfig(team_size=1), n_games=1)
+    game.reset(pos=[[(100.0, 77.9), (30.0, 60.0)]], heading=[[0.0, 90.0]], speed=[[1.5, 0.0]])
+    game.step(np.array([[4, 16]]))                  # north to y = 78.05, past the 78 m margin
+    game.step(np.array([[4, 16]]))                  # starts out of bounds: back to 77.9, stopped
+    assert game.oob[0, 0] and game.pos[0, 0].tolist() == game.prev_pos[0, 0].tolist() == [100.0, 77.9]
+    act = np.zeros((1, 2, 2))
+    act[0, 0] = (1.3, 0.0)                          # not a float32 number
+    game.step(act)
+    # speed error 1.3 − 0 in float64 (0 after a bounce is no float32 value): thrust 20·1.3
+    assert game.thrust[0, 0] == 20.0 * 1.3
