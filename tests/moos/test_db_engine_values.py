@@ -6,9 +6,9 @@ import logging
 import pytest
 
 from moos_missions.moos import db_vars, moostime
-from moos_missions.moos.codec import (DOUBLE, NOTIFY, POISON, SERVER_REQUEST, STRING, WILDCARD_UNREGISTER,
-                                      MOOSMsg, decode_packet)
-from moos_missions.moos.db_engine import NOT_SET, REFRESH_PERIOD, DBEngine
+from moos_missions.moos.codec import (DOUBLE, NOTIFY, POISON, SERVER_REQUEST, STRING, WILDCARD_REGISTER,
+                                      WILDCARD_UNREGISTER, MOOSMsg, decode_packet)
+from moos_missions.moos.db_engine import NOT_SET, REFRESH_PERIOD, DBEngine, parse_filter
 
 
 class Clock:
@@ -124,3 +124,25 @@ def test_type_lock_rejection_of_a_double_logs_it_in_twenty_columns(caplog):
     with caplog.at_level(logging.INFO, logger="moos_missions.moos.db_engine"):
         send(eng, note("V", 2.5))
     assert "(=2.5000              )" in caplog.text
+
+
+def test_parse_filter_defaults_are_empty_and_quiet_and_a_bad_interval_is_named(caplog):
+    with caplog.at_level(logging.WARNING, logger="moos_missions.moos.db_engine"):
+        assert parse_filter("AppPattern=*") == ("*", "", 0.0)
+        assert caplog.text == ""                       # no Interval given: 0, nothing to warn about
+        assert parse_filter("AppPattern=*,VarPattern=X,Interval=soon") == ("*", "X", 0.0)
+    assert "wildcard registration 'AppPattern=*,VarPattern=X,Interval=soon': Interval is not a number" \
+        in caplog.text
+
+
+def test_wildcard_register_with_an_interval_counts_it_from_the_current_value():
+    eng, clock = engine()
+    clock.t = 101.0
+    send(eng, note("X", 1.0))
+    got = send(eng, MOOSMsg(WILDCARD_REGISTER, STRING, string="AppPattern=*,VarPattern=X,Interval=1.0",
+                            src="app"))
+    assert [(m.key, m.double) for m in got] == [("X", 1.0)]     # the current value, at once
+    clock.t = 101.5
+    send(eng, note("X", 2.0))          # 0.5 s after that delivery: inside the interval, dropped
+    clock.t = 102.25
+    assert [(m.key, m.double) for m in send(eng, note("X", 3.0))] == [("X", 3.0)]
