@@ -38,10 +38,13 @@ bench: $(STAMP)
 # moos_missions/moos/{codec,db_engine}.py ([mutmut] in setup.cfg) and runs the fast tests that reach
 # each mutant. `make mutation MUTANTS='moos_missions.moos.codec*'` limits it to one file's mutants;
 # `.venv/bin/python -m mutmut results` lists the survivors, `... mutmut show NAME` shows one.
+# Runs at nice 19 (spare CPU only). A change of the test list in setup.cfg resets every verdict, so
+# tests written against a run's survivors are checked with `$(BIN)/python benchmarks/mutants_recheck.py
+# FILE|MUTANT... -- TESTS...` instead (results in BENCHMARKS.md "Mutation check").
 MUTANTS ?=
 mutation: $(STAMP)
 	$(BIN)/pip install -q -e '.[dev]'
-	$(BIN)/python -m mutmut run --max-children 2 $(MUTANTS)
+	nice -n 19 $(BIN)/python -m mutmut run --max-children 2 $(MUTANTS)
 	$(BIN)/python -m mutmut results
 
 clean:

@@ -6,7 +6,8 @@ forked child (as mutmut does, through its trampolines in mutants/) and the tests
 
     python benchmarks/mutants_recheck.py splash/ctf/dynamics.py -- tests/ctf/test_dynamics_values.py
 
-prints one line per survivor (killed / survived) and a JSON summary. Run after `make mutation`,
+prints one line per survivor (killed / survived) and a JSON summary. Mutant names (as `mutmut
+results` prints them) may stand instead of a file, to re-test just those. Run after `make mutation`,
 from the project root; it leaves mutants/ as it was.
 """
 import json
@@ -54,11 +55,18 @@ def main(argv: list) -> int:
         target.write_bytes((ROOT / t).read_bytes())
     os.chdir(MUTANTS)
     sys.path.insert(0, str(MUTANTS))
-    import pytest  # noqa: F401  (imported once here, so the forked children start warm)
+    import pytest
+    # collect once here (imports the tests and what they use), so the forked children start warm
+    with open(os.devnull, "w") as sink:
+        saved, sys.stdout = sys.stdout, sink
+        try:
+            pytest.main(["--collect-only", "-q", "-p", "no:cacheprovider", *tests])
+        finally:
+            sys.stdout = saved
     summary = {}
     for source in sources:
         killed, alive = [], []
-        for name in survivors(source):
+        for name in [source] if "__mutmut_" in source else survivors(source):
             code = run_one(name, tests)
             (killed if code == 1 else alive).append(name)
             print(f"{'killed  ' if code == 1 else 'survived'} {name}" + ("" if code in (0, 1) else f" (exit {code})"),
