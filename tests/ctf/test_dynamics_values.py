@@ -13,15 +13,9 @@ from splash.ctf.dynamics import (DynamicsMemory, HeronVehicles, MarinePIDMemory,
                                  params_heron, params_heron_legacy, params_heron_pyquaticus, step_2024, step_moos,
                                  step_pyquaticus)
 
-DT = 0.1
+from tests.ctf.test_dynamics import DT, call as one
 
-
-def one(step, params, mem, speed, desired, error, **kw):
-    """One update of a single agent: (new speed, heading change)."""
-    arr = lambda v: np.array([float(v)])  # noqa: E731
-    extra = {k: arr(v) for k, v in kw.items()}
-    new, turn = step(params, mem, arr(speed), arr(desired), arr(error), DT, **extra)
-    return float(new[0]), float(turn[0])
+NORTH = np.zeros(1)   # step_moos also takes the true heading
 
 
 # ---- 2024: no turn while the mean speed is below 0.5 m/s ------------------------------------------
@@ -59,7 +53,7 @@ def test_pyquaticus_thrust_below_a_hundredth_is_cut_and_small_thrust_still_steer
 def test_moos_small_thrust_runs_the_yaw_loop_and_steers():
     p = params_heron()
     mem = DynamicsMemory(p, (1,))
-    new, turn = one(step_moos, p, mem, 0.0, 0.5, 10.0, heading=0.0)
+    new, turn = one(step_moos, p, mem, 0.0, 0.5, 10.0, heading=NORTH)
     assert mem.thrust[0] == 0.5 and mem.heading_pid.count[0] == 1
     # δ = 9; new = map(0.5)·(1 − 0.85·0.09); rate = 60·new/5 (turn-speed map)
     assert new == pytest.approx(0.0125 * (1 - 0.85 * 0.09))
@@ -72,7 +66,7 @@ def test_heron_turns_at_a_new_speed_of_exactly_one_metre_per_second(step):
     p = params_heron() if step is step_moos else params_heron_pyquaticus()
     mem = DynamicsMemory(p, (1,))
     mem.restart(np.array([0]), p, np.zeros(1), np.array([1.05]))   # thrust 43 holds 1.05 m/s
-    kw = {"heading": 0.0} if step is step_moos else {}
+    kw = {"heading": NORTH} if step is step_moos else {}
     new, turn = one(step, p, mem, 1.05, 1.05, 10.0, **kw)
     # δ = 9: map speed 1.05·(1 − 0.0765) = 0.9697 is below the braking limit 1.05 − 0.5·0.1 = 1.0
     assert new == 1.0
@@ -84,11 +78,11 @@ def test_legacy_yaw_loop_runs_without_thrust_the_v22_one_waits():
     legacy = params_heron_legacy()
     mem = DynamicsMemory(legacy, (1,))
     mem.restart(np.array([0]), legacy, np.zeros(1), np.array([1.0]))
-    one(step_moos, legacy, mem, 1.0, 0.0, 30.0, heading=0.0)
+    one(step_moos, legacy, mem, 1.0, 0.0, 30.0, heading=NORTH)
     assert mem.thrust[0] == 0.0 and mem.heading_pid.count[0] == 1   # desired 0 cuts thrust; loop ran
     v22 = params_heron()
     mem = DynamicsMemory(v22, (1,))
-    one(step_moos, v22, mem, 0.0, 0.0, 30.0, heading=0.0)
+    one(step_moos, v22, mem, 0.0, 0.0, 30.0, heading=NORTH)
     assert mem.thrust[0] == 0.0 and mem.heading_pid.count[0] == 0   # no thrust: the loop waits
 
 
@@ -210,7 +204,7 @@ def test_heron_speed_jumps_up_without_a_limit_and_is_capped_at_max_speed(step):
         mem = DynamicsMemory(p, (1,))
         mem.restart(np.array([0]), p, np.zeros(1), np.array([0.5]))
         mem.thrust[:] = thrust
-        kw = {"heading": 0.0} if step is step_moos else {}
+        kw = {"heading": NORTH} if step is step_moos else {}
         new, _ = one(step, p, mem, 0.5, 0.5, 0.0, **kw)
         # T stays (no speed error); map(40) = 1.0: from 0.5 in one update (max_acc 0 = unlimited);
         # map(100) = 2.0 is cut to the 1.0 m/s top speed
