@@ -103,6 +103,12 @@ def test_var_summary_shows_placeholders_pending_writes_and_write_times():
     assert lines["Y"] == db_vars.var_summary_line("Y", eng._vars["Y"].created, db_vars.NEVER_WRITTEN, 0.0,
                                                   NOT_SET, "")
     assert lines[db_vars.DB_VARSUMMARY].split()[2] == db_vars.PLACEHOLDER_WRITER   # not yet posted
+    assert moostime.set_time_warp(2.0)
+    try:   # the written time is shown on the wall clock: MOOSTime / warp
+        assert eng._var_summary().split("\n")[sorted(eng._vars).index("X")] == \
+            db_vars.var_summary_line("X", 101.0 / 2.0, "app", 0.5, DOUBLE, "2.5")
+    finally:
+        moostime.set_time_warp(warp)
 
 
 @pytest.mark.parametrize("second, logged", [
@@ -131,8 +137,8 @@ def test_parse_filter_defaults_are_empty_and_quiet_and_a_bad_interval_is_named(c
         assert parse_filter("AppPattern=*") == ("*", "", 0.0)
         assert caplog.text == ""                       # no Interval given: 0, nothing to warn about
         assert parse_filter("AppPattern=*,VarPattern=X,Interval=soon") == ("*", "X", 0.0)
-    assert "wildcard registration 'AppPattern=*,VarPattern=X,Interval=soon': Interval is not a number" \
-        in caplog.text
+    assert caplog.messages == ["wildcard registration 'AppPattern=*,VarPattern=X,Interval=soon': Interval is "
+                               "not a number, using 0"]
 
 
 def test_wildcard_register_with_an_interval_counts_it_from_the_current_value():
@@ -146,3 +152,16 @@ def test_wildcard_register_with_an_interval_counts_it_from_the_current_value():
     send(eng, note("X", 2.0))          # 0.5 s after that delivery: inside the interval, dropped
     clock.t = 102.25
     assert [(m.key, m.double) for m in send(eng, note("X", 3.0))] == [("X", 3.0)]
+
+
+def test_disconnect_forgets_the_client_and_its_filters_and_ignores_strangers():
+    eng, _ = engine()
+    eng.disconnect("nobody")                          # never connected: nothing happens
+    assert eng.client_names == ["app"]
+    eng.connect("b", False, 100.0)
+    eng.handle_packet("b", [MOOSMsg(WILDCARD_REGISTER, STRING, string="AppPattern=*,VarPattern=X*", src="b")])
+    eng.disconnect("b")
+    eng.connect("b", False, 100.0)                    # the same name again: a new client, no old filters
+    send(eng, note("X1", 1.0))                        # first write of X1
+    reply, _ = eng.handle_packet("b", [note("OTHER", 0.0)])
+    assert [m.key for m in decode_packet(reply)[1:]] == []
