@@ -34,14 +34,18 @@ def test_2024_turns_only_when_the_mean_of_old_and_new_speed_reaches_half_a_metre
 
 
 # ---- Heron (pyquaticus 2025 and the MOOS apps): thrust floor, rudder cut, zero turn at rest --------
-def test_pyquaticus_thrust_below_a_hundredth_is_cut_and_small_thrust_still_steers():
+@pytest.mark.parametrize("step", [step_pyquaticus, step_moos])
+def test_thrust_below_a_hundredth_is_cut(step):
+    p = params_heron() if step is step_moos else params_heron_pyquaticus()
+    kw = {"heading": NORTH} if step is step_moos else {}
+    for desired, thrust in ((0.005, 0.0), (0.01, 0.01)):   # "thrust < 0.01 -> 0": 0.01 itself stays
+        mem = DynamicsMemory(p, (1,))
+        one(step, p, mem, 0.0, desired, 0.0, **kw)
+        assert mem.thrust[0] == thrust
+
+
+def test_pyquaticus_small_thrust_still_steers():
     p = params_heron_pyquaticus()
-    mem = DynamicsMemory(p, (1,))
-    one(step_pyquaticus, p, mem, 0.0, 0.005, 0.0)
-    assert mem.thrust[0] == 0.0                        # 0.005 < 0.01 -> 0
-    mem = DynamicsMemory(p, (1,))
-    one(step_pyquaticus, p, mem, 0.0, 0.01, 0.0)
-    assert mem.thrust[0] == 0.01                       # "thrust < 0.01 -> 0": 0.01 itself stays
     mem = DynamicsMemory(p, (1,))
     new, turn = one(step_pyquaticus, p, mem, 0.0, 0.5, 10.0)
     # T = 0.5 (> 0: the rudder works); δ = 0.9·10 = 9 (no D on the first call); map(0.5) = 0.0125
@@ -80,6 +84,9 @@ def test_legacy_yaw_loop_runs_without_thrust_the_v22_one_waits():
     mem.restart(np.array([0]), legacy, np.zeros(1), np.array([1.0]))
     one(step_moos, legacy, mem, 1.0, 0.0, 30.0, heading=NORTH)
     assert mem.thrust[0] == 0.0 and mem.heading_pid.count[0] == 1   # desired 0 cuts thrust; loop ran
+    mem.restart(np.array([0]), legacy, np.zeros(1), np.array([1.0]))
+    one(step_moos, legacy, mem, 1.0, 0.001, 0.0, heading=NORTH)
+    assert mem.thrust[0] == 0.0                                     # |desired| <= 0.001 counts as a stop
     v22 = params_heron()
     mem = DynamicsMemory(v22, (1,))
     one(step_moos, v22, mem, 0.0, 0.0, 30.0, heading=NORTH)
@@ -139,8 +146,10 @@ def test_heron_vehicles_defaults_and_nav_names():
     assert HeronVehicles(speed=2.0).speed.tolist() == [2.0]        # the top speed itself is allowed
     legacy = HeronVehicles(profile="heron-legacy")
     assert legacy.params.moos.stop_cuts_thrust
-    with pytest.raises(ValueError, match=r"\('heron' or 'heron-legacy'\)"):
+    with pytest.raises(ValueError) as err:
         HeronVehicles(profile="splash2024")
+    assert str(err.value) == ("HeronVehicles: profile 'splash2024' is not a MOOS Heron profile "
+                              "('heron' or 'heron-legacy')")
 
 
 def test_heron_vehicles_step_a_tenth_of_a_second_by_default_and_clip_the_command():
@@ -158,9 +167,11 @@ def test_heron_vehicles_step_a_tenth_of_a_second_by_default_and_clip_the_command
 
 def test_heron_vehicles_heading_wraps_to_0_360():
     boat = HeronVehicles(speed=1.0, heading=359.0)
+    seen = []
     for _ in range(20):
         boat.advance(1.0, 30.0)
-    assert 0.0 < boat.heading[0] < 30.0
+        seen.append(boat.heading[0])
+    assert all(0.0 <= h < 360.0 for h in seen) and seen[0] > 359.0 and 0.0 < seen[-1] < 30.0
 
 
 # ---- 2024 ties and reverse thrust ---------------------------------------------------------------
@@ -231,7 +242,7 @@ def test_yaw_integral_is_clamped_both_ways_kept_where_the_loop_waits_and_added_t
         out = pid.output(np.array([5.0, -5.0]), DT, both, 100.0)
     assert pid.integral.tolist() == pytest.approx([0.3, -0.3])
     assert out.tolist() == pytest.approx([5.3, -5.3])           # P + I
-    out = pid.output(np.array([-5.0, -5.0]), DT, np.array([True, False]), 100.0)
+    out = pid.output(np.array([-5.0, 5.0]), DT, np.array([True, False]), 100.0)
     assert pid.integral.tolist() == pytest.approx([0.15, -0.3])  # agent 1 did not run: kept
     assert out.tolist() == pytest.approx([-5.0 + 0.15, 0.0])
 
