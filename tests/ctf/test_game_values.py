@@ -71,3 +71,20 @@ def test_a_bounce_restores_the_path_start_and_a_float64_speed():
     game.step(act)
     # speed error 1.3 − 0 in float64 (0 after a bounce is no float32 value): thrust 20·1.3
     assert game.thrust[0, 0] == 20.0 * 1.3
+
+
+def test_2024_compass_folds_due_south_to_plus_180():
+    from splash.ctf.game import _compass_2024
+    assert _compass_2024(np.array([0.0, -1.0, -1.0]), np.array([-1.0, 0.0, 1e-12])).tolist() == \
+        pytest.approx([180.0, -90.0, -90.0])
+
+
+def test_2024_speed_of_exactly_a_tenth_is_kept_as_a_float64():
+    """Only speeds above 0.1 m/s are read back from the float32 velocity (ctf.md §2.1): from rest a
+    command of 0.1 m/s gives exactly 0.1 (thrust 2 -> map 0.1, no clamp), stored as it is."""
+    game = CTFGame(CTFConfig(team_size=1), n_games=1)
+    game.reset(pos=[[(100.0, 40.0), (30.0, 40.0)]], heading=[[0.0, 90.0]])
+    act = np.zeros((1, 2, 2))
+    act[0, 0] = (0.1, 0.0)
+    game.step(act)
+    assert game.speed[0, 0] == 0.1 and not game._speed32[0, 0]
