@@ -165,3 +165,35 @@ def test_disconnect_forgets_the_client_and_its_filters_and_ignores_strangers():
     send(eng, note("X1", 1.0))                        # first write of X1
     reply, _ = eng.handle_packet("b", [note("OTHER", 0.0)])
     assert [m.key for m in decode_packet(reply)[1:]] == []
+
+
+def test_interval_is_per_subscriber_and_a_gap_of_exactly_the_interval_delivers():
+    eng, clock = engine()
+    eng.connect("b", False, 100.0)
+    eng.handle_packet("app", [MOOSMsg("R", DOUBLE, "X", double=1.0, src="app")])    # every 1 s
+    eng.handle_packet("b", [MOOSMsg("R", DOUBLE, "X", double=0.0, src="b")])        # every write
+    clock.t = 101.0
+    send(eng, note("X", 1.0))                          # first: delivered to both
+    clock.t = 101.5
+    got = send(eng, note("X", 2.0))                    # app: inside its interval, dropped
+    assert got == []
+    reply, _ = eng.handle_packet("b", [note("OTHER", 0.0)])
+    assert [m.double for m in decode_packet(reply)[1:] if m.key == "X"] == [1.0, 2.0]   # b: both
+    clock.t = 102.0
+    assert [m.double for m in send(eng, note("X", 3.0))] == [3.0]   # 1.0 s after the last delivery
+
+
+def test_db_event_carries_the_db_as_writer_its_community_and_the_time():
+    eng, clock = engine()
+    clock.t = 103.0
+    eng.connect("b", False, 103.0)
+    (event,) = send(eng, MOOSMsg("R", DOUBLE, db_vars.DB_EVENT, double=0.0, src="app"))
+    assert (event.string, event.src, event.community, event.time) == (b"connected=b", "MOOSDB_#1", "#1", 103.0)
+
+
+def test_type_lock_log_line_is_the_real_dbs(caplog):
+    eng, _ = engine()
+    send(eng, note("V", 1.0))
+    with caplog.at_level(logging.INFO, logger="moos_missions.moos.db_engine"):
+        send(eng, note("V", "text"))
+    assert caplog.messages == ['Attempting to update var "V" which is type D with data type S by client app (=text)']
