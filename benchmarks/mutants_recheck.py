@@ -49,7 +49,7 @@ def main(argv: list) -> int:
         sys.exit(__doc__)
     cut = argv.index("--")
     sources, tests = argv[:cut], argv[cut + 1:]
-    for t in tests:   # the run's copy of tests/ predates these: bring them in
+    for t in {t.split("::")[0] for t in tests}:   # the run's copy of tests/ predates these: bring them in
         target = MUTANTS / t
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_bytes((ROOT / t).read_bytes())
