@@ -51,3 +51,15 @@ def test_normalize_writes_into_a_strided_out_array():
     assert normalize(CFG, raw, out=out) is out
     np.testing.assert_array_equal(out, (raw - mid) / half)
     assert not holder[..., 1::2].any()
+
+
+@pytest.mark.parametrize("pos, wall", [((160.0, 40.0), "wall_1"), ((100.0, 0.0), "wall_2"), ((100.0, 80.0), "wall_0")])
+def test_an_agent_on_a_wall_sees_it_at_bearing_zero_and_distance_zero(pos, wall):
+    """On the wall the closest point is the agent itself: atan2(0, 0) = 0, as the original computes it
+    (blue, §4.2: wall 0 top, 1 right, 2 bottom)."""
+    state = SimpleNamespace(
+        pos=np.array([[pos, [120.0, 60.0], [40.0, 20.0], [40.0, 60.0]]]), heading=np.zeros((1, 4)),
+        has_flag=np.zeros((1, 4), bool), on_side=np.ones((1, 4), bool), tagged=np.zeros((1, 4), bool),
+        cooldown=np.full((1, 4), 30.0), captures=np.zeros((1, 2), int))
+    row = obs_dict(compute_obs(CFG, state)[0, 0], 2)
+    assert (row[f"{wall}_bearing"], row[f"{wall}_distance"]) == (0.0, 0.0)
