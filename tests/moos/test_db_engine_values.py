@@ -197,3 +197,12 @@ def test_type_lock_log_line_is_the_real_dbs(caplog):
     with caplog.at_level(logging.INFO, logger="moos_missions.moos.db_engine"):
         send(eng, note("V", "text"))
     assert caplog.messages == ['Attempting to update var "V" which is type D with data type S by client app (=text)']
+
+
+def test_db_variables_have_their_types_before_their_first_write_and_odd_specs_are_read():
+    eng, _ = engine()
+    entries = all_entries(eng)
+    assert (entries[db_vars.DB_TIME].data_type, entries[db_vars.DB_CLIENTS].data_type) == (DOUBLE, STRING)
+    for kind in (WILDCARD_REGISTER, WILDCARD_UNREGISTER):   # not UTF-8: read with a replacement char
+        assert send(eng, MOOSMsg(kind, STRING, string=b"AppPattern=*,VarPattern=X\xff", src="app")) == []
+    assert ("*", "X\ufffd") in eng._filters["app"]
