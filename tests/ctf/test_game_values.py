@@ -46,6 +46,13 @@ def test_keep_out_puts_an_agent_back_where_its_path_entered_the_circle():
     np.testing.assert_allclose(game.prev_pos[0, 0], [140.0 - 5.1, 40.0], atol=1e-12)
 
 
+def test_keep_out_pushes_an_agent_placed_on_its_flag_toward_the_scrimmage_line():
+    game = CTFGame(CTFConfig(team_size=1, fixed=True), n_games=1)
+    game.reset(pos=[[(140.0, 40.0), (30.0, 40.0)]], heading=[[0.0, 90.0]])   # on its own flag, no path
+    game.step(np.array([[16, 16]]))
+    np.testing.assert_allclose(game.pos[0, 0], [140.0 - 5.1, 40.0], atol=1e-12)   # blue: west, 5.1 m
+
+
 def test_keep_out_removes_the_radial_part_of_the_velocity():
     game = keep_out_game(45.0, 1.5)
     game.step(np.array([[4, 16]]))                  # straight on at 1.5 m/s (thrust 30 holds it)
