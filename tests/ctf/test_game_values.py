@@ -53,15 +53,18 @@ def test_keep_out_pushes_an_agent_placed_on_its_flag_toward_the_scrimmage_line()
     np.testing.assert_allclose(game.pos[0, 0], [140.0 - 5.1, 40.0], atol=1e-12)   # blue: west, 5.1 m
 
 
-def test_keep_out_removes_the_radial_part_of_the_velocity():
-    game = keep_out_game(45.0, 1.5)
-    game.step(np.array([[4, 16]]))                  # straight on at 1.5 m/s (thrust 30 holds it)
-    # at the circle's west point the outward normal is (−1, 0): (sin 45°, cos 45°)·1.5 loses its east
-    # part, leaving 1.5·cos 45° due north; the move uses the mean of old and new speed and heading
-    slid = 1.5 * np.cos(np.radians(45.0))
+@pytest.mark.parametrize("speed", [1.5, 0.8])
+def test_keep_out_removes_the_radial_part_of_the_velocity(speed):
+    game = keep_out_game(45.0, speed)
+    act = np.zeros((1, 2, 2))
+    act[0, 0] = (speed, 0.0)                        # straight on at the speed it holds
+    game.step(act)
+    # at the circle's west point the outward normal is (−1, 0): (sin 45°, cos 45°)·s loses its east
+    # part, leaving s·cos 45° due north; the move uses the mean of old and new speed and heading
+    slid = speed * np.cos(np.radians(45.0))
     assert game.speed[0, 0] == pytest.approx(slid)
     assert game.heading[0, 0] == pytest.approx(0.0, abs=1e-9)
-    travel = 0.1 * 0.5 * (slid + 1.5)
+    travel = 0.1 * 0.5 * (slid + speed)
     mean = np.radians(22.5)
     np.testing.assert_allclose(game.pos[0, 0], [134.9 + travel * np.sin(mean), 40.0 + travel * np.cos(mean)],
                                atol=1e-9)
