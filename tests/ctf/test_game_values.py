@@ -47,10 +47,12 @@ def test_keep_out_puts_an_agent_back_where_its_path_entered_the_circle():
 
 
 def test_keep_out_pushes_an_agent_placed_on_its_flag_toward_the_scrimmage_line():
-    game = CTFGame(CTFConfig(team_size=1, fixed=True), n_games=1)
-    game.reset(pos=[[(140.0, 40.0), (30.0, 40.0)]], heading=[[0.0, 90.0]])   # on its own flag, no path
-    game.step(np.array([[16, 16]]))
-    np.testing.assert_allclose(game.pos[0, 0], [140.0 - 5.1, 40.0], atol=1e-12)   # blue: west, 5.1 m
+    for x in (140.0, 137.0):   # on its own flag / 3 m west of it, placed there (no path)
+        game = CTFGame(CTFConfig(team_size=1, fixed=True), n_games=1)
+        game.reset(pos=[[(x, 40.0), (30.0, 40.0)]], heading=[[0.0, 90.0]])
+        game.step(np.array([[16, 16]]))
+        # straight out from the flag (from dead centre: toward the scrimmage line, west for blue)
+        np.testing.assert_allclose(game.pos[0, 0], [140.0 - 5.1, 40.0], atol=1e-12)
 
 
 @pytest.mark.parametrize("speed", [1.5, 0.8])
