@@ -43,8 +43,9 @@ RECONNECT_PAUSE = 1.0
 LINK_TIMEOUT = 5.0  # real seconds without a byte from the DB before the link counts as dead
 HANDSHAKE_TIMEOUT = 10.0  # the DB handshakes one client at a time, 100 ms each
 SOCKET_BUFFER = 128 * 1024
-# below glibc's mmap threshold: a 256 KiB recv() buffer is mapped and unmapped on every call,
-# ~15 us per packet on a vehicle's steady trickle of small packets
+# one receive buffer per connection, read into and copied out at the size that arrived: recv()
+# would allocate RECV_SIZE per call and shrink it, and across many reader threads those holes
+# fragment glibc's heaps (a process of 24 subscribers grew 45 MB in 10 minutes, issue 14)
 RECV_SIZE = 64 * 1024
 DEFAULT_BOX_LIMIT = 2048
 OUTBOX_POLICIES = ("reject", "block")
@@ -57,6 +58,12 @@ def _safe_call(what: str, func: Callable, *args) -> bool:
     except Exception:  # noqa: BLE001 - a user callback must never kill a comms thread
         log.exception("%s callback raised; carrying on", what)
         return False
+
+
+def _receive(sock: socket.socket, buf: bytearray) -> bytes:
+    """What one recv() brings, read into the connection's buffer and copied out at its size."""
+    n = sock.recv_into(buf)
+    return bytes(memoryview(buf)[:n])
 
 
 def format_interval(interval: float) -> str:
@@ -130,6 +137,7 @@ class AsyncClient:
         self._request_replies: "Optional[queue.Queue[List[MOOSMsg]]]" = None
         self._next_id = 0
         self._sock: Optional[socket.socket] = None
+        self._rx = bytearray()  # this connection's receive buffer (see RECV_SIZE)
         self._connected = threading.Event()
         self._link_down = threading.Event()
         self._given_up = threading.Event()  # poisoned or closed: no connection will come
@@ -365,6 +373,7 @@ class AsyncClient:
         except OSError as exc:
             log.debug("%s: cannot connect to %s:%d: %s", self.name, self.host, self.port, exc)
             return None
+        self._rx = bytearray(RECV_SIZE)  # new per connection: a lingering old reader keeps its own
         try:
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SOCKET_BUFFER)
@@ -390,7 +399,7 @@ class AsyncClient:
         reader = codec.PacketReader()
         packets: List[List[MOOSMsg]] = []
         while not packets:
-            data = sock.recv(RECV_SIZE)
+            data = _receive(sock, self._rx)
             if not data:
                 raise OSError("the DB closed the connection during the handshake")
             packets = reader.feed(data)
@@ -430,7 +439,7 @@ class AsyncClient:
         self._session_sent = self._confirmed = 0
         self._in_flight.clear()
         self._connected.set()
-        self._reader = threading.Thread(target=self._reader_main, args=(sock, reader),
+        self._reader = threading.Thread(target=self._reader_main, args=(sock, reader, self._rx),
                                         name=f"moos-reader-{self.name}", daemon=True)
         self._reader.start()
         if self.on_connect is not None:
@@ -509,10 +518,10 @@ class AsyncClient:
 
     # ---- the reader thread -----------------------------------------------------------------
 
-    def _reader_main(self, sock: socket.socket, reader: codec.PacketReader) -> None:
+    def _reader_main(self, sock: socket.socket, reader: codec.PacketReader, rx: bytearray) -> None:
         try:
             while not self._link_down.is_set():
-                data = sock.recv(RECV_SIZE)
+                data = _receive(sock, rx)
                 if not data:
                     break
                 self.bytes_read += len(data)

@@ -426,3 +426,58 @@ def test_pymoos_set_link_timeout_checks_its_argument():
     assert comms.set_link_timeout(None) and comms._client.link_timeout is None
     assert not comms.set_link_timeout(0) and not comms.set_link_timeout(float("nan"))
     assert comms._client.link_timeout is None
+
+
+class _RecordingSocket(socket.socket):
+    """A real socket that remembers the buffers it read into and refuses plain recv()."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        timeout = sock.gettimeout()
+        super().__init__(sock.family, sock.type, sock.proto, fileno=sock.detach())
+        self.settimeout(timeout)
+        self.buffers: list = []
+
+    def recv_into(self, buffer, nbytes: int = 0, flags: int = 0) -> int:
+        self.buffers.append(buffer)
+        return super().recv_into(buffer, nbytes, flags)
+
+    def recv(self, *args):
+        raise AssertionError("recv() allocates a fresh buffer per call")
+
+
+def test_the_reader_reads_every_packet_into_one_buffer_per_connection(db, monkeypatch):
+    """A fresh RECV_SIZE buffer per recv(), shrunk to what came, fragmented the heap of a process
+    with many reader threads: 45 MB in the 10-minute soak (issue 14)."""
+    from moos_missions.moos import client as client_module
+    made = []
+    connect = socket.create_connection
+
+    def recording(*args, **kwargs):
+        made.append(_RecordingSocket(connect(*args, **kwargs)))
+        return made[-1]
+
+    monkeypatch.setattr(client_module.socket, "create_connection", recording)
+    sub, pub = AsyncClient(), AsyncClient()
+    got = []
+    sub.on_connect = lambda: sub.post(MOOSMsg(codec.REGISTER, codec.DOUBLE, key="RX", double=0.0))
+    sub.on_mail = lambda: got.extend(m.double for m in sub.fetch() if m.key == "RX")
+    pub.on_connect = lambda: True
+    try:
+        sub.run("127.0.0.1", db, "rx_sub")
+        pub.run("127.0.0.1", db, "rx_pub")
+        assert sub.wait_until_connected(5.0) and pub.wait_until_connected(5.0)
+        time.sleep(0.3)  # the registration in force
+        for i in range(200):
+            assert pub.post(MOOSMsg(codec.NOTIFY, codec.DOUBLE, key="RX", double=float(i)))
+            if i % 20 == 19:
+                time.sleep(0.02)  # several packets, several reads
+        deadline = time.monotonic() + 5.0
+        while len(got) < 200 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert got == [float(i) for i in range(200)]
+        reads = made[0].buffers
+        assert len(reads) >= 3
+        assert all(b is reads[0] for b in reads) and len(reads[0]) == client_module.RECV_SIZE
+    finally:
+        sub.close(nice=False)
+        pub.close(nice=False)
