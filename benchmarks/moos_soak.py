@@ -15,7 +15,8 @@ pLogger, all through our pymoos drop-in (what every app of ours uses). 50 client
 
 Per subscriber and variable a message is delivered (first time), duplicated (seen before),
 reordered (arrived after a later one) or lost (accepted by ``notify`` but never delivered).
-Latency is the mail's MOOSTime stamp against the clock at delivery (one host, so no skew).
+Latency is the mail's MOOSTime stamp against the clock at delivery (one host, so no skew), kept
+in histograms of 2 % bins per time window (p50/p99 are bin upper edges; max is exact).
 Memory (VmRSS) of the DB and of each client process is sampled over time; growth is the end
 value minus the value after warm-up (10 % of the run, 5-60 s).
 
@@ -25,6 +26,7 @@ one object with ``sent``, ``delivered``, ``lost``, ``duplicated``, ``reordered``
 """
 import argparse
 import json
+import math
 import multiprocessing
 import os
 import struct
@@ -125,48 +127,56 @@ class _Tally:
         self.delivered += 1
 
 
-# latency histogram bins, 1 us to 100 s, 2 % wide: run-long percentiles in constant memory
-_BINS = np.geomspace(1e-6, 100.0, 930)
+# latency histogram bins, 1 us to 100 s, 2 % wide: percentiles in constant memory
+_LAT_MIN, _LAT_BINS = 1e-6, 930
+_BINS = np.geomspace(_LAT_MIN, 100.0, _LAT_BINS)
+_LOG_STEP = math.log(100.0 / _LAT_MIN) / (_LAT_BINS - 1)
+
+
+def _percentile_ms(counts: np.ndarray, q: float) -> float:
+    """The q-th percentile of a histogram over ``_BINS``, in ms (upper bin edge)."""
+    cum = np.cumsum(counts)
+    if cum[-1] == 0:
+        return float("nan")
+    i = int(np.searchsorted(cum, q / 100.0 * cum[-1]))
+    return float(_BINS[min(i, len(_BINS) - 1)]) * 1e3
 
 
 class _Latency:
-    """Latencies by time window, in one preallocated buffer: a window is reduced to p50/p99/max
-    and folded into a histogram once it is over, so the subscribers' memory stays flat."""
+    """Latency histograms per time window and for the whole run, and the exact maximum: constant
+    work and memory per message, so the subscribers' RSS measures the client library, not this."""
 
-    def __init__(self, capacity: int = 1 << 20) -> None:
+    def __init__(self) -> None:
         self.window = -1
-        self.buf = np.empty(capacity)
-        self.n = 0
+        self.counts = [0] * (_LAT_BINS + 1)  # this window; bin i holds (_BINS[i-1], _BINS[i]]
+        self.window_max = 0.0
         self.windows: Dict[int, Tuple[float, float, float, int]] = {}
-        self.hist = np.zeros(len(_BINS) + 1, dtype=np.int64)
+        self.hist = np.zeros(_LAT_BINS + 1, dtype=np.int64)
         self.worst = 0.0
 
     def add(self, window: int, latency: float) -> None:
         if window > self.window:  # mail stamped in an earlier window counts in the current one
             self.close_window()
             self.window = window
-        if self.n == len(self.buf):
-            self.close_window()  # a window longer than the buffer: its stats are of the last part
-        self.buf[self.n] = latency
-        self.n += 1
+        i = math.ceil(math.log(latency / _LAT_MIN) / _LOG_STEP) if latency > _LAT_MIN else 0
+        self.counts[min(i, _LAT_BINS)] += 1
+        if latency > self.window_max:
+            self.window_max = latency
 
     def close_window(self) -> None:
-        if self.n:
-            v = self.buf[:self.n]
-            p50, p99 = np.percentile(v, [50, 99])
-            self.windows[self.window] = (float(p50) * 1e3, float(p99) * 1e3,
-                                         float(v.max()) * 1e3, self.n)
-            self.hist += np.bincount(np.searchsorted(_BINS, v), minlength=len(self.hist))
-            self.worst = max(self.worst, float(v.max()))
-        self.n = 0
+        counts = np.array(self.counts, dtype=np.int64)
+        n = int(counts.sum())
+        if n:
+            self.windows[self.window] = (_percentile_ms(counts, 50), _percentile_ms(counts, 99),
+                                         self.window_max * 1e3, n)
+            self.hist += counts
+            self.worst = max(self.worst, self.window_max)
+        self.counts = [0] * (_LAT_BINS + 1)
+        self.window_max = 0.0
 
     def percentile(self, q: float) -> float:
-        """From the histogram, in ms (upper bin edge)."""
-        cum = np.cumsum(self.hist)
-        if cum[-1] == 0:
-            return float("nan")
-        i = int(np.searchsorted(cum, q / 100.0 * cum[-1]))
-        return float(_BINS[min(i, len(_BINS) - 1)]) * 1e3
+        """Over the whole run, in ms (upper bin edge)."""
+        return _percentile_ms(self.hist, q)
 
 
 def _run_subscribers(port: int, ready, stop, t0_box, window: float, out) -> None:
