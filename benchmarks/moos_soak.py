@@ -319,12 +319,12 @@ def _run_logger(port: int, path: str, stop, out) -> None:
 
 
 def count_alog(directory: str) -> Dict[str, Tuple[int, int, int]]:
-    """Per soak variable in the logger's .alog: (lines, distinct sequence numbers, highest + 1)."""
+    """Per soak variable in the logger's .alog: (lines, distinct sequence numbers, highest + 1),
+    tallied as the subscribers do, in memory that grows with the gaps, not the lines."""
     from moos_missions.moos.alog import BinaryRef, iter_records
     path = os.path.join(directory, os.path.basename(directory) + ".alog")
-    seqs: Dict[str, set] = {}
+    tallies: Dict[str, _Tally] = {}
     blog = open(path[:-5] + ".blog", "rb")
-    lines: Dict[str, int] = {}
     problems: list = []  # the DB's multi-line DB_VARSUMMARY values; no soak variable has any
     for rec in iter_records(path, problems):
         if not rec.var.startswith("SOAK_") or rec.var == "SOAK_CHURN":
@@ -337,10 +337,12 @@ def count_alog(directory: str) -> Dict[str, Tuple[int, int, int]]:
             seq = int(value)
         else:
             seq = int(value[value.rindex("=") + 1:])
-        lines[rec.var] = lines.get(rec.var, 0) + 1
-        seqs.setdefault(rec.var, set()).add(seq)
+        tally = tallies.get(rec.var)
+        if tally is None:
+            tally = tallies[rec.var] = _Tally()
+        tally.add(seq)
     blog.close()
-    return {v: (lines[v], len(s), max(s) + 1) for v, s in seqs.items()}
+    return {v: (t.delivered + t.duplicated, t.delivered, t.last + 1) for v, t in tallies.items()}
 
 
 # ---- the run -----------------------------------------------------------------------------------
