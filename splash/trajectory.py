@@ -120,6 +120,12 @@ class Trajectory:
         return Trajectory(self.obs[rows], self.raw_obs[rows], self.option[rows], self.action[rows],
                           self.time[rows], meta)
 
+    def normalized_for(self, cfg: CTFConfig) -> "Trajectory":
+        """The same game with ``obs`` normalized by ``cfg``'s bounds instead of its own: a model trained
+        under one configuration (a reward on 10-capture rollouts) must see a game played under another
+        (2-capture demonstrations) on its own scale, or the score entries mean different numbers."""
+        return dataclasses.replace(self, obs=normalize(cfg, self.raw_obs).astype(np.float32))
+
 
 
 def save_trajectories(path: str, trajs: Sequence[Trajectory]) -> None:

@@ -60,6 +60,27 @@ def test_downsample_keeps_every_nth_row_from_the_first():
         t.downsample(0)
 
 
+def test_normalized_for_puts_a_game_on_another_configuration_s_scale():
+    """A 2-capture demonstration scored by a reward trained on 10-capture rollouts: a team score of 1
+    is the middle of [0, 2] for the demonstration but -0.8 on the rollouts' [0, 10]."""
+    from splash.ctf.observation import obs_index
+    from splash.reward.experiment import demo_bank
+
+    demo_cfg, roll_cfg = CTFConfig(max_time=720.0, max_score=2), CTFConfig(max_time=750.0, max_score=10)
+    t = _traj(demo_cfg, 4)
+    col = obs_index(demo_cfg.team_size)["team_score"]
+    raw = t.raw_obs.copy()
+    raw[:, :, col] = 1.0
+    t = Trajectory.build(demo_cfg, raw, t.option, t.action, t.time, **{k: v for k, v in t.meta.items() if k != "config"})
+    assert np.allclose(t.obs[:, :, col], 0.0)
+    again = t.normalized_for(roll_cfg)
+    assert np.allclose(again.obs[:, :, col], -0.8)
+    np.testing.assert_array_equal(again.raw_obs, t.raw_obs)
+    assert again.meta == t.meta
+    bank = demo_bank([t], roll_cfg)
+    assert np.allclose(bank.states[:, col], -0.8)
+
+
 def test_outcome_of_a_team():
     assert outcome_of((2, 1), 0) == {"psi": 1, "eta": 1}
     assert outcome_of((2, 1), 1) == {"psi": -1, "eta": -1}

@@ -136,7 +136,7 @@ def run_experiment(preset: str, demos_dir: str, out: str, seed: int, policy: Opt
         timings[f"train_{m}"] = h["wall_seconds"]
     t = time.perf_counter()
     banks = {"validation": bank.subset(np.flatnonzero(~train)),
-             "unseen": ex.role_bank(trajs, roles, "unseen"), "demos": ex.demo_bank(demos)}
+             "unseen": ex.role_bank(trajs, roles, "unseen"), "demos": ex.demo_bank(demos, cfg)}
     metrics = ex.evaluate_models({m: h["file"] for m, h in hist.items()}, banks, bank.subset(np.flatnonzero(train)), out)
     timings["evaluate"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
@@ -322,7 +322,7 @@ def evaluate(rollouts_dir, pairs_file, demos, models, out, as_json) -> None:
         if demos:
             d = ex.load_dir(demos)
             ex.check_demos(d, demos)
-            banks["demos"] = ex.demo_bank(d)
+            banks["demos"] = ex.demo_bank(d, next(iter(trajs.values()))[0].config())
         metrics = ex.evaluate_models(named, banks, bank.subset(np.flatnonzero(train_mask)), out)
     except (ValueError, OSError) as exc:
         _fail(exc)

@@ -252,12 +252,14 @@ def metrics_markdown(metrics: Dict[str, Dict[str, object]], header: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def demo_bank(demos: Sequence[Trajectory]) -> AgentBank:
-    """Demonstrations at the rollouts' sampling (every 40 steps of the engine)."""
+def demo_bank(demos: Sequence[Trajectory], cfg: CTFConfig) -> AgentBank:
+    """Demonstrations at the rollouts' sampling (every 40 steps of the engine), normalized by the
+    rollouts' configuration ``cfg`` (the demonstrations' own max score of 2 would put their score
+    entries on another scale than the reward was trained on)."""
     out = []
     for d in demos:
         every = DOWNSAMPLE // int(d.meta.get("downsample", 1))
-        out.append(d.downsample(max(1, every)))
+        out.append(d.downsample(max(1, every)).normalized_for(cfg))
     return bank_from_trajectories(out, bins=["demo"] * len(out))
 
 
