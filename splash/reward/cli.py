@@ -44,7 +44,7 @@ def reward() -> None:
 @click.option("--games", type=click.IntRange(min=2), help="Rollouts per training bin (overrides the preset: a measured fraction).")
 @click.option("--unseen-games", type=click.IntRange(min=1), help="Rollouts per unseen bin (overrides the preset).")
 @click.option("--trainer", type=click.Choice(["fast", "paper"]), default="fast", show_default=True)
-@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True, help="Rollout processes.")
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True, help="Processes for the rollouts and for training the methods side by side.")
 @click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="Torch threads for training.")
 @click.option("--dry-run", is_flag=True, help="Print the plan (bins, rollouts, split, pairs, estimated time) only.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result (or plan) as JSON.")
@@ -121,17 +121,23 @@ def run_experiment(preset: str, demos_dir: str, out: str, seed: int, policy: Opt
     trajs, roles = ex.load_rollouts(roll_dir)
     bank = ex.role_bank(trajs, roles, "train")
     train, pruned, full, counts = ex.pair_stage(bank, p, seed)
-    ex.save_pairs(os.path.join(out, "pairs.npz"), bank, train, pruned, full, counts)
+    pairs_path = os.path.join(out, "pairs.npz")
+    ex.save_pairs(pairs_path, bank, train, pruned, full, counts)
     with open(os.path.join(out, "pairs.json"), "w") as f:
         json.dump(counts, f, indent=1)
     if counts["empty_bins_after_pruning"]:
         click.echo(f"warning: bins {counts['empty_bins_after_pruning']} have no pair left after pruning", err=True)
     timings["pairs"] = time.perf_counter() - t
     t = time.perf_counter()
-    fine = ex.fine_bank(roll_dir, trajs, roles)
-    timings["load_fine"] = time.perf_counter() - t
-    hist = ex.train_methods(bank, fine, train, pruned, full, cfg, os.path.join(out, "models"), seed, p.epochs,
-                            trainer, methods=methods or ex.METHODS, progress=progress)
+    models_dir, methods = os.path.join(out, "models"), list(methods or ex.METHODS)
+    if workers > 1:
+        hist = ex.train_methods_parallel(roll_dir, pairs_path, cfg, models_dir, seed, p.epochs, trainer, methods,
+                                         workers, progress)
+    else:
+        fine = ex.fine_bank(roll_dir, trajs, roles) if "drex" in methods else None
+        hist = ex.train_methods(bank, fine, train, pruned, full, cfg, models_dir, seed, p.epochs, trainer,
+                                methods=methods, progress=progress)
+    timings["train"] = time.perf_counter() - t
     for m, h in hist.items():
         timings[f"train_{m}"] = h["wall_seconds"]
     t = time.perf_counter()

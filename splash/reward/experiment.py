@@ -151,35 +151,77 @@ def fine_bank(rollout_dir: str, trajs: Dict[str, List[Trajectory]], roles: Dict[
     return bank_from_trajectories([t for n in names for t in load_trajectories(os.path.join(rollout_dir, f"{n}.fine.npz"))])
 
 
-def train_methods(bank: AgentBank, fine: Optional[AgentBank], train: np.ndarray, pruned: PairSet, full: PairSet,
-                  cfg: CTFConfig, out_dir: str, seed: int, epochs: float, trainer: str = "fast",
-                  methods: Sequence[str] = METHODS, progress: bool = True) -> Dict[str, Dict[str, object]]:
-    """Train each method, export it as a runtime reward file ``out_dir/<method>.npz``; their histories."""
+def train_one(method: str, bank: AgentBank, fine: Optional[AgentBank], train: np.ndarray, pruned: PairSet,
+              full: PairSet, cfg: CTFConfig, out_dir: str, seed: int, epochs: float, trainer: str = "fast",
+              progress: bool = True) -> Dict[str, object]:
+    """Train one method and export it as a runtime reward file ``out_dir/<method>.npz``; its history."""
     from splash.reward.drex import snippet_pairs, train_drex
     from splash.reward.loss import LossConfig
     from splash.reward.net import export_reward
     from splash.reward.train import TrainConfig, train_splash
 
+    if method not in METHODS:
+        raise ValueError(f"method {method!r} is not one of {METHODS}")
     os.makedirs(out_dir, exist_ok=True)
     tcfg = TrainConfig(trainer=trainer, epochs=epochs, seed=seed)
     runs = {"splash": (pruned, LossConfig()), "splash_no_pruning": (full, LossConfig()),
             "splash_no_if": (pruned, LossConfig(initial_final=False)), "splash_no_dr": (pruned, LossConfig(dr=False))}
-    out = {}
-    for m in methods:
-        t0 = time.perf_counter()
-        if m == "drex":
-            if fine is None:
-                raise ValueError("D-REX needs the fine (every 4 steps) rollouts of the training bins")
-            snips = snippet_pairs(fine, train, full.counts["before_pruning"], np.random.default_rng(seed + 1), STRIDE)
-            net, hist = train_drex(fine, snips, tcfg, progress)
-        else:
-            pairs, lcfg = runs[m]
-            net, hist = train_splash(bank, pairs, lcfg, tcfg, progress, desc=m)
-        path = os.path.join(out_dir, f"{m}.npz")
-        sha = export_reward(net, path, cfg, {"method": m, "seed": seed, "trainer": hist["trainer"],
-                                             "loss": hist["loss_config"], "pairs": hist["pairs"]})
-        out[m] = dict(hist, file=path, sha256=sha, wall_seconds=time.perf_counter() - t0)
-    return out
+    t0 = time.perf_counter()
+    if method == "drex":
+        if fine is None:
+            raise ValueError("D-REX needs the fine (every 4 steps) rollouts of the training bins")
+        snips = snippet_pairs(fine, train, full.counts["before_pruning"], np.random.default_rng(seed + 1), STRIDE)
+        net, hist = train_drex(fine, snips, tcfg, progress)
+    else:
+        pairs, lcfg = runs[method]
+        net, hist = train_splash(bank, pairs, lcfg, tcfg, progress, desc=method)
+    path = os.path.join(out_dir, f"{method}.npz")
+    sha = export_reward(net, path, cfg, {"method": method, "seed": seed, "trainer": hist["trainer"],
+                                         "loss": hist["loss_config"], "pairs": hist["pairs"]})
+    return dict(hist, file=path, sha256=sha, wall_seconds=time.perf_counter() - t0)
+
+
+def train_methods(bank: AgentBank, fine: Optional[AgentBank], train: np.ndarray, pruned: PairSet, full: PairSet,
+                  cfg: CTFConfig, out_dir: str, seed: int, epochs: float, trainer: str = "fast",
+                  methods: Sequence[str] = METHODS, progress: bool = True) -> Dict[str, Dict[str, object]]:
+    """Train each method in this process, one after the other (see ``train_methods_parallel``)."""
+    return {m: train_one(m, bank, fine, train, pruned, full, cfg, out_dir, seed, epochs, trainer, progress)
+            for m in methods}
+
+
+def _train_job(args) -> Tuple[str, Dict[str, object]]:
+    """One method in a spawned worker: it reads the rollouts and pairs files itself (no large arrays
+    cross the process boundary) and trains with one torch thread."""
+    import torch
+
+    method, rollout_dir, pairs_path, cfg, out_dir, seed, epochs, trainer = args
+    torch.set_num_threads(1)
+    trajs, roles = load_rollouts(rollout_dir)
+    bank = role_bank(trajs, roles, "train")
+    train, pruned, full = load_pairs(pairs_path, bank)
+    fine = fine_bank(rollout_dir, trajs, roles) if method == "drex" else None
+    return method, train_one(method, bank, fine, train, pruned, full, cfg, out_dir, seed, epochs, trainer, False)
+
+
+def train_methods_parallel(rollout_dir: str, pairs_path: str, cfg: CTFConfig, out_dir: str, seed: int,
+                           epochs: float, trainer: str = "fast", methods: Sequence[str] = METHODS,
+                           workers: int = 2, progress: bool = True) -> Dict[str, Dict[str, object]]:
+    """The methods' trainings spread over ``workers`` spawned processes (each method is independent
+    and single-threaded torch is the efficient setting for this small net, so two cores train two
+    methods at once). Same files and histories as ``train_methods``, returned in ``methods`` order."""
+    import multiprocessing
+
+    from tqdm import tqdm
+
+    jobs = [(m, rollout_dir, pairs_path, cfg, out_dir, seed, epochs, trainer) for m in methods]
+    jobs.sort(key=lambda j: j[0] != "drex")          # the longest first, so the pool ends together
+    done: Dict[str, Dict[str, object]] = {}
+    with tqdm(total=len(jobs), desc=f"training ({workers} worker(s))", unit="method", disable=not progress) as bar, \
+            multiprocessing.get_context("spawn").Pool(max(1, min(workers, len(jobs)))) as pool:
+        for m, hist in pool.imap_unordered(_train_job, jobs):
+            done[m] = hist
+            bar.update(1)
+    return {m: done[m] for m in methods}
 
 
 def _rewards(model, bank: AgentBank) -> np.ndarray:

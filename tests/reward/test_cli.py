@@ -56,6 +56,19 @@ def test_stages_end_to_end_on_tiny_rollouts(tmp_path):
     assert r.exit_code == 0, r.output
     rows = json.loads(r.output)
     assert len(rows) == 3 and len(rows[0]["reward"]) == rows[0]["states"]
+    # the experiment's side-by-side trainings (spawned workers reading the files) = the in-process ones
+    from splash.reward import experiment as ex
+
+    trajs, roles = ex.load_rollouts(str(ro))
+    bank = ex.role_bank(trajs, roles, "train")
+    train_mask, pruned, full = ex.load_pairs(str(ro / "pairs.npz"), bank)
+    cfg = next(iter(trajs.values()))[0].config()
+    here = ex.train_methods(bank, ex.fine_bank(str(ro), trajs, roles), train_mask, pruned, full, cfg,
+                            str(tmp_path / "seq"), 0, 1.0, methods=["splash", "drex"], progress=False)
+    there = ex.train_methods_parallel(str(ro), str(ro / "pairs.npz"), cfg, str(tmp_path / "par"), 0, 1.0,
+                                      methods=["splash", "drex"], workers=2, progress=False)
+    assert list(there) == ["splash", "drex"]
+    assert {m: h["sha256"] for m, h in here.items()} == {m: h["sha256"] for m, h in there.items()}
     # a reward file is not a policy; a policy file is not a reward
     r = _run("rollouts", "--policy", f"bc:{model}", "--games", "1", "--max-time", "1", "--out", str(tmp_path / "x"),
              "--no-progress")
