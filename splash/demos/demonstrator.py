@@ -10,13 +10,17 @@ attacks, avoids and retreats. It is deliberately imperfect, like a person at a k
   presses a uniformly random wrong option and keeps it for MISTAKE_HOLD_STEPS.
 
 All games of a batch are decided at once with masks; the per-game state is the held option, the
-pending one and the timers. Role by slot: the team's first agent defends, the others attack.
+pending one and the timers. Roles come from what each agent observes, not from its slot: the agent
+nearest its own flag defends (unless it carries the opponent's flag), the others attack. A role by
+slot index would be invisible to BC, which sees only the observation and pools both agents: it
+could not tell which role a state asked for (measured: options-BC swapped and doubled roles, 89/100).
 """
 from typing import Optional
 
 import numpy as np
 
 from splash.ctf.config import CTFConfig
+from splash.ctf.observation import obs_index
 from splash.options.geometry import OPTION_INDEX, OPTIONS, OptionView
 from splash.options.policy import OptionLevelPolicy
 
@@ -52,12 +56,29 @@ def attacker_choice(v: OptionView) -> np.ndarray:
     return np.where(v.has_flag, _O["retreat"], np.where(v.on_side, _O["flank"], across))
 
 
+def defends(cfg: CTFConfig, raw: np.ndarray) -> np.ndarray:
+    """(G,) whether this agent is its team's defender: it does not carry the flag and no teammate
+    that does not carry it either is nearer the own flag (distances from the agent's observation)."""
+    ix = obs_index(cfg.team_size)
+    r = np.asarray(raw, dtype=float)
+    hb = np.radians(r[:, ix["own_home_bearing"]])
+    hx, hy = r[:, ix["own_home_distance"]] * np.cos(hb), r[:, ix["own_home_distance"]] * np.sin(hb)
+    mine = np.hypot(hx, hy)
+    nearest = r[:, ix["has_flag"]] == 0
+    for k in range(cfg.team_size - 1):
+        tb = np.radians(r[:, ix[f"teammate_{k}_bearing"]])
+        td = r[:, ix[f"teammate_{k}_distance"]]
+        theirs = np.hypot(hx - td * np.cos(tb), hy - td * np.sin(tb))
+        free = r[:, ix[f"teammate_{k}_has_flag"]] == 0
+        nearest &= ~(free & (theirs < mine))
+    return nearest
+
+
 class ScriptedDemonstrator:
     """Chooser (``OptionLevelPolicy``) for one blue agent slot in ``n_games`` games; see module doc."""
 
     def __init__(self, cfg: CTFConfig, agent: int, n_games: int, seed: int = 0):
         self.cfg, self.agent, self.n_games = cfg, agent, n_games
-        self.rule = defender_choice if agent % cfg.team_size == 0 else attacker_choice
         self.rng = np.random.default_rng(seed)
         self.held = np.full(n_games, -1, dtype=np.intp)
         self.pending = np.full(n_games, -1, dtype=np.intp)
@@ -71,7 +92,8 @@ class ScriptedDemonstrator:
         self.wait[sel], self.mistake[sel], self.clock[sel] = 0, 0, 0
 
     def __call__(self, raw_obs: np.ndarray, norm_obs: np.ndarray) -> np.ndarray:
-        want = self.rule(OptionView(self.cfg, raw_obs)).astype(np.intp)
+        view = OptionView(self.cfg, raw_obs)
+        want = np.where(defends(self.cfg, raw_obs), defender_choice(view), attacker_choice(view)).astype(np.intp)
         n = self.n_games
         lo, hi = REACTION_STEPS
         start = self.held < 0                               # the first key is pressed at once

@@ -55,16 +55,43 @@ def test_summary_counts_outcomes_and_option_use(demos):
     assert len(s["option_use"]) == 2
     for usage in s["option_use"]:
         assert list(usage) == list(OPTIONS) and abs(sum(usage.values()) - 1.0) < 1e-3
-    assert s["option_use"][0]["guard"] + s["option_use"][0]["tag"] > 0.6    # agent 0 defends
-    assert s["option_use"][1]["flank"] > 0.3                                  # agent 1 attacks
+    team = {o: (s["option_use"][0][o] + s["option_use"][1][o]) / 2 for o in OPTIONS}
+    assert team["guard"] + team["tag"] > 0.3 and team["flank"] > 0.15    # one defends, one attacks
+
+
+def test_the_defender_is_the_agent_nearest_its_own_flag_not_a_slot():
+    """Roles from the observation alone (BC sees nothing else): per game exactly one of two agents
+    defends - the one nearer the own flag - and a flag carrier never does."""
+    from splash.ctf import CTFGame
+    from splash.ctf.observation import obs_index
+    from splash.demos.demonstrator import defends
+
+    cfg = demo_config()
+    game = CTFGame(cfg, n_games=500, seed=3)
+    game.reset(varied=True)
+    raw = game.observe(normalized=False)
+    d = np.stack([defends(cfg, raw[:, a]) for a in range(2)], 1)
+    assert (d.sum(1) == 1).all()
+    ix = obs_index(2)
+    nearer = raw[:, 0, ix["own_home_distance"]] < raw[:, 1, ix["own_home_distance"]]
+    np.testing.assert_array_equal(d[:, 0], nearer)
+    carrying = raw[:, 0].copy()
+    carrying[:, ix["has_flag"]] = 1.0
+    assert not defends(cfg, carrying).any()
+    mate_carries = raw[:, 0].copy()
+    mate_carries[:, ix["teammate_0_has_flag"]] = 1.0
+    assert defends(cfg, mate_carries).all()
 
 
 def test_demonstrator_reacts_late_and_sometimes_errs():
     cfg = demo_config()
-    chooser = ScriptedDemonstrator(cfg, 1, 2000, seed=5)
     from splash.ctf import CTFGame
+    from splash.demos.demonstrator import defends
     game = CTFGame(cfg, n_games=2000, seed=1)
-    raw = game.observe(normalized=False)[:, 1]
+    both = game.observe(normalized=False)
+    raw = np.where(defends(cfg, both[:, 0])[:, None], both[:, 1], both[:, 0])   # each game's attacker
+    assert not defends(cfg, raw).any()
+    chooser = ScriptedDemonstrator(cfg, 1, 2000, seed=5)
     first = chooser(raw, raw)
     assert (first == OPTIONS.index("flank")).mean() > 0.9       # on its own side it flanks (bar slips)
     held = [chooser(raw, raw) for _ in range(200)]
