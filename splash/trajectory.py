@@ -14,6 +14,7 @@ observation is not stored: it is ``normalize(config, raw_obs)``, recomputed on l
 file and can never disagree with the raw one).
 """
 import dataclasses
+import io
 import json
 import os
 import zipfile
@@ -127,12 +128,18 @@ def save_trajectories(path: str, trajs: Sequence[Trajectory]) -> None:
 
     The folder is created; an existing file is replaced only once the new one is complete.
     """
+    write_trajectory_bytes(path, trajectory_bytes(trajs, path))
+
+
+def trajectory_bytes(trajs: Sequence[Trajectory], where: str = "trajectories") -> bytes:
+    """The content of the file `save_trajectories` writes (for a worker that has no shared file
+    system with the process that writes it); ``where`` names it in errors."""
     trajs = list(trajs)
     if not trajs:
-        raise ValueError(f"{path}: no trajectories to save")
+        raise ValueError(f"{where}: no trajectories to save")
     shapes = {t.raw_obs.shape[1:] for t in trajs}
     if len(shapes) != 1:
-        raise ValueError(f"{path}: trajectories of different agent/observation shapes {sorted(shapes)} "
+        raise ValueError(f"{where}: trajectories of different agent/observation shapes {sorted(shapes)} "
                          "cannot share one file")
     offsets = np.cumsum([0] + [len(t) for t in trajs]).astype(np.int64)
     arrays = {name: np.concatenate([np.asarray(getattr(t, name), dtype=dtype) for t in trajs])
@@ -140,11 +147,19 @@ def save_trajectories(path: str, trajs: Sequence[Trajectory]) -> None:
     try:
         header = json.dumps({"format": FORMAT, "version": VERSION, "trajectories": [t.meta for t in trajs]})
     except TypeError as exc:
-        raise ValueError(f"{path}: trajectory meta is not JSON-able ({exc})") from None
+        raise ValueError(f"{where}: trajectory meta is not JSON-able ({exc})") from None
+    buf = io.BytesIO()
+    np.savez_compressed(buf, header=np.array(header), offsets=offsets, **arrays)
+    return buf.getvalue()
+
+
+def write_trajectory_bytes(path: str, data: bytes) -> None:
+    """``data`` (from `trajectory_bytes`) to exactly ``path``; the folder is created, an existing
+    file replaced only once the new one is complete."""
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     partial = path + ".part"
     with open(partial, "wb") as out:
-        np.savez_compressed(out, header=np.array(header), offsets=offsets, **arrays)
+        out.write(data)
     os.replace(partial, path)
 
 

@@ -61,6 +61,12 @@ class RandomPolicy:
         return self.rng.integers(0, N_ACTIONS, size=len(raw_obs)).astype(np.intp)
 
 
+def spec_file(spec: str) -> Optional[str]:
+    """The file a policy spec reads (``bc:<file>``, ``bc-sample:<file>``), else None."""
+    kind, _, mode = spec.strip().partition(":")
+    return mode if kind in ("bc", "bc-sample") and mode else None
+
+
 def make_policy(spec: str, cfg: CTFConfig, agent: int, n_games: int, seed: int) -> Policy:
     """Build a policy from ``spec`` (one of ``SPEC_FORMS``, e.g. "heuristic:hard", "option:guard",
     "demonstrator", "noop").
@@ -86,7 +92,7 @@ def make_policy(spec: str, cfg: CTFConfig, agent: int, n_games: int, seed: int) 
         from splash.demos.demonstrator import demonstrator_policy
 
         return demonstrator_policy(cfg, agent, n_games, agent_seed)
-    if kind in ("bc", "bc-sample") and mode:
+    if spec_file(spec) is not None:
         from splash.runtime.policy import bc_policy   # imported on use: splash.runtime reads splash.ctf
         return bc_policy(mode, cfg, n_games, sample=kind == "bc-sample", seed=agent_seed, agent=agent)
     raise ValueError(f"unknown policy spec {spec!r}; expected one of: {', '.join(SPEC_FORMS)}")

@@ -8,8 +8,11 @@ import click
 import numpy as np
 
 from splash.ctf.config import PROFILES, CTFConfig
+from splash.executors import make_executor
 
 CONTEXT = {"help_option_names": ["-h", "--help"]}
+RAY_HELP = ("Run the rollout shards as Ray tasks: 'auto' joins the running cluster, 'local' starts one here, "
+            "else a cluster address (needs the 'ray' extra). Same results as the local processes.")
 
 
 def _fail(exc: Exception) -> None:
@@ -44,13 +47,15 @@ def reward() -> None:
 @click.option("--games", type=click.IntRange(min=2), help="Rollouts per training bin (overrides the preset: a measured fraction).")
 @click.option("--unseen-games", type=click.IntRange(min=1), help="Rollouts per unseen bin (overrides the preset).")
 @click.option("--trainer", type=click.Choice(["fast", "paper"]), default="fast", show_default=True)
-@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True, help="Rollout processes.")
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True,
+              help="Rollout shards (processes or Ray tasks; the bins' seeds depend on how they are dealt).")
+@click.option("--ray", "ray_address", metavar="auto|local|ADDRESS", help=RAY_HELP)
 @click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="Torch threads for training.")
 @click.option("--dry-run", is_flag=True, help="Print the plan (bins, rollouts, split, pairs, estimated time) only.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result (or plan) as JSON.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
-def experiment(preset, demos, out, seed, policy, red, games, unseen_games, trainer, workers, threads, dry_run,
-               as_json, progress) -> None:
+def experiment(preset, demos, out, seed, policy, red, games, unseen_games, trainer, workers, ray_address, threads,
+               dry_run, as_json, progress) -> None:
     """Writes OUT/metrics.json, OUT/metrics.md, OUT/pairs.json, OUT/timings.json, the figures, the
     rollouts (OUT/rollouts) and one runtime reward file per method (OUT/models/<method>.npz)."""
     from splash.reward import experiment as ex
@@ -64,7 +69,8 @@ def experiment(preset, demos, out, seed, policy, red, games, unseen_games, train
         raise click.UsageError("--demos and --out are needed (or --dry-run)")
     _threads(threads)
     try:
-        metrics = run_experiment(preset, demos, out, seed, policy, red, trainer, workers, progress, sizes)
+        metrics = run_experiment(preset, demos, out, seed, policy, red, trainer, workers, progress, sizes,
+                                 executor=make_executor(ray_address, workers))
     except (ValueError, RuntimeError, OSError) as exc:
         _fail(exc)
     if as_json:
@@ -93,9 +99,10 @@ def _red_of(demos, red: Optional[str], team_size: int) -> List[str]:
 
 def run_experiment(preset: str, demos_dir: str, out: str, seed: int, policy: Optional[str], red: Optional[str],
                    trainer: str, workers: int, progress: bool, sizes=None,
-                   methods: Optional[Sequence[str]] = None) -> Dict[str, object]:
+                   methods: Optional[Sequence[str]] = None, executor=None) -> Dict[str, object]:
     """The experiment behind the command; returns metrics.json's content. ``methods``: a subset of
-    ``experiment.METHODS`` to train (default all; a sweep's --methods)."""
+    ``experiment.METHODS`` to train (default all; a sweep's --methods); ``executor``: where the
+    ``workers`` rollout shards run (default local processes)."""
     from splash.reward import experiment as ex
 
     p = sizes or ex.PRESETS[preset]
@@ -115,7 +122,7 @@ def run_experiment(preset: str, demos_dir: str, out: str, seed: int, policy: Opt
     reds = _red_of(demos, red, cfg.team_size)
     t = time.perf_counter()
     roll_dir = os.path.join(out, "rollouts")
-    ex.rollout_stage(cfg, policy, reds, p, seed, roll_dir, workers, progress)
+    ex.rollout_stage(cfg, policy, reds, p, seed, roll_dir, workers, progress, executor)
     timings["rollouts"] = time.perf_counter() - t
     t = time.perf_counter()
     trajs, roles = ex.load_rollouts(roll_dir)
@@ -166,10 +173,12 @@ def run_experiment(preset: str, demos_dir: str, out: str, seed: int, policy: Opt
 @click.option("--profile", type=click.Choice(PROFILES), default=PROFILES[0], show_default=True)
 @click.option("--team-size", type=click.IntRange(1, 3), default=2, show_default=True)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
-@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True,
+              help="Rollout shards (processes or Ray tasks; the bins' seeds depend on how they are dealt).")
+@click.option("--ray", "ray_address", metavar="auto|local|ADDRESS", help=RAY_HELP)
 @click.option("--json", "as_json", is_flag=True)
 @click.option("--progress/--no-progress", default=True, show_default=True)
-def rollouts(policy, red, out, preset, games, max_time, profile, team_size, seed, workers, as_json,
+def rollouts(policy, red, out, preset, games, max_time, profile, team_size, seed, workers, ray_address, as_json,
              progress) -> None:
     """Writes OUT/<bin>.npz (every 40 steps), OUT/<bin>.fine.npz (training bins, every 4 steps) and
     OUT/rollouts.json. Training bins keep only rollouts with eta <= 2, topped up to the asked number."""
@@ -185,7 +194,8 @@ def rollouts(policy, red, out, preset, games, max_time, profile, team_size, seed
         p = replace(p, max_time=max_time)
     try:
         cfg = CTFConfig(profile=profile, team_size=team_size, max_time=p.max_time, max_score=p.max_score)
-        summaries = ex.rollout_stage(cfg, policy, side_specs(red, team_size, "red"), p, seed, out, workers, progress)
+        summaries = ex.rollout_stage(cfg, policy, side_specs(red, team_size, "red"), p, seed, out, workers, progress,
+                                     make_executor(ray_address, workers))
     except (ValueError, RuntimeError, OSError) as exc:
         _fail(exc)
     if as_json:
@@ -403,8 +413,8 @@ def _csv(text: str) -> List[str]:
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True,
               help="Process-pool size (runs at once); ignored with --ray.")
 @click.option("--rollout-workers", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Rollout processes inside each run (part of a run's settings: its seeds depend on it); "
-                   "Ray reserves this many CPUs a run.")
+              help="Rollout shards inside each run (part of a run's settings: its seeds depend on it): local "
+                   "processes, or with --ray Ray tasks of 1 CPU each, spread over the cluster.")
 @click.option("--ray", "ray_address", metavar="auto|local|ADDRESS",
               help="Run on Ray: 'auto' joins the running cluster, 'local' starts one here, else a cluster "
                    "address (needs the 'ray' extra).")
@@ -441,7 +451,7 @@ def sweep(preset, seeds, methods, opponents, team_sizes, profiles, demos, demo_g
         return
     try:
         demo_dirs = sw.prepare_demos(out, specs, demos, demo_games, max_time)
-        summary = sw.run_sweep(specs, demo_dirs, out, sw.make_executor(ray_address, workers, rollout_workers),
+        summary = sw.run_sweep(specs, demo_dirs, out, make_executor(ray_address, workers),
                                on_event=lambda name, what: click.echo(f"{name}: {what}", err=True))
     except (ValueError, RuntimeError, OSError) as exc:
         _fail(exc)

@@ -11,6 +11,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from splash.ctf.config import CTFConfig
+from splash.executors import Executor
 from splash.pairs import (NOOP_BIN, AgentBank, PairSet, bank_from_trajectories, bin_name, build_pairs,
                           pairs_per_bin, split_games)
 from splash.rollouts import DOWNSAMPLE, STRIDE, BinSpec, run_rollouts
@@ -104,8 +105,8 @@ def plan(preset_name: str, seed: int, p: Optional[Preset] = None, team_size: int
 
 
 def rollout_stage(cfg: CTFConfig, policy: str, red: Sequence[str], preset: Preset, seed: int, out_dir: str,
-                  workers: int = 2, progress: bool = True) -> List[Dict[str, object]]:
-    summaries = run_rollouts(cfg, policy, red, bins_of(preset), out_dir, seed, workers, progress)
+                  workers: int = 2, progress: bool = True, executor: Optional[Executor] = None) -> List[Dict[str, object]]:
+    summaries = run_rollouts(cfg, policy, red, bins_of(preset), out_dir, seed, workers, progress, executor=executor)
     with open(os.path.join(out_dir, "rollouts.json"), "w") as f:
         json.dump({"policy": policy, "red": list(red), "bins": summaries}, f, indent=1)
     return summaries

@@ -12,14 +12,12 @@ import os
 import re
 import shutil
 import time
-import traceback
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, replace
-from multiprocessing import get_context
 from typing import Callable, Dict, Iterable, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from splash.executors import Executor
 from splash.reward.experiment import METHODS, SPLITS, Preset, preset_with
 
 SPLIT_METRICS = ("pearson", "spearman", "kendall", "pair_accuracy")
@@ -41,7 +39,7 @@ class RunSpec:
     unseen_games: Optional[int] = None
     max_time: Optional[float] = None
     trainer: str = "fast"
-    rollout_workers: int = 1    # a run's rollout processes (its bins' seeds depend on how they are dealt)
+    rollout_workers: int = 1    # a run's rollout shards (its bins' seeds depend on how they are dealt)
 
     @property
     def condition(self) -> str:
@@ -88,121 +86,11 @@ def expand(preset: str, seeds: Sequence[int], methods: Sequence[str], opponents:
             for p in profiles for n in team_sizes for o in opponents for s in seeds]
 
 
-# ---- executors -----------------------------------------------------------------------------------
-class Executor:
-    """Runs ``fn(*args)`` for each args tuple; yields ``(index, result, error_text)`` as runs finish.
-
-    An exception inside a run is caught where it happened and comes back as text, so one failed run
-    never stops the others; the executor itself stops its workers on exit (also on Ctrl-C)."""
-
-    def run(self, fn: Callable, jobs: Sequence[tuple]) -> Iterator[Tuple[int, object, Optional[str]]]:
-        raise NotImplementedError
-
-    def describe(self) -> str:
-        raise NotImplementedError
-
-
-def _guarded(fn: Callable, args: tuple) -> Tuple[object, Optional[str]]:
-    try:
-        return fn(*args), None
-    except BaseException as exc:  # noqa: B902 - a run's failure is data for the report, whatever it is
-        return None, f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
-
-
-class PoolExecutor(Executor):
-    """Local spawned processes (spawn: no forked torch/BLAS state)."""
-
-    def __init__(self, workers: int = 2):
-        self.workers = workers
-
-    def describe(self) -> str:
-        return f"process pool ({self.workers} worker(s))"
-
-    def run(self, fn, jobs):
-        with ProcessPoolExecutor(self.workers, mp_context=get_context("spawn")) as pool:
-            futs = {pool.submit(_guarded, fn, args): k for k, args in enumerate(jobs)}
-            try:
-                pending = set(futs)
-                while pending:
-                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    for f in done:
-                        try:
-                            res, err = f.result()
-                        except Exception as exc:  # a worker killed (OOM, signal): that run failed
-                            res, err = None, f"{type(exc).__name__}: {exc}"
-                        yield futs[f], res, err
-            finally:
-                for f in futs:
-                    f.cancel()
-
-
-class RayExecutor(Executor):
-    """Ray tasks of ``cpus_per_run`` CPUs each (a run's rollout processes, on the task's node).
-    ``address``: "auto" joins the running cluster, "local" starts a private one on this machine
-    (loopback, no dashboard), anything else is a cluster address. An already initialized Ray (a
-    test's, a notebook's) is used as is and left running; one started here is shut down after.
-    A run's rollout shards stay on its task's node (local spawned processes)."""
-
-    def __init__(self, address: str = "auto", cpus_per_run: float = 1.0):
-        self.address, self.cpus_per_run = address, cpus_per_run
-
-    def describe(self) -> str:
-        return f"Ray ({self.address}, {self.cpus_per_run:g} CPU a run)"
-
-    def run(self, fn, jobs):
-        try:
-            import ray
-        except ImportError:
-            raise RuntimeError("--ray needs the ray package: pip install 'splash[ray]'") from None
-        started = not ray.is_initialized()
-        if started:
-            if self.address == "local":
-                init_local_ray()
-            else:
-                ray.init(address=self.address, log_to_driver=False)
-        try:
-            task = ray.remote(num_cpus=self.cpus_per_run, max_retries=0)(_guarded)
-            refs = {task.remote(fn, args): k for k, args in enumerate(jobs)}
-            pending = list(refs)
-            try:
-                while pending:
-                    done, pending = ray.wait(pending, num_returns=1)
-                    for r in done:
-                        try:
-                            res, err = ray.get(r)
-                        except Exception as exc:  # a lost node or worker: that run failed, the rest go on
-                            res, err = None, f"{type(exc).__name__}: {exc}"
-                        yield refs[r], res, err
-            finally:
-                for r in pending:
-                    ray.cancel(r, force=True)
-        finally:
-            if started:
-                ray.shutdown()
-
-
-def init_local_ray(num_cpus: Optional[int] = None) -> None:
-    """A private one-machine Ray on 127.0.0.1 only, no dashboard. Ray maps a 127.0.0.1 node address
-    to the machine's public one unless its one-machine mode (the Windows/macOS default, env
-    RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0) is on; that mode is set before Ray is imported, and inherited
-    by its GCS, raylet and workers, so every socket they listen on is on loopback."""
-    os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
-    import ray
-    from ray._private import ray_constants
-
-    ray_constants.ENABLE_RAY_CLUSTER = False       # in case Ray was imported before the variable was set
-    ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
-
-
-def make_executor(ray_address: Optional[str], workers: int, cpus_per_run: int = 1) -> Executor:
-    """The pool of ``workers`` runs at once, or Ray (``--ray``) scheduling by ``cpus_per_run``."""
-    return PoolExecutor(workers) if not ray_address else RayExecutor(ray_address, cpus_per_run)
-
-
 # ---- one run -------------------------------------------------------------------------------------
-def run_one(spec: Dict[str, object], demos_dir: str, folder: str) -> Dict[str, object]:
-    """One experiment into ``folder`` (cleared first if a previous attempt left it unfinished);
-    ``done.json`` last. Top-level so pool and Ray workers can import it."""
+def run_one(spec: Dict[str, object], demos_dir: str, folder: str, shards: Optional[Executor] = None) -> Dict[str, object]:
+    """One experiment into ``folder`` (cleared first if a previous attempt left it unfinished), its
+    rollout shards on ``shards`` (default: local processes); ``done.json`` last. Top-level so pool
+    and Ray workers can import it."""
     import torch
 
     from splash.reward.cli import run_experiment
@@ -214,7 +102,7 @@ def run_one(spec: Dict[str, object], demos_dir: str, folder: str) -> Dict[str, o
     os.makedirs(folder)
     t0 = time.perf_counter()
     metrics = run_experiment(s.preset, demos_dir, folder, s.seed, None, s.opponent, s.trainer, s.rollout_workers,
-                             False, s.sizes(), methods=s.methods)
+                             False, s.sizes(), methods=s.methods, executor=shards)
     result = {"spec": spec, "demos": demos_dir, "seconds": round(time.perf_counter() - t0, 2), "metrics": metrics}
     _write_json(os.path.join(folder, DONE), result)
     return result
@@ -254,7 +142,7 @@ def run_sweep(specs: Sequence[RunSpec], demos: Dict[Tuple[str, int], str], out: 
             results[s.name] = prev
             on_event(s.name, "skipped (finished before)")
         else:
-            todo.append((s, (s.as_dict(), demos_dir, folder)))
+            todo.append((s, (s.as_dict(), demos_dir, folder, executor.inner(s.rollout_workers))))
     t0 = time.perf_counter()
     for k, res, err in executor.run(run_one, [job for _, job in todo]):
         s = todo[k][0]

@@ -9,10 +9,10 @@ rows. Training bins are topped up with further seeded batches until ``games`` ro
 paper's.
 """
 import contextlib
-import multiprocessing
 import os
+import tempfile
 from dataclasses import asdict, dataclass
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, Iterator, List, Optional, Sequence
 
 import numpy as np
 from tqdm import tqdm
@@ -21,9 +21,10 @@ from splash.ctf.actions import action_map, joint_actions
 from splash.ctf.config import CTFConfig
 from splash.ctf.game import CTFGame
 from splash.ctf.match import team_policies
-from splash.ctf.policy import make_policy
+from splash.ctf.policy import make_policy, spec_file
+from splash.executors import Executor, PoolExecutor, checked
 from splash.rollouts.noise import noisy_policy
-from splash.trajectory import Trajectory, outcome_of, save_trajectories, state_snapshot
+from splash.trajectory import Trajectory, outcome_of, state_snapshot, trajectory_bytes, write_trajectory_bytes
 
 STRIDE = 4          # fine rows (D-REX keeps every 4th step)
 DOWNSAMPLE = 40     # SPLASH rows (splash.md §5: 7500 steps -> 188 states)
@@ -137,55 +138,74 @@ def run_bins(cfg: CTFConfig, spec: str, red: Sequence[str], bins: Sequence[BinSp
     return {"trajectories": kept, "summaries": summaries}
 
 
+def _file_bytes(specs: Sequence[str]) -> Dict[str, bytes]:
+    """The content of every file the specs read (a BC policy), sent along to shards on other nodes."""
+    out: Dict[str, bytes] = {}
+    for s in specs:
+        path = spec_file(s)
+        if path is not None and path not in out:
+            with open(path, "rb") as f:
+                out[path] = f.read()
+    return out
+
+
 @contextlib.contextmanager
-def _single_threaded_blas():
-    """Workers start with one BLAS thread: the policies' small matrix products are many times slower
-    with a thread pool per process on a busy machine (measured 17 ms vs 115 ms a forward pass)."""
-    names = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-    old = {k: os.environ.get(k) for k in names}
-    os.environ.update({k: "1" for k in names})
-    try:
-        yield
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+def _local_specs(specs: Sequence[str], files: Dict[str, bytes]) -> Iterator[List[str]]:
+    """``specs`` reading the copies of ``files`` in a private temporary folder (removed after)."""
+    with tempfile.TemporaryDirectory(prefix="splash-shard-") as tmp:
+        local = {}
+        for k, (path, data) in enumerate(files.items()):
+            local[path] = os.path.join(tmp, f"{k}_{os.path.basename(path)}")
+            with open(local[path], "wb") as f:
+                f.write(data)
+        yield [s if spec_file(s) is None else f"{s.strip().partition(':')[0]}:{local[spec_file(s)]}" for s in specs]
 
 
-def _worker_job(args) -> List[Dict[str, object]]:
-    cfg, spec, red, bins, seed, out_dir, stride = args
-    res = run_bins(cfg, spec, red, bins, seed, stride)
+def _shard_job(cfg: CTFConfig, specs: Sequence[str], bins: Sequence[BinSpec], seed: int, stride: int,
+               files: Dict[str, bytes]) -> Dict[str, object]:
+    """One shard's bins (``specs``: blue's, then red's), given and returned by value (the policy
+    files' bytes in, the summaries and each bin's file bytes out), so a shard needs no file system
+    shared with the process that writes the files. The trajectories name the specs as given."""
+    with _local_specs(specs, files) as local:
+        res = run_bins(cfg, local[0], local[1:], bins, seed, stride)
+    given = dict(zip(local, specs))
+    out = {}
     for b in bins:
         fine = res["trajectories"][b.name]
-        save_trajectories(os.path.join(out_dir, f"{b.name}.npz"), [t.downsample(DOWNSAMPLE // stride) for t in fine])
+        for t in fine:
+            t.meta.update(policy=given.get(t.meta["policy"], t.meta["policy"]), red=list(specs[1:]))
+        out[f"{b.name}.npz"] = trajectory_bytes([t.downsample(DOWNSAMPLE // stride) for t in fine], b.name)
         if b.role == "train":
-            save_trajectories(os.path.join(out_dir, f"{b.name}.fine.npz"), fine)
-    return res["summaries"]
+            out[f"{b.name}.fine.npz"] = trajectory_bytes(fine, b.name)
+    return {"summaries": res["summaries"], "files": out}
 
 
 def run_rollouts(cfg: CTFConfig, spec: str, red: Sequence[str], bins: Sequence[BinSpec], out_dir: str,
-                 seed: int = 0, workers: int = 2, progress: bool = True, stride: int = STRIDE) -> List[Dict[str, object]]:
-    """Every bin; the bins dealt round-robin to ``workers`` spawned processes (one is spawned too, for
-    its single-threaded BLAS), each stepping its bins' games in one engine. Per bin ``<name>.npz``
-    (every 40 steps) and, for training bins, ``<name>.fine.npz`` (every ``stride`` steps) in
-    ``out_dir``. Returns the summaries in ``bins`` order."""
+                 seed: int = 0, workers: int = 2, progress: bool = True, stride: int = STRIDE,
+                 executor: Optional[Executor] = None) -> List[Dict[str, object]]:
+    """Every bin; the bins dealt round-robin to ``workers`` shards, each stepping its bins' games in
+    one engine, run on ``executor`` (default: ``workers`` spawned local processes, one even for one
+    shard, for its single-threaded BLAS; Ray tasks with a RayExecutor). This process writes per bin
+    ``<name>.npz`` (every 40 steps) and, for training bins, ``<name>.fine.npz`` (every ``stride``
+    steps) into ``out_dir``. The dealing, not the executor, fixes the games: the same ``workers``
+    give the same files anywhere. Returns the summaries in ``bins`` order."""
     os.makedirs(out_dir, exist_ok=True)
     make_policy(spec, cfg, 0, 1, 0)          # a bad spec or file fails here, before any worker starts
     workers = max(1, min(workers, len(bins)))
     # deal by size so both workers get a similar number of games
     order = sorted(range(len(bins)), key=lambda i: -bins[i].games)
     shares = [[bins[i] for i in order[w::workers]] for w in range(workers)]
-    jobs = [(cfg, spec, list(red), share, seed, out_dir, stride) for share in shares]
-    results = []
-    with tqdm(total=len(jobs), desc=f"rollouts ({workers} worker(s))", unit="worker", disable=not progress) as bar, \
-            _single_threaded_blas(), multiprocessing.get_context("spawn").Pool(workers) as pool:
-        for r in pool.imap_unordered(_worker_job, jobs):
-            results.append(r)
-            bar.update(1)
+    specs = [spec, *red]
+    files = _file_bytes(specs)
+    jobs = [(cfg, specs, share, seed, stride, files) for share in shares]
+    executor = executor or PoolExecutor(workers)
+    labels = [f"rollout shard {k + 1} of {len(jobs)} (bins {','.join(b.name for b in share)})"
+              for k, share in enumerate(shares)]
     done: Dict[str, Dict[str, object]] = {}
-    for r in results:
-        for s in r:
-            done[s["name"]] = s
+    with tqdm(total=len(jobs), desc=f"rollouts ({workers} shard(s))", unit="shard", disable=not progress) as bar:
+        for _, shard in checked(executor, _shard_job, jobs, labels):
+            for name, data in shard["files"].items():      # written as each shard comes back
+                write_trajectory_bytes(os.path.join(out_dir, name), data)
+            done.update((s["name"], s) for s in shard["summaries"])
+            bar.update(1)
     return [done[b.name] for b in bins]
