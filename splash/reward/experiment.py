@@ -11,6 +11,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from splash.ctf.config import CTFConfig
+from splash.executors import Executor, PoolExecutor, checked
 from splash.pairs import (NOOP_BIN, AgentBank, PairSet, bank_from_trajectories, bin_name, build_pairs,
                           pairs_per_bin, split_games)
 from splash.rollouts import DOWNSAMPLE, STRIDE, BinSpec, run_rollouts
@@ -104,8 +105,8 @@ def plan(preset_name: str, seed: int, p: Optional[Preset] = None, team_size: int
 
 
 def rollout_stage(cfg: CTFConfig, policy: str, red: Sequence[str], preset: Preset, seed: int, out_dir: str,
-                  workers: int = 2, progress: bool = True) -> List[Dict[str, object]]:
-    summaries = run_rollouts(cfg, policy, red, bins_of(preset), out_dir, seed, workers, progress)
+                  workers: int = 2, progress: bool = True, executor: Optional[Executor] = None) -> List[Dict[str, object]]:
+    summaries = run_rollouts(cfg, policy, red, bins_of(preset), out_dir, seed, workers, progress, executor=executor)
     with open(os.path.join(out_dir, "rollouts.json"), "w") as f:
         json.dump({"policy": policy, "red": list(red), "bins": summaries}, f, indent=1)
     return summaries
@@ -189,12 +190,12 @@ def train_methods(bank: AgentBank, fine: Optional[AgentBank], train: np.ndarray,
             for m in methods}
 
 
-def _train_job(args) -> Tuple[str, Dict[str, object]]:
+def _train_job(method: str, rollout_dir: str, pairs_path: str, cfg: CTFConfig, out_dir: str, seed: int,
+               epochs: float, trainer: str) -> Tuple[str, Dict[str, object]]:
     """One method in a spawned worker: it reads the rollouts and pairs files itself (no large arrays
     cross the process boundary) and trains with one torch thread."""
     import torch
 
-    method, rollout_dir, pairs_path, cfg, out_dir, seed, epochs, trainer = args
     torch.set_num_threads(1)
     trajs, roles = load_rollouts(rollout_dir)
     bank = role_bank(trajs, roles, "train")
@@ -206,19 +207,17 @@ def _train_job(args) -> Tuple[str, Dict[str, object]]:
 def train_methods_parallel(rollout_dir: str, pairs_path: str, cfg: CTFConfig, out_dir: str, seed: int,
                            epochs: float, trainer: str = "fast", methods: Sequence[str] = METHODS,
                            workers: int = 2, progress: bool = True) -> Dict[str, Dict[str, object]]:
-    """The methods' trainings spread over ``workers`` spawned processes (each method is independent
-    and single-threaded torch is the efficient setting for this small net, so two cores train two
-    methods at once). Same files and histories as ``train_methods``, returned in ``methods`` order."""
-    import multiprocessing
-
+    """The methods' trainings spread over ``workers`` spawned local processes (each method is
+    independent and single-threaded torch is the efficient setting for this small net, so two cores
+    train two methods at once; local, also under Ray: the jobs read the run's files). Same files and
+    histories as ``train_methods``, returned in ``methods`` order."""
     from tqdm import tqdm
 
-    jobs = [(m, rollout_dir, pairs_path, cfg, out_dir, seed, epochs, trainer) for m in methods]
-    jobs.sort(key=lambda j: j[0] != "drex")          # the longest first, so the pool ends together
+    order = sorted(methods, key=lambda m: m != "drex")          # the longest first, so the pool ends together
+    jobs = [(m, rollout_dir, pairs_path, cfg, out_dir, seed, epochs, trainer) for m in order]
     done: Dict[str, Dict[str, object]] = {}
-    with tqdm(total=len(jobs), desc=f"training ({workers} worker(s))", unit="method", disable=not progress) as bar, \
-            multiprocessing.get_context("spawn").Pool(max(1, min(workers, len(jobs)))) as pool:
-        for m, hist in pool.imap_unordered(_train_job, jobs):
+    with tqdm(total=len(jobs), desc=f"training ({workers} worker(s))", unit="method", disable=not progress) as bar:
+        for _, (m, hist) in checked(PoolExecutor(workers), _train_job, jobs, [f"training {m}" for m in order]):
             done[m] = hist
             bar.update(1)
     return {m: done[m] for m in methods}
