@@ -92,9 +92,10 @@ def plan(preset_name: str, seed: int, p: Optional[Preset] = None, team_size: int
     steps = int(round(p.max_time / 0.1))
     agent_steps = sum(b.games for b in bins) * steps * 2 * team_size
     # rates measured on this project's 2-core machine (BENCHMARKS.md), scaled to an idle machine:
-    # ~3e4 agent-steps/s over both workers with an options-level policy in the loop; ~400 s per
-    # fast-trainer run of 256,000 pairs x 10 epochs (5 runs: SPLASH, 3 ablations, D-REX)
-    est = agent_steps / 3e4 + 5 * 400.0 * pairs / 256_000 * p.epochs / 10 + 60
+    # ~3e4 agent-steps/s over both workers with an options-level policy in the loop; a fast-trainer
+    # run costs ~160 CPU s at the paper's 100 rollouts a bin and 10 epochs (its work grows with the
+    # states, not the pairs), and the 5 runs (SPLASH, 3 ablations, D-REX) go 2 at a time
+    est = agent_steps / 3e4 + math.ceil(len(METHODS) / 2) * 160.0 * p.games / 100 * p.epochs / 10 + 60
     return {"preset": preset_name, "seed": seed, "rollouts_per_training_bin": p.games,
             "bins": [{"name": b.name, "eps": b.eps, "role": b.role, "rollouts": b.games} for b in bins],
             "split": {"train": p.train_frac, "validation": round(1 - p.train_frac, 6)},

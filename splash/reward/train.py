@@ -26,14 +26,19 @@ TRAINERS = ("paper", "fast")
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Optimization settings; ``lr`` None = the trainer's default (paper 1e-5, fast 3e-4)."""
+    """Optimization settings; ``lr`` None = the trainer's default (paper 1e-5, fast 1e-3).
+
+    The fast trainer's defaults are measured, not copied (BENCHMARKS.md, "fast trainer settings"):
+    at the paper preset's size the paper trainer makes ~8,000 steps an epoch, the fast one 1/unit_frac²;
+    with unit_frac 0.2 and lr 3e-4 its 250 steps in 10 epochs left the reward undertrained (it fell at
+    most captures); unit_frac 0.1 and lr 1e-3 (1,000 steps) track captures at half the cost of 0.05."""
 
     trainer: str = "fast"
     epochs: float = 10.0
     lr: Optional[float] = None
     batch_pairs: int = 32          # paper trainer / D-REX paper batch
-    unit_frac: float = 0.2         # fast trainer: share of every bin's units drawn per step (~1/0.2² steps an epoch)
-    drex_unit_frac: float = 0.3    # fast D-REX: the same for snippet pairs
+    unit_frac: float = 0.1         # fast trainer: share of every bin's units drawn per step (~1/0.1² steps an epoch)
+    drex_unit_frac: float = 0.1    # fast D-REX: the same for snippet pairs (as many updates as SPLASH gets)
     seed: int = 0
     max_steps: Optional[int] = None  # stop early (to time a measured fraction of a long run)
 
@@ -47,7 +52,7 @@ class TrainConfig:
     def learning_rate(self) -> float:
         if self.lr is not None:
             return self.lr
-        return 1e-5 if self.trainer == "paper" else 3e-4
+        return 1e-5 if self.trainer == "paper" else 1e-3
 
     def to_dict(self) -> Dict[str, object]:
         return dict(asdict(self), learning_rate=self.learning_rate)
