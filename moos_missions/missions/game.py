@@ -281,16 +281,18 @@ def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, l
                 raise RuntimeError("community %s failed: %s" % (name, body))
     finally:
         stop.set()
+        grace = time.monotonic() + 10.0   # one 10 s grace for all communities, not 10 s each in turn
         for proc in procs.values():
             if proc.pid is not None:
-                proc.join(10.0)
+                proc.join(max(0.0, grace - time.monotonic()))
         if previous is not None:
             import signal
             signal.signal(signal.SIGTERM, previous)
-        for proc in procs.values():
-            if proc.is_alive():
-                proc.terminate()
-                proc.join(5.0)
+        late = [proc for proc in procs.values() if proc.is_alive()]
+        for proc in late:
+            proc.terminate()
+        for proc in late:
+            proc.join(5.0)
     if "shoreside" not in reports:
         raise RuntimeError("the shoreside did not report its score")
     result = dict(reports["shoreside"]["score"])
