@@ -126,8 +126,11 @@ def test_ctrl_c_leaves_nothing_running(tmp_path):
     import sys
     import time
 
+    # started as a shell starts it: SIGINT at its default, whatever an earlier test left in this
+    # process (an ignored SIGINT is inherited through exec and Python then never raises Ctrl-C)
     proc = subprocess.Popen([sys.executable, "-m", "splash.cli", "mission", "game", "--duration", "300",
-                             "--logdir", str(tmp_path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                             "--logdir", str(tmp_path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 30
         while not list(tmp_path.glob("LOG_SHORESIDE_*")) and time.monotonic() < deadline:
