@@ -100,3 +100,23 @@ def test_2024_speed_of_exactly_a_tenth_is_kept_as_a_float64():
     act[0, 0] = (0.1, 0.0)
     game.step(act)
     assert game.speed[0, 0] == 0.1 and not game._speed32[0, 0]
+
+
+@pytest.mark.parametrize("blue, red", [((158.0, 40.0), (2.0, 40.0)),     # on x = W − r and x = r
+                                       ((100.0, 78.0), (40.0, 2.0))])    # on y = H − r and y = r
+def test_an_agent_exactly_on_the_boundary_margin_is_in_bounds(blue, red):
+    """OOB iff the centre is outside the closed [r, W − r] × [r, H − r] (ctf.md §1.9; W, H = 160, 80, r = 2)."""
+    game = CTFGame(CTFConfig(team_size=1), n_games=1)
+    game.reset(pos=[[blue, red]], heading=[[0.0, 0.0]])
+    for _ in range(2):
+        game.step(np.array([[16, 16]]))                 # at rest, no-op: they stay on the line
+    assert not game.oob.any() and game.tags[0].tolist() == [0, 0]
+    assert game.pos[0].tolist() == [list(blue), list(red)] and game.heading[0].tolist() == [0.0, 0.0]
+
+
+def test_an_agent_just_past_the_margin_bounces_and_counts_as_a_tag_for_the_other_team():
+    game = CTFGame(CTFConfig(team_size=1), n_games=1)
+    game.reset(pos=[[(158.01, 40.0), (30.0, 40.0)]], heading=[[0.0, 90.0]])
+    game.step(np.array([[16, 16]]))
+    assert game.oob[0].tolist() == [True, False] and game.tags[0].tolist() == [0, 1]   # red's counter
+    assert abs(game.heading[0, 0]) == 180.0 and game.pos[0, 0].tolist() == [158.01, 40.0]   # turned, not moved

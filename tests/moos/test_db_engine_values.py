@@ -6,7 +6,7 @@ import logging
 import pytest
 
 from moos_missions.moos import db_vars, moostime
-from moos_missions.moos.codec import (DOUBLE, NOTIFY, POISON, SERVER_REQUEST, STRING, WILDCARD_REGISTER,
+from moos_missions.moos.codec import (DOUBLE, NOTIFY, POISON, SERVER_REQUEST, STRING, TIMING, WILDCARD_REGISTER,
                                       WILDCARD_UNREGISTER, MOOSMsg, decode_packet)
 from moos_missions.moos.db_engine import NOT_SET, REFRESH_PERIOD, DBEngine, parse_filter
 
@@ -206,3 +206,47 @@ def test_db_variables_have_their_types_before_their_first_write_and_odd_specs_ar
     for kind in (WILDCARD_REGISTER, WILDCARD_UNREGISTER):   # not UTF-8: read with a replacement char
         assert send(eng, MOOSMsg(kind, STRING, string=b"AppPattern=*,VarPattern=X\xff", src="app")) == []
     assert ("*", "X\ufffd") in eng._filters["app"]
+
+
+def test_qos_latency_is_the_db_time_minus_the_timing_message_time_in_ms():
+    eng, clock = engine()
+    eng.connect("a", True, 100.0)
+    eng.handle_packet("a", [MOOSMsg(TIMING, DOUBLE, "_async_timing", time=99.75, src="a")])   # 250 ms
+    clock.t = 101.0
+    eng.handle_packet("a", [MOOSMsg(TIMING, DOUBLE, "_async_timing", time=100.9, src="a")])   # 100 ms
+    clock.t = 100.0 + REFRESH_PERIOD
+    send(eng, note("X", 1.0))                           # refresh posts DB_QOS
+    # recent:max:min:avg, the average leaving out the first (set-up) sample
+    assert eng._vars[db_vars.DB_QOS].current.string.startswith(b"a=100:250:100:100,")
+
+
+def test_var_and_proc_summary_replies_carry_the_db_as_writer_and_their_times():
+    eng, clock = engine()
+    send(eng, MOOSMsg("R", DOUBLE, "X", double=0.0, src="app"))
+    clock.t = 105.5
+    (var_summary,) = send(eng, ask("VAR_SUMMARY"))
+    assert (var_summary.key, var_summary.time, var_summary.src, var_summary.id) == \
+        ("VAR_SUMMARY", 105.5, "MOOSDB_#1", 7)
+    (proc,) = send(eng, ask("PROC_SUMMARY"))            # one reply per client; time since the DB started
+    assert (proc.key, proc.time, proc.src, proc.id) == ("PROC_SUMMARY", 5.5, "MOOSDB_#1", 7)
+    assert proc.string == b"app:SUBSCRIBED=,X,PUBLISHED="
+
+
+def test_numeric_db_posts_carry_the_refresh_time_and_no_string():
+    eng, clock = engine()
+    send(eng, MOOSMsg("R", DOUBLE, db_vars.DB_UPTIME, double=0.0, src="app"))
+    clock.t = 100.0 + REFRESH_PERIOD
+    (uptime,) = [m for m in send(eng, note("X", 1.0)) if m.key == db_vars.DB_UPTIME]
+    assert (uptime.data_type, uptime.double, uptime.string, uptime.time, uptime.src) == \
+        (DOUBLE, REFRESH_PERIOD, b"", 100.0 + REFRESH_PERIOD, "MOOSDB_#1")
+
+
+def test_client_names_that_are_not_utf8_go_out_as_they_came_in():
+    eng, clock = engine()
+    name = b"bo\xffat".decode("utf-8", "surrogateescape")   # as db.py reads a handshake name
+    assert eng.connect(name, False, 100.0)[0]
+    ok, packet = eng.connect(name, False, 100.0)
+    assert not ok and decode_packet(packet)[0].string == b'A client of this name ("bo\xffat") already exists'
+    clock.t = 100.0 + REFRESH_PERIOD
+    send(eng, note("X", 1.0))
+    assert eng._vars[db_vars.DB_CLIENTS].current.string == b"bo\xffat,app,"   # newest first
