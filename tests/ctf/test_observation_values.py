@@ -1,13 +1,13 @@
 """Hand-worked observation values the mutation check found untested (issue 15): compass directions,
-bearings from past a field corner, the helpers' output types and shapes, and `normalize` writing
-into a caller's strided array."""
+bearings from past a field corner, the helpers' output types and shapes, `normalize` writing
+into a caller's strided array, coincident agents, and the rules of the result pool."""
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from splash.ctf.config import CTFConfig
-from splash.ctf.observation import (_centre_and_half_width, compass, compute_obs, normalize, obs_dict, obs_index,
+from splash.ctf.observation import (_centre_and_half_width, _ReusedOutputs, compass, compute_obs, normalize, obs_dict, obs_index,
                                     other_blocks)
 
 CFG = CTFConfig()   # 2v2, 160 x 80 m, blue defends the east half
@@ -63,3 +63,51 @@ def test_an_agent_on_a_wall_sees_it_at_bearing_zero_and_distance_zero(pos, wall)
         cooldown=np.full((1, 4), 30.0), captures=np.zeros((1, 2), int))
     row = obs_dict(compute_obs(CFG, state)[0, 0], 2)
     assert (row[f"{wall}_bearing"], row[f"{wall}_distance"]) == (0.0, 0.0)
+
+
+def test_coincident_agents_see_each_other_due_north_at_distance_zero():
+    """Blue 0 and red 0 on the same point: atan2(0, 0) = 0 from either side (as the original
+    computes each direction), so bearing = 0 − own heading, relative heading = other's heading − 0."""
+    state = SimpleNamespace(
+        pos=np.array([[[100.0, 40.0], [120.0, 60.0], [100.0, 40.0], [40.0, 60.0]]]),
+        heading=np.array([[30.0, 0.0, -60.0, 0.0]]), has_flag=np.zeros((1, 4), bool),
+        on_side=np.ones((1, 4), bool), tagged=np.zeros((1, 4), bool), cooldown=np.zeros((1, 4)),
+        captures=np.zeros((1, 2), int))
+    obs = compute_obs(CFG, state)[0]
+    blue, red = obs_dict(obs[0], 2), obs_dict(obs[2], 2)
+    assert (blue["opponent_0_bearing"], blue["opponent_0_distance"], blue["opponent_0_relative_heading"]) == \
+        (-30.0, 0.0, -60.0)
+    assert (red["opponent_0_bearing"], red["opponent_0_distance"], red["opponent_0_relative_heading"]) == \
+        (60.0, 0.0, 30.0)
+
+
+LO, HI = _ReusedOutputs.MIN_BYTES // 8, _ReusedOutputs.MAX_BYTES // 8   # float64 counts: 256 KiB, 32 MiB
+
+
+@pytest.mark.parametrize("n", [LO, HI])
+def test_pool_hands_a_dropped_array_of_the_pooled_sizes_out_again(n):
+    pool = _ReusedOutputs()
+    first = pool.empty((n,))
+    ident = id(first)                   # the pool keeps it alive, so no other array can take this id
+    held = pool.empty((n,))
+    assert id(held) != ident            # held by the caller: never handed out
+    del first
+    again = pool.empty((n,))
+    assert id(again) == ident and again.shape == (n,) and again.dtype == np.float64
+    assert id(pool.empty((n // 2, 2))) not in (ident, id(held))   # same bytes, other shape: fresh
+
+
+@pytest.mark.parametrize("n", [LO - 1, HI + 1])
+def test_pool_leaves_arrays_outside_its_size_range_to_the_allocator(n):
+    pool = _ReusedOutputs()
+    first = pool.empty((n,))
+    assert first.shape == (n,) and pool._arrays == []
+
+
+def test_pool_keeps_the_four_newest_arrays():
+    pool = _ReusedOutputs()
+    held = [pool.empty((LO,)) for _ in range(5)]     # all held: five fresh arrays
+    idents = [id(a) for a in held]
+    del held                                         # the 1st is freed (the pool keeps the 2nd-5th)
+    again = [pool.empty((LO,)) for _ in range(5)]    # held again: the 2nd-5th come back, then a fresh one
+    assert [id(a) for a in again[:4]] == idents[1:] and id(again[4]) not in idents[1:]
