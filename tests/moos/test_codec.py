@@ -293,3 +293,11 @@ def test_a_large_packet_in_small_pieces_is_held_then_decoded_with_what_follows()
                                   min(pos + 4096, cut) - len(encode_packet([big])))
     got += reader.feed(stream[cut:])
     assert got == [[big], [small]] and reader.pending == 0
+
+
+def test_a_message_shows_its_value_by_type_and_says_whether_it_is_a_double():
+    number = MOOSMsg("N", "D", "X", double=2.5, src="a", time=1.0)
+    text = MOOSMsg("N", "S", "Y", string=b"hi", double=7.0, src="a", src_aux="x", community="c", time=1.0, id=3)
+    assert repr(number) == "MOOSMsg('N'/'D' 'X'=2.5 id=-1 src='a' aux='' community='' t=1.0)"
+    assert repr(text) == "MOOSMsg('N'/'S' 'Y'=b'hi' id=3 src='a' aux='x' community='c' t=1.0)"
+    assert (number.is_double(), text.is_double(), number.is_string(), text.is_string()) == (True, False, False, True)

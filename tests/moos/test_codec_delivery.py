@@ -209,3 +209,24 @@ def test_reader_takes_any_bytes_like_feed(kind):
     assert reader.feed(kind(data)) == packets
     got = reader.feed(kind(data[:20])) + reader.feed(kind(data[20:]))
     assert got == packets
+
+
+# one message, empty src/aux/community, key "K", empty value: 55 bytes at byte 9 of its packet; its
+# length fields sit at 10 (src), 14 (src_aux), 18 (community), 22 (key) and its value length (0) at 51.
+# A string fits only if the next field's int32 length still does (the key: if it ends in the message).
+@pytest.mark.parametrize("at, length, reason", [
+    (10, 37, "src_aux length 0 does not fit"),      # src ends at 51: the value length, 0, is read as src_aux's
+    (10, 38, "src length 38 does not fit"),         # src would leave 3 bytes: not room for a length
+    (14, 33, "community length 0 does not fit"),
+    (14, 34, "src_aux length 34 does not fit"),
+    (18, 29, "message at byte 9 truncated in its doubles"),   # key length 0 read at 51, then no doubles
+    (18, 30, "community length 30 does not fit"),
+    (22, 29, "message at byte 9 truncated in its doubles"),
+    (22, 30, "key length 30 does not fit"),
+])
+def test_a_string_length_is_refused_exactly_when_the_next_field_no_longer_fits(at, length, reason):
+    packet = bytearray(encode_packet([MOOSMsg("N", "D", "K", double=1.0, src="", time=0.0)]))
+    assert len(packet) == 9 + 55
+    _INT.pack_into(packet, 9 + at, length)
+    with pytest.raises(ProtocolError, match="^" + re.escape(f"message 1 of 1: {reason}")):
+        decode_packet(bytes(packet))
