@@ -1,6 +1,7 @@
 """Hand-worked observation values the mutation check found untested (issue 15): compass directions,
 bearings from past a field corner, the helpers' output types and shapes, `normalize` writing
 into a caller's strided array, coincident agents, and the rules of the result pool."""
+import weakref
 from types import SimpleNamespace
 
 import numpy as np
@@ -88,26 +89,32 @@ LO, HI = _ReusedOutputs.MIN_BYTES // 8, _ReusedOutputs.MAX_BYTES // 8   # float6
 def test_pool_hands_a_dropped_array_of_the_pooled_sizes_out_again(n):
     pool = _ReusedOutputs()
     first = pool.empty((n,))
-    ident = id(first)                   # the pool keeps it alive, so no other array can take this id
+    kept = weakref.ref(first)
     held = pool.empty((n,))
-    assert id(held) != ident            # held by the caller: never handed out
+    assert held is not first            # held by the caller: never handed out
     del first
+    assert kept() is not None           # the pool keeps it ...
     again = pool.empty((n,))
-    assert id(again) == ident and again.shape == (n,) and again.dtype == np.float64
-    assert id(pool.empty((n // 2, 2))) not in (ident, id(held))   # same bytes, other shape: fresh
+    assert again is kept() and again.shape == (n,) and again.dtype == np.float64   # ... and hands it out
+    other = pool.empty((n // 2, 2))     # same bytes, other shape: a fresh one
+    assert other is not again and other is not held
 
 
 @pytest.mark.parametrize("n", [LO - 1, HI + 1])
 def test_pool_leaves_arrays_outside_its_size_range_to_the_allocator(n):
     pool = _ReusedOutputs()
     first = pool.empty((n,))
-    assert first.shape == (n,) and pool._arrays == []
+    kept = weakref.ref(first)
+    assert first.shape == (n,)
+    del first
+    assert kept() is None               # not kept: freed with the caller's last reference
 
 
 def test_pool_keeps_the_four_newest_arrays():
     pool = _ReusedOutputs()
     held = [pool.empty((LO,)) for _ in range(5)]     # all held: five fresh arrays
-    idents = [id(a) for a in held]
-    del held                                         # the 1st is freed (the pool keeps the 2nd-5th)
+    kept = [weakref.ref(a) for a in held]
+    del held
+    assert kept[0]() is None and all(k() is not None for k in kept[1:])
     again = [pool.empty((LO,)) for _ in range(5)]    # held again: the 2nd-5th come back, then a fresh one
-    assert [id(a) for a in again[:4]] == idents[1:] and id(again[4]) not in idents[1:]
+    assert all(a is k() for a, k in zip(again[:4], kept[1:])) and all(again[4] is not a for a in again[:4])
