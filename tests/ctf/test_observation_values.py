@@ -82,6 +82,19 @@ def test_coincident_agents_see_each_other_due_north_at_distance_zero():
         (60.0, 0.0, 30.0)
 
 
+
+def test_agents_one_metre_apart_along_an_axis_see_each_other_at_right_angles():
+    """Red 0 one metre east of blue 0, red 1 one metre north of blue 1, all heading north: blue 0 sees
+    red 0 at 90°, red 0 sees blue 0 at −90°; blue 1 sees red 1 at 0°, red 1 sees blue 1 at 180° (−180)."""
+    state = SimpleNamespace(
+        pos=np.array([[[100.0, 40.0], [120.0, 60.0], [101.0, 40.0], [120.0, 61.0]]]),
+        heading=np.zeros((1, 4)), has_flag=np.zeros((1, 4), bool), on_side=np.ones((1, 4), bool),
+        tagged=np.zeros((1, 4), bool), cooldown=np.zeros((1, 4)), captures=np.zeros((1, 2), int))
+    rows = [obs_dict(o, 2) for o in compute_obs(CFG, state)[0]]
+    assert (rows[0]["opponent_0_bearing"], rows[2]["opponent_0_bearing"]) == (90.0, -90.0)
+    assert (rows[1]["opponent_1_bearing"], rows[3]["opponent_1_bearing"]) == (0.0, -180.0)
+    assert rows[0]["opponent_0_distance"] == rows[3]["opponent_1_distance"] == 1.0
+
 LO, HI = _ReusedOutputs.MIN_BYTES // 8, _ReusedOutputs.MAX_BYTES // 8   # float64 counts: 256 KiB, 32 MiB
 
 
