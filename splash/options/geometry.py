@@ -33,6 +33,8 @@ FLANK_TURN_IN = 5.0     # turn in to the flag once this close to level with it a
 AVOID_RADIUS = 30.0     # opponents closer than this repel the avoider
 AVOID_WALL = 15.0       # walls closer than this turn the avoider's escape along them
 RETREAT_DODGE = 15.0    # opponents able to tag closer than this bend the retreat path
+PASS_RANGE = 30.0       # a carrier goes around able taggers up to this far ahead on its way home
+PASS_CLEAR = 14.0       # ... passing them this far to the side (the catch radius of 10 + a margin)
 HOME_STOP = 3.0         # retreat on own side stops this far outside the own-flag keep-out
 GUARD_RADIUS = 14.0     # guard point distance from the own flag (just beyond the grab radius of 10)
 GUARD_GAIN = 0.5        # guard approach speed per metre of distance to the guard point (1/s)
@@ -112,10 +114,41 @@ def _repel(dist: np.ndarray, bearing: np.ndarray, radius: float, active: np.ndar
     return -(w * ux).sum(0), -(w * uy).sum(0)
 
 
+def _around_blockers(v: OptionView) -> Tuple[np.ndarray, Vec]:
+    """Per game: whether an opponent able to tag (untagged, on its side) stands in the way home - at
+    most PASS_RANGE m ahead toward the scrimmage line and less than PASS_CLEAR m to either side of
+    the straight path - and the unit direction that passes the nearest such blocker PASS_CLEAR m to
+    its side. It is passed on the side away from it, unless the side wall leaves no room for that. (An opponent heading home the same way at half speed is otherwise run down
+    from behind: that is how most carriers were lost, measured in issue 7's drawn games.)"""
+    nx, ny = v.toward_own_side()
+    px, py = -ny, nx                                   # along the line
+    ox, oy = v.opp
+    ahead = ox * nx + oy * ny
+    lat = ox * px + oy * py
+    block = (~v.opp_tagged) & v.opp_on_side & (ahead > -3.0) & (ahead < PASS_RANGE) & (np.abs(lat) < PASS_CLEAR)
+    found, pick = block.any(0), np.argmin(np.where(block, v.opp_d, np.inf), 0)
+    cols = np.arange(v.n)
+    a, l = ahead[pick, cols], lat[pick, cols]
+    side = np.where(l > 0, -1.0, 1.0)                  # pass on the side away from it
+    # room to each side along +p / -p: the nearest wall facing that way
+    wx, wy = _unit(v.wall_b)
+    facing = wx * px + wy * py
+    room_plus = np.where(facing > 0.5, v.wall_d, np.inf).min(0)
+    room_minus = np.where(facing < -0.5, v.wall_d, np.inf).min(0)
+    room = np.where(side > 0, room_plus, room_minus)
+    side = np.where(room < PASS_CLEAR - np.abs(l) + 3.0, -side, side)   # 3 m: the boundary margin
+    target = l + side * PASS_CLEAR
+    tx, ty = np.maximum(a, 0.0) * nx + target * px, np.maximum(a, 0.0) * ny + target * py
+    norm = np.maximum(np.hypot(tx, ty), 1e-9)
+    return found, (tx / norm, ty / norm)
+
+
 def _homing(v: OptionView) -> Tuple[np.ndarray, np.ndarray]:
-    """Flag carrier: full speed toward the nearest point of the own side (square to the scrimmage)."""
+    """Flag carrier: full speed toward the nearest point of the own side (square to the scrimmage),
+    going around an able tagger in the way (`_around_blockers`)."""
     x, y = v.toward_own_side()
-    return _command(v.cfg.max_speed, x, y)
+    blocked, (bx, by) = _around_blockers(v)
+    return _command(v.cfg.max_speed, np.where(blocked, bx, x), np.where(blocked, by, y))
 
 
 def attack(v: OptionView) -> Tuple[np.ndarray, np.ndarray]:
@@ -169,7 +202,8 @@ def avoid(v: OptionView) -> Tuple[np.ndarray, np.ndarray]:
 def retreat(v: OptionView) -> Tuple[np.ndarray, np.ndarray]:
     """Off side: full speed square to the scrimmage line (the nearest point of the own side), bent
     away from opponents able to tag (on their side, untagged) within RETREAT_DODGE m, never so far
-    that it stops gaining on the line. On side: to the own flag home, stopping HOME_STOP m outside
+    that it stops gaining on the line; an able tagger in the way is gone around instead
+    (`_around_blockers`). On side: to the own flag home, stopping HOME_STOP m outside
     its keep-out."""
     cfg = v.cfg
     nx, ny = v.toward_own_side()
@@ -185,6 +219,8 @@ def retreat(v: OptionView) -> Tuple[np.ndarray, np.ndarray]:
         pn = np.maximum(np.hypot(px, py), 1e-9)
         x = np.where(too_far, nx + px / pn, x)
         y = np.where(too_far, ny + py / pn, y)
+    blocked, (bx, by) = _around_blockers(v)
+    x, y = np.where(blocked, bx, x), np.where(blocked, by, y)
     hx, hy = v.home
     home_d = np.hypot(hx, hy)
     stop = home_d <= cfg.flag_keepout + HOME_STOP

@@ -113,3 +113,40 @@ def test_guard_keeps_an_attacker_from_the_flag_far_more_often_than_noop():
         result = run_match(cfg, [f"option:{option}", "noop"], ["attacker:hard", "noop"], n_games=30, seed=0)
         grabbed[option] = int((result.grabs[:, 1] > 0).sum())
     assert grabbed["guard"] <= 1 and grabbed["noop"] >= 15
+
+
+def _carrier_behind_a_runner(n=6):
+    """Blue agent 0 holds red's flag at x = 40 heading east (home); red agent 2 stands 20-24 m ahead
+    on its path, off by at most 4 m to either side, and runs the same way at half speed
+    (attacker:easy heads for the blue flag at (140, 40)): the carrier catches up with it."""
+    ys = np.linspace(36.0, 44.0, n)
+    return [[(40.0, y), PARK_BLUE, (40.0 + 20.0 + k % 3 * 2.0, 40.0 + (k % 2 * 2 - 1) * 2.0), PARK_RED]
+            for k, y in enumerate(ys)]
+
+
+def _carry_home(option, steps=400):
+    starts = np.asarray(_carrier_behind_a_runner(), dtype=float)
+    game = CTFGame(CFG, n_games=len(starts), seed=0)
+    game.reset(pos=starts, heading=np.broadcast_to((90.0, -90.0, 90.0, 90.0), starts.shape[:2]))
+    game.has_flag[:, 0] = True            # the carrier has just grabbed red's flag
+    game.flag_taken[:, 1] = True
+    game.flag_pos[:, 1] = starts[:, 0]
+    policies = [make_policy(s, CFG, a, len(starts), 0)
+                for a, s in enumerate([f"option:{option}", "noop", "attacker:easy", "noop"])]
+    table = action_map(CFG)
+    tagged = np.zeros(len(starts), dtype=bool)
+    for _ in range(steps):
+        raw = game.observe(normalized=False)
+        game.step(joint_actions(table, [p.act(raw[:, i]) for i, p in enumerate(policies)]))
+        tagged |= game.tagged[:, 0]
+    return tagged, game.captures[:, 0]
+
+
+@pytest.mark.parametrize("option", ["retreat", "attack"])
+def test_carrier_goes_around_a_tagger_ahead(option, monkeypatch):
+    tagged, captures = _carry_home(option)
+    assert not tagged.any() and (captures == 1).all()
+    # without the way around (PASS_RANGE 0) the same carriers run the tagger down from behind
+    monkeypatch.setattr("splash.options.geometry.PASS_RANGE", 0.0)
+    tagged, captures = _carry_home(option)
+    assert tagged.sum() >= 4 and (captures == 0).sum() >= 4
