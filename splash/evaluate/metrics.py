@@ -65,9 +65,29 @@ def event_metrics(bank: AgentBank, r: np.ndarray) -> Dict[str, float]:
             "score_diff_correlation": corr}
 
 
+def kendall_ceiling(eta: np.ndarray) -> float:
+    """The highest Kendall τ-b a ranking without ties can reach against ``eta``: every pair of
+    different η ordered right, so τ-b = sqrt((n0 - n_tied) / n0). A network's returns never tie,
+    while η (a capture count) ties often; the ceiling says how far a split's τ can go at all."""
+    eta = np.asarray(eta)
+    n0 = len(eta) * (len(eta) - 1) / 2
+    if n0 == 0:
+        return float("nan")
+    _, counts = np.unique(eta, return_counts=True)
+    return float(np.sqrt((n0 - (counts * (counts - 1) / 2).sum()) / n0))
+
+
+def score_reward(bank: AgentBank) -> np.ndarray:
+    """A reference reward, not learned: each state's running score difference (own minus opponent
+    captures, from the observation). Its length-normalized return is the time-averaged lead, the
+    best a reward read off single states can do if it knows the score and nothing else."""
+    return (bank.raw_scores[:, 0] - bank.raw_scores[:, 1]).astype(np.float64)
+
+
 def split_metrics(bank: AgentBank, r: np.ndarray) -> Dict[str, float]:
-    """Correlations and pairwise accuracy of one split."""
+    """Correlations and pairwise accuracy of one split, and the split's Kendall ceiling."""
     pred = unit_returns(bank, r)
     out = correlations(pred, bank.eta)
     out["pair_accuracy"] = pair_accuracy(pred, bank.eta)
+    out["kendall_ceiling"] = kendall_ceiling(bank.eta)
     return out

@@ -18,6 +18,9 @@ from splash.rollouts import DOWNSAMPLE, STRIDE, BinSpec, run_rollouts
 from splash.trajectory import Trajectory, load_trajectories
 
 METHODS = ("splash", "drex", "splash_no_pruning", "splash_no_if", "splash_no_dr")
+# not learned, evaluated beside the methods: the running score difference read off each state
+# (splash.evaluate.score_reward), what a reward that knows only the score reaches
+REFERENCE = "score_reference"
 SPLITS = ("validation", "unseen", "demos")
 
 
@@ -234,7 +237,7 @@ def evaluate_models(models: Dict[str, str], banks: Dict[str, AgentBank], train_b
                     out_dir: str) -> Dict[str, Dict[str, object]]:
     """§9 for each runtime reward file: per split correlations and pair accuracy, events, figures."""
     from splash.evaluate.figures import extrapolation_plot, reward_over_game_plot
-    from splash.evaluate.metrics import event_metrics, split_metrics, team_series, unit_returns
+    from splash.evaluate.metrics import score_reward, team_series, unit_returns
     from splash.runtime import load_model
 
     os.makedirs(out_dir, exist_ok=True)
@@ -248,11 +251,7 @@ def evaluate_models(models: Dict[str, str], banks: Dict[str, AgentBank], train_b
                                                   series[k]["team"][-1] + series[k]["opponent"][-1]))
     for name, path in models.items():
         model = load_model(path, kind="reward")
-        m: Dict[str, object] = {}
-        for split, b in banks.items():
-            m[split] = split_metrics(b, _rewards(model, b))
-        m.update(event_metrics(event_bank, _rewards(model, event_bank)))
-        metrics[name] = m
+        metrics[name] = _method_metrics(lambda b: _rewards(model, b), banks, event_bank)
         if name in ("splash", "drex"):
             fig3[name] = {s: {"pred": unit_returns(b, _rewards(model, b)), "eta": b.eta}
                           for s, b in dict(banks, train=train_bank).items() if s != "validation"}
@@ -263,7 +262,17 @@ def evaluate_models(models: Dict[str, str], banks: Dict[str, AgentBank], train_b
     t = np.arange(len(s["team"])) * DOWNSAMPLE * 0.1
     reward_over_game_plot(os.path.join(out_dir, "fig4_reward_over_game.png"), curves, t, s["team"], s["opponent"],
                           title=f"team reward over one game ({int(s['team'][-1])}:{int(s['opponent'][-1])})")
+    metrics[REFERENCE] = _method_metrics(score_reward, banks, event_bank)
     return metrics
+
+
+def _method_metrics(reward, banks: Dict[str, AgentBank], event_bank: AgentBank) -> Dict[str, object]:
+    """One reward's numbers: per split, then over the capture events of ``event_bank``."""
+    from splash.evaluate.metrics import event_metrics, split_metrics
+
+    m: Dict[str, object] = {split: split_metrics(b, reward(b)) for split, b in banks.items()}
+    m.update(event_metrics(event_bank, reward(event_bank)))
+    return m
 
 
 def _concat(banks: Sequence[AgentBank]) -> AgentBank:
@@ -281,13 +290,17 @@ def _concat(banks: Sequence[AgentBank]) -> AgentBank:
 
 def metrics_markdown(metrics: Dict[str, Dict[str, object]], header: str) -> str:
     """The ablation table and the per-split numbers as Markdown."""
-    lines = [header, "", "| method | split | Pearson | Spearman | Kendall τ | pair acc. |", "|---|---|---|---|---|---|"]
+    lines = [header, "", f"`{REFERENCE}` is not learned: the running score difference read off each state, what a "
+             "reward that knows only the score reaches. τ max: the highest Kendall τ-b a ranking without ties can "
+             "reach on the split (η, a capture count, ties often; learned returns do not).", "",
+             "| method | split | Pearson | Spearman | Kendall τ | τ max | pair acc. |", "|---|---|---|---|---|---|---|"]
     for name, m in metrics.items():
         for split in SPLITS:
             if split in m:
                 v = m[split]
                 lines.append(f"| {name} | {split} (n={v['n']}) | {v['pearson']:.3f} | {v['spearman']:.3f} | "
-                             f"{v['kendall']:.3f} | {v['pair_accuracy']:.3f} |")
+                             f"{v['kendall']:.3f} | {v.get('kendall_ceiling', float('nan')):.3f} | "
+                             f"{v['pair_accuracy']:.3f} |")
     lines += ["", "| method | capture-event sign accuracy | events | corr. with running score difference |",
               "|---|---|---|---|"]
     for name, m in metrics.items():

@@ -18,7 +18,7 @@ from typing import Callable, Dict, Iterable, Iterator, List, Optional, Sequence,
 import numpy as np
 
 from splash.executors import Executor
-from splash.reward.experiment import METHODS, SPLITS, Preset, preset_with
+from splash.reward.experiment import METHODS, REFERENCE, SPLITS, Preset, preset_with
 
 SPLIT_METRICS = ("pearson", "spearman", "kendall", "pair_accuracy")
 EVENT_METRICS = ("event_sign_accuracy", "score_diff_correlation")
@@ -195,7 +195,7 @@ def summarize(specs: Sequence[RunSpec], results: Dict[str, Dict], errors: Dict[s
             c["failed"][str(s.seed)] = errors[s.name].splitlines()[0]
     for name, c in conditions.items():
         runs = [results[f"{name}_s{seed}"]["metrics"] for seed in c["seeds"]]
-        methods = [m for m in METHODS if any(m in r for r in runs)]
+        methods = [m for m in METHODS + (REFERENCE,) if any(m in r for r in runs)]
         for m in methods:
             per = {}
             for split in SPLITS:

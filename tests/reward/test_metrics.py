@@ -39,3 +39,25 @@ def test_capture_event_signs_and_score_difference_correlation():
     bad = _bank([[0, 0, -1, -1, 0]], [scores])
     assert event_metrics(bad, bad.states[:, 0].astype(float))["event_sign_accuracy"] == 0.0
     assert set(split_metrics(good, good.states[:, 0].astype(float))) >= {"pearson", "spearman", "kendall", "pair_accuracy"}
+
+
+def test_kendall_ceiling_is_what_a_tie_free_perfect_ranking_reaches():
+    from scipy import stats
+
+    from splash.evaluate import kendall_ceiling
+
+    eta = np.array([0.0, 0, 1, 2])                 # 6 pairs, 1 tied: sqrt(5/6)
+    assert kendall_ceiling(eta) == pytest.approx(np.sqrt(5 / 6))
+    assert stats.kendalltau([1.0, 2, 3, 4], eta)[0] == pytest.approx(np.sqrt(5 / 6))
+    assert kendall_ceiling(np.arange(5.0)) == pytest.approx(1.0)
+    assert kendall_ceiling(np.array([3.0, 3, 3])) == 0.0
+    assert split_metrics(_bank([[1, 2], [0, 0]], [[[0, 0]] * 2] * 2), np.arange(8.0))["kendall_ceiling"] == 0.0
+
+
+def test_score_reward_is_the_running_score_difference():
+    from splash.evaluate import score_reward
+
+    scores = [[0, 0], [1, 0], [1, 2]]
+    bank = _bank([[0, 0, 0]], [scores])
+    assert score_reward(bank).tolist() == [0.0, 1.0, -1.0] * 2
+    assert unit_returns(bank, score_reward(bank)).tolist() == [0.0, 0.0]
