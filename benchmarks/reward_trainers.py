@@ -1,8 +1,10 @@
 """Fast vs paper SPLASH trainer on one rollouts folder (splash.md §10): seconds per pair visit and
 held-out Kendall τ, both measured in the same run (the machine is shared: compare ratios).
 
-The paper trainer (32 pairs a step, Adam 1e-5) is run for ``--paper-steps`` steps and its full
-10-epoch time extrapolated from its measured rate; the fast trainer runs its full 10 epochs. Usage:
+Both trainers run ``--epochs`` epochs (the same pair visits); ``--paper-steps N`` cuts the paper
+trainer (32 pairs a step, Adam 1e-5) after N steps and extrapolates its full time from its measured
+rate. Usage:
+    .venv/bin/python benchmarks/reward_trainers.py OUT/rollouts --pairs OUT/pairs.npz --epochs 1
     .venv/bin/python benchmarks/reward_trainers.py OUT/rollouts --pairs OUT/pairs.npz --paper-steps 400
     .venv/bin/python benchmarks/reward_trainers.py --paper-scale 8     # speed only, paper-sized data
 ``--paper-scale N`` times N steps of each trainer on a bank of the paper's size (5 bins x 160 agent
@@ -55,7 +57,7 @@ def main() -> None:
     ap.add_argument("rollouts", nargs="?")
     ap.add_argument("--pairs")
     ap.add_argument("--paper-scale", type=int, metavar="STEPS", help="Time STEPS steps of each trainer on paper-sized data.")
-    ap.add_argument("--paper-steps", type=int, default=400)
+    ap.add_argument("--paper-steps", type=int, help="Stop the paper trainer after this many steps (default: all).")
     ap.add_argument("--epochs", type=float, default=10.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)

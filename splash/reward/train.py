@@ -9,6 +9,8 @@ step holds (splash.md §10):
   same pair visits, the fast one with ~300x fewer forward passes per visit.
 D-REX snippets go through the same loop as segments of units (splash.md §8).
 """
+import ctypes
+import ctypes.util
 import time
 from dataclasses import asdict, dataclass
 from typing import Dict, Iterator, List, NamedTuple, Optional
@@ -132,9 +134,25 @@ def plan_steps(bank: AgentBank, pairs: PairSet, cfg: TrainConfig) -> int:
     return max(1, int(np.ceil(cfg.epochs / cfg.unit_frac ** 2)))
 
 
+def keep_freed_memory() -> bool:
+    """Have glibc's malloc keep freed memory for the next step instead of returning it to the kernel.
+    A fast step's activations (tens of MB) are above malloc's mmap threshold, so by default every
+    step maps fresh pages and faults them in: measured on a paper-sized D-REX run, 40 steps took
+    17.4 s of system time beside 30 s of user time, and 0.4 s with this (wall 48 s -> 29 s). All
+    allocations then come from the heap, which keeps up to 1 GiB of freed memory. True if set (glibc
+    only; elsewhere nothing changes)."""
+    try:
+        mallopt = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_mmap_max = -1, -4                # glibc's <malloc.h> parameter numbers
+    return bool(mallopt(m_mmap_max, 0)) and bool(mallopt(m_trim_threshold, 1 << 30))
+
+
 def fit(net: RewardNet, states: np.ndarray, batches: Iterator[Batch], loss_cfg: LossConfig, lr: float,
         n_steps: int, max_steps: Optional[int] = None, desc: str = "train", progress: bool = True) -> Dict[str, object]:
     """Adam over the batches; returns the history (steps, pair visits, state evaluations, losses, time)."""
+    keep_freed_memory()
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     states_t = torch.from_numpy(np.ascontiguousarray(states, dtype=np.float32))
     hist = {"steps": 0, "pair_visits": 0, "state_evaluations": 0, "loss": []}

@@ -63,3 +63,33 @@ def test_exported_reward_scores_like_the_net_with_numpy_only(tmp_path):
     np.testing.assert_allclose(model.forward(x)[:, 0], state_rewards(net, x), rtol=1e-4, atol=1e-5)
     with pytest.raises(ValueError, match="kind"):
         load_model(path, kind="options_policy")
+
+
+_FAULTS = """
+import resource, sys
+import torch
+from splash.reward.train import keep_freed_memory
+kept = keep_freed_memory() if sys.argv[1] == "keep" else False
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(40):
+    a = torch.ones(16 << 20)      # 64 MB, above malloc's mmap threshold: the size of a fast step's activations
+    del a
+print(kept, resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+
+
+def test_keep_freed_memory_stops_the_page_faults_of_each_step():
+    import subprocess
+    import sys
+
+    def run(mode):
+        out = subprocess.run([sys.executable, "-c", _FAULTS, mode], capture_output=True, text=True, check=True)
+        kept, faults = out.stdout.split()
+        return kept == "True", int(faults)
+
+    _, default = run("default")
+    kept, after = run("keep")
+    if not kept:
+        pytest.skip("not glibc: mallopt is not there")
+    assert default > 40 * 16_000               # each of the 40 64 MB tensors faults its 16,384 4-KiB pages in
+    assert after < 5 * 16_384                  # with freed memory kept, only the first few tensors' pages
