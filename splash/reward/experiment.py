@@ -94,13 +94,13 @@ def plan(preset_name: str, seed: int, p: Optional[Preset] = None, team_size: int
     pairs = math.comb(n_train_bins, 2) * per_bin ** 2
     steps = int(round(p.max_time / 0.1))
     agent_steps = sum(b.games for b in bins) * steps * 2 * team_size
-    # rates measured on this project's 2-core machine (BENCHMARKS.md), scaled to an idle machine:
-    # ~3e4 agent-steps/s over both workers with an options-level policy in the loop; at the paper's
-    # 100 rollouts a bin and 10 epochs a fast SPLASH run costs ~160 CPU s and D-REX (snippets of
-    # the every-4-steps rollouts, ~90,000 states a step) ~900 (both grow with the states, not the
-    # pairs); with 2 workers D-REX runs beside SPLASH and its 3 ablations
+    # rates measured on this project's idle 2-core machine (BENCHMARKS.md, 2026-12-17): ~1.5e5
+    # agent-steps/s over both workers with options-BC in the loop; at the paper's 100 rollouts a bin
+    # and 10 epochs a fast SPLASH run costs ~130 s and D-REX (snippets of the every-4-steps rollouts,
+    # ~90,000 states a step) ~720 (both grow with the states, not the pairs); with 2 workers D-REX
+    # runs beside SPLASH and its 3 ablations
     scale = p.games / 100 * p.epochs / 10
-    est = agent_steps / 3e4 + max(900.0, 160.0 * (len(METHODS) - 1)) * scale + 60
+    est = agent_steps / 1.5e5 + max(720.0, 130.0 * (len(METHODS) - 1)) * scale + 30
     return {"preset": preset_name, "seed": seed, "rollouts_per_training_bin": p.games,
             "bins": [{"name": b.name, "eps": b.eps, "role": b.role, "rollouts": b.games} for b in bins],
             "split": {"train": p.train_frac, "validation": round(1 - p.train_frac, 6)},
