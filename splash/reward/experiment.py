@@ -18,6 +18,9 @@ from splash.rollouts import DOWNSAMPLE, STRIDE, BinSpec, run_rollouts
 from splash.trajectory import Trajectory, load_trajectories
 
 METHODS = ("splash", "drex", "splash_no_pruning", "splash_no_if", "splash_no_dr")
+# not learned, evaluated beside the methods: the running score difference read off each state
+# (splash.evaluate.score_reward), what a reward that knows only the score reaches
+REFERENCE = "score_reference"
 SPLITS = ("validation", "unseen", "demos")
 
 
@@ -91,13 +94,13 @@ def plan(preset_name: str, seed: int, p: Optional[Preset] = None, team_size: int
     pairs = math.comb(n_train_bins, 2) * per_bin ** 2
     steps = int(round(p.max_time / 0.1))
     agent_steps = sum(b.games for b in bins) * steps * 2 * team_size
-    # rates measured on this project's 2-core machine (BENCHMARKS.md), scaled to an idle machine:
-    # ~3e4 agent-steps/s over both workers with an options-level policy in the loop; at the paper's
-    # 100 rollouts a bin and 10 epochs a fast SPLASH run costs ~160 CPU s and D-REX (snippets of
-    # the every-4-steps rollouts, ~90,000 states a step) ~900 (both grow with the states, not the
-    # pairs); with 2 workers D-REX runs beside SPLASH and its 3 ablations
+    # rates measured on this project's idle 2-core machine (BENCHMARKS.md, 2026-12-17): ~1.5e5
+    # agent-steps/s over both workers with options-BC in the loop; at the paper's 100 rollouts a bin
+    # and 10 epochs a fast SPLASH run costs ~130 s and D-REX (snippets of the every-4-steps rollouts,
+    # ~90,000 states a step) ~720 (both grow with the states, not the pairs); with 2 workers D-REX
+    # runs beside SPLASH and its 3 ablations
     scale = p.games / 100 * p.epochs / 10
-    est = agent_steps / 3e4 + max(900.0, 160.0 * (len(METHODS) - 1)) * scale + 60
+    est = agent_steps / 1.5e5 + max(720.0, 130.0 * (len(METHODS) - 1)) * scale + 30
     return {"preset": preset_name, "seed": seed, "rollouts_per_training_bin": p.games,
             "bins": [{"name": b.name, "eps": b.eps, "role": b.role, "rollouts": b.games} for b in bins],
             "split": {"train": p.train_frac, "validation": round(1 - p.train_frac, 6)},
@@ -234,7 +237,7 @@ def evaluate_models(models: Dict[str, str], banks: Dict[str, AgentBank], train_b
                     out_dir: str) -> Dict[str, Dict[str, object]]:
     """§9 for each runtime reward file: per split correlations and pair accuracy, events, figures."""
     from splash.evaluate.figures import extrapolation_plot, reward_over_game_plot
-    from splash.evaluate.metrics import event_metrics, split_metrics, team_series, unit_returns
+    from splash.evaluate.metrics import score_reward, team_series, unit_returns
     from splash.runtime import load_model
 
     os.makedirs(out_dir, exist_ok=True)
@@ -248,11 +251,7 @@ def evaluate_models(models: Dict[str, str], banks: Dict[str, AgentBank], train_b
                                                   series[k]["team"][-1] + series[k]["opponent"][-1]))
     for name, path in models.items():
         model = load_model(path, kind="reward")
-        m: Dict[str, object] = {}
-        for split, b in banks.items():
-            m[split] = split_metrics(b, _rewards(model, b))
-        m.update(event_metrics(event_bank, _rewards(model, event_bank)))
-        metrics[name] = m
+        metrics[name] = _method_metrics(lambda b: _rewards(model, b), banks, event_bank)
         if name in ("splash", "drex"):
             fig3[name] = {s: {"pred": unit_returns(b, _rewards(model, b)), "eta": b.eta}
                           for s, b in dict(banks, train=train_bank).items() if s != "validation"}
@@ -263,7 +262,17 @@ def evaluate_models(models: Dict[str, str], banks: Dict[str, AgentBank], train_b
     t = np.arange(len(s["team"])) * DOWNSAMPLE * 0.1
     reward_over_game_plot(os.path.join(out_dir, "fig4_reward_over_game.png"), curves, t, s["team"], s["opponent"],
                           title=f"team reward over one game ({int(s['team'][-1])}:{int(s['opponent'][-1])})")
+    metrics[REFERENCE] = _method_metrics(score_reward, banks, event_bank)
     return metrics
+
+
+def _method_metrics(reward, banks: Dict[str, AgentBank], event_bank: AgentBank) -> Dict[str, object]:
+    """One reward's numbers: per split, then over the capture events of ``event_bank``."""
+    from splash.evaluate.metrics import event_metrics, split_metrics
+
+    m: Dict[str, object] = {split: split_metrics(b, reward(b)) for split, b in banks.items()}
+    m.update(event_metrics(event_bank, reward(event_bank)))
+    return m
 
 
 def _concat(banks: Sequence[AgentBank]) -> AgentBank:
@@ -281,13 +290,17 @@ def _concat(banks: Sequence[AgentBank]) -> AgentBank:
 
 def metrics_markdown(metrics: Dict[str, Dict[str, object]], header: str) -> str:
     """The ablation table and the per-split numbers as Markdown."""
-    lines = [header, "", "| method | split | Pearson | Spearman | Kendall τ | pair acc. |", "|---|---|---|---|---|---|"]
+    lines = [header, "", f"`{REFERENCE}` is not learned: the running score difference read off each state, what a "
+             "reward that knows only the score reaches. τ max: the highest Kendall τ-b a ranking without ties can "
+             "reach on the split (η, a capture count, ties often; learned returns do not).", "",
+             "| method | split | Pearson | Spearman | Kendall τ | τ max | pair acc. |", "|---|---|---|---|---|---|---|"]
     for name, m in metrics.items():
         for split in SPLITS:
             if split in m:
                 v = m[split]
                 lines.append(f"| {name} | {split} (n={v['n']}) | {v['pearson']:.3f} | {v['spearman']:.3f} | "
-                             f"{v['kendall']:.3f} | {v['pair_accuracy']:.3f} |")
+                             f"{v['kendall']:.3f} | {v.get('kendall_ceiling', float('nan')):.3f} | "
+                             f"{v['pair_accuracy']:.3f} |")
     lines += ["", "| method | capture-event sign accuracy | events | corr. with running score difference |",
               "|---|---|---|---|"]
     for name, m in metrics.items():
