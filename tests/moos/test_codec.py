@@ -301,3 +301,28 @@ def test_a_message_shows_its_value_by_type_and_says_whether_it_is_a_double():
     assert repr(number) == "MOOSMsg('N'/'D' 'X'=2.5 id=-1 src='a' aux='' community='' t=1.0)"
     assert repr(text) == "MOOSMsg('N'/'S' 'Y'=b'hi' id=3 src='a' aux='x' community='c' t=1.0)"
     assert (number.is_double(), text.is_double(), number.is_string(), text.is_string()) == (True, False, False, True)
+
+
+def test_the_fast_path_looks_a_head_up_by_the_head_bytes_alone():
+    """A cached head that equals the 16 bytes before a message's head plus that head (crafted: the
+    end of the previous value, the message's size and id, its head) must not lend its names: the
+    fast path keys on the head's own bytes."""
+    def msg(src, string, msg_type="N", data_type="S"):
+        return MOOSMsg(msg_type, data_type, "K", string=string, time=1.0, id=7, src=src, src_aux="a",
+                       community="c")
+
+    second = msg("abc", b"v")
+    enc = encode_message(second)
+    size_id, head = enc[:8], enc[8:8 + 2 + 4 * 4 + 3 + 1 + 1 + 1]   # type, data type, 4 names
+    assert head == b"NS" + b"\x03\x00\x00\x00abc" + b"\x01\x00\x00\x00a" + b"\x01\x00\x00\x00c" + b"\x01\x00\x00\x00K"
+    # a head G = X + size/id + head: X = type, data type, a src length swallowing the rest of X,
+    # size/id and the second head's own type, data type and src; G's aux/community/key are the head's
+    swallowed = 2 + 8 + 2 + 4 + 3
+    x = b"NS" + struct.pack("<i", swallowed) + b"zz"
+    lure_src = (x[6:] + size_id + head[:2 + 4 + 3]).decode("utf-8", "surrogateescape")
+    lure = msg(lure_src, b"")
+    assert encode_message(lure)[8:8 + len(x) + 8 + len(head)] == x + size_id + head
+    decode_packet(encode_packet([lure]))                       # G is now a cached head
+    first = msg("xyz", b"hello" + x)                           # same head length as the second's
+    out = decode_packet(encode_packet([first, second]))
+    assert [(m.src, m.string) for m in out] == [("xyz", b"hello" + x), ("abc", b"v")]
