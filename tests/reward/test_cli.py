@@ -50,7 +50,8 @@ def test_stages_end_to_end_on_tiny_rollouts(tmp_path):
              "--out", str(out), "--json")
     assert r.exit_code == 0, r.output
     m = json.loads(r.output)
-    assert set(m) == {"splash", "drex"} and {"validation", "unseen"} <= set(m["splash"])
+    assert set(m) == {"splash", "drex", "score_reference"} and {"validation", "unseen"} <= set(m["splash"])
+    assert m["score_reference"]["event_sign_accuracy"] in (1.0, None) or np.isnan(m["score_reference"]["event_sign_accuracy"])
     assert (out / "fig3_extrapolation.png").stat().st_size > 0 and (out / "fig4_reward_over_game.png").exists()
     r = _run("score", str(model), str(ro / "0.00.npz"), "--json")
     assert r.exit_code == 0, r.output
