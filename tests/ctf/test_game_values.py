@@ -120,3 +120,35 @@ def test_an_agent_just_past_the_margin_bounces_and_counts_as_a_tag_for_the_other
     game.step(np.array([[16, 16]]))
     assert game.oob[0].tolist() == [True, False] and game.tags[0].tolist() == [0, 1]   # red's counter
     assert abs(game.heading[0, 0]) == 180.0 and game.pos[0, 0].tolist() == [158.01, 40.0]   # turned, not moved
+
+
+@pytest.mark.parametrize("profile", ["heron", "heron-pyquaticus"])
+def test_an_agent_past_the_margin_bounces_under_the_heron_profiles_too(profile):
+    """The non-2024 motion path bounces the same way (ctf.md §1.9): flag off, turned about, not moved."""
+    game = CTFGame(CTFConfig(team_size=1, profile=profile), n_games=1)
+    game.reset(pos=[[(158.01, 40.0), (30.0, 40.0)]], heading=[[0.0, 90.0]])
+    game.step(np.array([[16, 16]]))
+    assert game.oob[0].tolist() == [True, False] and game.tags[0].tolist() == [0, 1]
+    assert abs(game.heading[0, 0]) == 180.0 and game.pos[0, 0].tolist() == [158.01, 40.0]
+    assert game.speed[0, 0] == 0.0
+
+
+def test_counters_are_integers_and_event_flags_booleans():
+    """What the engine hands to JSON, masks and indexing: counts as int64, per-step events as bool."""
+    game = CTFGame(CTFConfig(team_size=2), n_games=3)
+    game.reset()
+    assert (game.made_tag == -1).all()                 # −1: no tag made, from the reset on
+    game.step(np.full((3, 4), 16))
+    for name in ("grabs", "steps", "made_tag", "tags", "captures"):
+        assert getattr(game, name).dtype == np.int64, name
+    for name in ("grabbed", "captured", "oob", "tagged", "has_flag"):
+        assert getattr(game, name).dtype == bool, name
+    assert (game.made_tag == -1).all()                 # no tag made
+
+
+def test_wrong_shaped_inputs_are_named_in_the_error():
+    game = CTFGame(CTFConfig(team_size=1), n_games=2)
+    with pytest.raises(ValueError, match=r"continuous actions have shape \(2, 2\), expected \(2, 2, 2\)"):
+        game.step(np.zeros((2, 2), dtype=float))
+    with pytest.raises(ValueError, match=r"CTFGame.reset: speed has shape \(3,\), expected \(2, 2\)"):
+        game.reset(speed=[1.0, 2.0, 3.0])
