@@ -152,3 +152,20 @@ def test_wrong_shaped_inputs_are_named_in_the_error():
         game.step(np.zeros((2, 2), dtype=float))
     with pytest.raises(ValueError, match=r"CTFGame.reset: speed has shape \(3,\), expected \(2, 2\)"):
         game.reset(speed=[1.0, 2.0, 3.0])
+
+
+@pytest.mark.parametrize("profile", ["splash2024", "heron"])
+def test_a_speed_command_above_the_top_speed_is_the_top_speed(profile):
+    """A continuous command of 10x the top speed moves the agent exactly as the top speed does."""
+    cfg = CTFConfig(team_size=1, profile=profile)
+    runs = []
+    for v in (cfg.max_speed, 10 * cfg.max_speed):
+        game = CTFGame(cfg, n_games=1)
+        game.reset(pos=[[(40.0, 40.0), (120.0, 40.0)]], heading=[[90.0, -90.0]])
+        trace = []
+        for _ in range(60):
+            game.step(np.array([[[v, 5.0], [0.0, 0.0]]]))
+            trace.append(np.concatenate([game.pos[0, 0], [game.speed[0, 0], game.heading[0, 0]]]))
+        runs.append(np.array(trace))
+    assert runs[1][:, 2].max() <= cfg.max_speed and runs[1][-1, 2] > 0.9 * cfg.max_speed
+    np.testing.assert_array_equal(runs[0], runs[1])
