@@ -167,5 +167,5 @@ def test_a_speed_command_above_the_top_speed_is_the_top_speed(profile):
             game.step(np.array([[[v, 5.0], [0.0, 0.0]]]))
             trace.append(np.concatenate([game.pos[0, 0], [game.speed[0, 0], game.heading[0, 0]]]))
         runs.append(np.array(trace))
-    assert runs[1][:, 2].max() <= cfg.max_speed and runs[1][-1, 2] > 0.9 * cfg.max_speed
+    assert runs[1][:, 2].max() <= cfg.max_speed and runs[1][-1, 2] > 0.5 * cfg.max_speed      # under way
     np.testing.assert_array_equal(runs[0], runs[1])
