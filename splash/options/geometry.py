@@ -118,8 +118,9 @@ def _around_blockers(v: OptionView) -> Tuple[np.ndarray, Vec]:
     """Per game: whether an opponent able to tag (untagged, on its side) stands in the way home - at
     most PASS_RANGE m ahead toward the scrimmage line and less than PASS_CLEAR m to either side of
     the straight path - and the unit direction that passes the nearest such blocker PASS_CLEAR m to
-    its side. It is passed on the side away from it, unless the side wall leaves no room for that. (An opponent heading home the same way at half speed is otherwise run down
-    from behind: that is how most carriers were lost, measured in issue 7's drawn games.)"""
+    its side, on the side away from it unless the side wall leaves no room for that. (An opponent
+    heading the same way at half speed is otherwise run down from behind: that is how most carriers
+    were lost, measured in issue 7's drawn games.)"""
     nx, ny = v.toward_own_side()
     px, py = -ny, nx                                   # along the line
     ox, oy = v.opp
@@ -128,16 +129,16 @@ def _around_blockers(v: OptionView) -> Tuple[np.ndarray, Vec]:
     block = (~v.opp_tagged) & v.opp_on_side & (ahead > -3.0) & (ahead < PASS_RANGE) & (np.abs(lat) < PASS_CLEAR)
     found, pick = block.any(0), np.argmin(np.where(block, v.opp_d, np.inf), 0)
     cols = np.arange(v.n)
-    a, l = ahead[pick, cols], lat[pick, cols]
-    side = np.where(l > 0, -1.0, 1.0)                  # pass on the side away from it
+    a, off = ahead[pick, cols], lat[pick, cols]
+    side = np.where(off > 0, -1.0, 1.0)                # pass on the side away from it
     # room to each side along +p / -p: the nearest wall facing that way
     wx, wy = _unit(v.wall_b)
     facing = wx * px + wy * py
     room_plus = np.where(facing > 0.5, v.wall_d, np.inf).min(0)
     room_minus = np.where(facing < -0.5, v.wall_d, np.inf).min(0)
     room = np.where(side > 0, room_plus, room_minus)
-    side = np.where(room < PASS_CLEAR - np.abs(l) + 3.0, -side, side)   # 3 m: the boundary margin
-    target = l + side * PASS_CLEAR
+    side = np.where(room < PASS_CLEAR - np.abs(off) + 3.0, -side, side)   # 3 m: the boundary margin
+    target = off + side * PASS_CLEAR
     tx, ty = np.maximum(a, 0.0) * nx + target * px, np.maximum(a, 0.0) * ny + target * py
     norm = np.maximum(np.hypot(tx, ty), 1e-9)
     return found, (tx / norm, ty / norm)

@@ -290,9 +290,9 @@ def _concat(banks: Sequence[AgentBank]) -> AgentBank:
 
 def metrics_markdown(metrics: Dict[str, Dict[str, object]], header: str) -> str:
     """The ablation table and the per-split numbers as Markdown."""
-    lines = [header, "", f"`{REFERENCE}` is not learned: the running score difference read off each state, what a "
-             "reward that knows only the score reaches. τ max: the highest Kendall τ-b a ranking without ties can "
-             "reach on the split (η, a capture count, ties often; learned returns do not).", "",
+    lines = [header, "", f"`{REFERENCE}` is not learned: the running score difference read off each state, "
+             "what a reward that knows only the score reaches. τ max: the highest Kendall τ-b a ranking "
+             "without ties can reach on the split (η, a capture count, ties often; learned returns do not).", "",
              "| method | split | Pearson | Spearman | Kendall τ | τ max | pair acc. |", "|---|---|---|---|---|---|---|"]
     for name, m in metrics.items():
         for split in SPLITS:

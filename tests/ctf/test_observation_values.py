@@ -82,7 +82,6 @@ def test_coincident_agents_see_each_other_due_north_at_distance_zero():
         (60.0, 0.0, 30.0)
 
 
-
 def test_agents_one_metre_apart_along_an_axis_see_each_other_at_right_angles():
     """Red 0 one metre east of blue 0, red 1 one metre north of blue 1, all heading north: blue 0 sees
     red 0 at 90°, red 0 sees blue 0 at −90°; blue 1 sees red 1 at 0°, red 1 sees blue 1 at 180° (−180)."""
