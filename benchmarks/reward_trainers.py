@@ -3,7 +3,8 @@ held-out Kendall τ, both measured in the same run (the machine is shared: compa
 
 Both trainers run ``--epochs`` epochs (the same pair visits); ``--paper-steps N`` cuts the paper
 trainer (32 pairs a step, Adam 1e-5) after N steps and extrapolates its full time from its measured
-rate. Usage:
+rate. ``--curve FILE`` appends a JSON line per trainer per epoch (steps, pair visits, training
+seconds, held-out τ) as it goes, so a run stopped early keeps the epochs it finished. Usage:
     .venv/bin/python benchmarks/reward_trainers.py OUT/rollouts --pairs OUT/pairs.npz --epochs 1
     .venv/bin/python benchmarks/reward_trainers.py OUT/rollouts --pairs OUT/pairs.npz --paper-steps 400
     .venv/bin/python benchmarks/reward_trainers.py --paper-scale 8     # speed only, paper-sized data
@@ -61,6 +62,8 @@ def main() -> None:
     ap.add_argument("--epochs", type=float, default=10.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--curve", help="Append a JSON line per trainer and epoch to this file.")
+    ap.add_argument("--trainers", default="fast,paper", help="Trainers to run, in order (default: fast,paper).")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     if args.paper_scale:
@@ -74,9 +77,19 @@ def main() -> None:
     val = bank.subset(np.flatnonzero(~train))
     unseen = ex.role_bank(trajs, roles, "unseen") if "unseen" in roles.values() else None
     out = {"pairs": len(pruned), "epochs": args.epochs, "threads": args.threads, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
-    for trainer, steps in (("fast", None), ("paper", args.paper_steps)):
+    for trainer in args.trainers.split(","):
+        steps = args.paper_steps if trainer == "paper" else None
         cfg = TrainConfig(trainer=trainer, epochs=args.epochs, seed=args.seed, max_steps=steps)
-        net, hist = train_splash(bank, pruned, LossConfig(), cfg, progress=True, desc=trainer)
+        on_epoch = None
+        if args.curve:
+            def on_epoch(net, hist, trainer=trainer):
+                row = {"trainer": trainer, "epoch": hist["pair_visits"] // len(pruned), "steps": hist["steps"],
+                       "pair_visits": hist["pair_visits"], "seconds": round(hist["seconds"], 2),
+                       "kendall_validation": kendall(net, val),
+                       "kendall_unseen": kendall(net, unseen) if unseen is not None else None}
+                with open(args.curve, "a") as f:
+                    f.write(json.dumps(row) + "\n")
+        net, hist = train_splash(bank, pruned, LossConfig(), cfg, progress=True, desc=trainer, on_epoch=on_epoch)
         per_visit = hist["seconds"] / hist["pair_visits"]
         out[trainer] = {"steps": hist["steps"], "pair_visits": hist["pair_visits"], "seconds": round(hist["seconds"], 2),
                         "seconds_per_pair_visit": per_visit,

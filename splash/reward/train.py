@@ -13,7 +13,7 @@ import ctypes
 import ctypes.util
 import time
 from dataclasses import asdict, dataclass
-from typing import Dict, Iterator, List, NamedTuple, Optional
+from typing import Callable, Dict, Iterator, List, NamedTuple, Optional
 
 import numpy as np
 import torch
@@ -149,14 +149,22 @@ def keep_freed_memory() -> bool:
     return bool(mallopt(m_mmap_max, 0)) and bool(mallopt(m_trim_threshold, 1 << 30))
 
 
+Checkpoint = Callable[[RewardNet, Dict[str, object]], None]
+
+
 def fit(net: RewardNet, states: np.ndarray, batches: Iterator[Batch], loss_cfg: LossConfig, lr: float,
-        n_steps: int, max_steps: Optional[int] = None, desc: str = "train", progress: bool = True) -> Dict[str, object]:
-    """Adam over the batches; returns the history (steps, pair visits, state evaluations, losses, time)."""
+        n_steps: int, max_steps: Optional[int] = None, desc: str = "train", progress: bool = True,
+        every: int = 0, checkpoint: Optional[Checkpoint] = None) -> Dict[str, object]:
+    """Adam over the batches; returns the history (steps, pair visits, state evaluations, losses, time).
+
+    ``checkpoint(net, hist)`` is called each time the pair visits pass a multiple of ``every`` (learning
+    curves, e.g. once an epoch); the time it takes is left out of ``hist["seconds"]``."""
     keep_freed_memory()
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     states_t = torch.from_numpy(np.ascontiguousarray(states, dtype=np.float32))
     hist = {"steps": 0, "pair_visits": 0, "state_evaluations": 0, "loss": []}
     t0 = time.perf_counter()
+    paused, marks = 0.0, 0
     limit = n_steps if max_steps is None else min(n_steps, max_steps)
     with tqdm(total=limit, desc=desc, unit="step", disable=not progress, leave=False) as bar:
         for batch in batches:
@@ -177,21 +185,30 @@ def fit(net: RewardNet, states: np.ndarray, batches: Iterator[Batch], loss_cfg: 
             if hist["steps"] % max(1, limit // 200) == 0:
                 hist["loss"].append(float(loss.detach()))
             bar.update(1)
+            if checkpoint is not None and every > 0 and hist["pair_visits"] // every > marks:
+                marks = hist["pair_visits"] // every
+                t1 = time.perf_counter()
+                hist["seconds"] = t1 - t0 - paused
+                checkpoint(net, hist)
+                paused += time.perf_counter() - t1
             if max_steps is not None and hist["steps"] >= max_steps:
                 break
-    hist["seconds"] = time.perf_counter() - t0
+    hist["seconds"] = time.perf_counter() - t0 - paused
     return hist
 
 
 def train_splash(bank: AgentBank, pairs: PairSet, loss_cfg: LossConfig = LossConfig(),
-                 cfg: TrainConfig = TrainConfig(), progress: bool = True, desc: str = "splash"):
-    """Train a SPLASH reward on ``pairs`` (indices into ``bank``); returns (net, history)."""
+                 cfg: TrainConfig = TrainConfig(), progress: bool = True, desc: str = "splash",
+                 on_epoch: Optional[Checkpoint] = None):
+    """Train a SPLASH reward on ``pairs`` (indices into ``bank``); returns (net, history).
+    ``on_epoch(net, hist)`` is called at the end of every epoch (as many pair visits as pairs)."""
     if not len(pairs):
         raise ValueError("no training pairs: every pair was pruned or the bank has a single bin")
     rng = np.random.default_rng(cfg.seed)
     net = make_net(bank.states.shape[1], cfg.seed)
     plan = paper_plan if cfg.trainer == "paper" else fast_plan
     hist = fit(net, bank.states, plan(bank, pairs, cfg, rng), loss_cfg, cfg.learning_rate,
-               plan_steps(bank, pairs, cfg), cfg.max_steps, desc=desc, progress=progress)
+               plan_steps(bank, pairs, cfg), cfg.max_steps, desc=desc, progress=progress,
+               every=len(pairs), checkpoint=on_epoch)
     hist.update(trainer=cfg.to_dict(), loss_config=loss_cfg.to_dict(), pairs=len(pairs))
     return net, hist

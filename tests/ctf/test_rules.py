@@ -146,6 +146,20 @@ def test_a_bouncing_blue_carrier_frees_the_red_keep_out_in_the_same_update():
     np.testing.assert_allclose(game.pos[0, 0], np.array([140.0, 40.0]) + 5.1 * out, atol=1e-9)
 
 
+def test_a_bounce_frees_the_keep_out_only_in_its_own_game():
+    # game 0: the blue carrier bounces off the north wall and returns the red flag, so red (inside
+    # its keep-out) is pushed out; game 1: the carrier is in open water, red's flag stays taken and
+    # red keeps its place
+    game = CTFGame(CTFConfig(team_size=1), n_games=2)
+    game.reset(pos=[[(10.0, 78.5), (22.0, 41.0)], [(10.0, 60.0), (22.0, 41.0)]], heading=[[0.0, 0.0]] * 2)
+    game.has_flag[:, 0] = game.flag_taken[:, 1] = True
+    act(game, NOOP, NOOP)
+    out = np.array([2.0, 1.0]) / np.sqrt(5.0)
+    np.testing.assert_allclose(game.pos[0, 1], np.array([20.0, 40.0]) + 5.1 * out, atol=1e-9)
+    np.testing.assert_allclose(game.pos[1, 1], [22.0, 41.0])
+    assert game.has_flag[1, 0] and not game.has_flag[0, 0]
+
+
 def test_grab_needs_strictly_less_than_catch_radius_and_goes_to_the_first_agent():
     blue = [PARK["blue"], (10.0, 10.0)]
     game = make(blue + [(130.0, 40.0), PARK["red"]], [0, 0, 90, 90])

@@ -33,6 +33,20 @@ def test_paper_trainer_visits_each_pair_once_per_epoch_in_batches_of_32():
     assert hist["steps"] == 2 * int(np.ceil(len(pairs) / 32))
 
 
+def test_on_epoch_sees_each_epoch_end_and_leaves_the_training_as_it_was():
+    bank = synthetic_bank(games_per_bin=4, length=6, seed=2)
+    pairs = build_pairs(bank)
+    cfg = TrainConfig(trainer="paper", epochs=3)
+    seen = []
+    net, hist = train_splash(bank, pairs, LossConfig(), cfg, progress=False,
+                             on_epoch=lambda n, h: seen.append((h["pair_visits"], h["steps"], state_rewards(n, bank.states))))
+    per_epoch = int(np.ceil(len(pairs) / 32))
+    assert [(v, s) for v, s, _ in seen] == [(k * len(pairs), k * per_epoch) for k in (1, 2, 3)]
+    plain, _ = train_splash(bank, pairs, LossConfig(), cfg, progress=False)
+    np.testing.assert_array_equal(seen[-1][2], state_rewards(plain, bank.states))
+    assert not np.array_equal(seen[0][2], seen[-1][2])
+
+
 def test_drex_snippets_follow_the_progress_prior_and_train():
     bank = synthetic_bank(games_per_bin=6, length=60, seed=3)
     train = np.ones(bank.n, bool)
