@@ -169,3 +169,44 @@ def test_a_speed_command_above_the_top_speed_is_the_top_speed(profile):
         runs.append(np.array(trace))
     assert runs[1][:, 2].max() <= cfg.max_speed and runs[1][-1, 2] > 0.5 * cfg.max_speed      # under way
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_random_start_fills_each_half_outside_the_keep_out_with_any_heading():
+    cfg = CTFConfig()
+    game = CTFGame(cfg, n_games=2000, seed=5)
+    game.reset(random_init=True)
+    h = game.heading
+    assert (h >= -180.0).all() and (h < 180.0).all() and h.min() < -179.0 and h.max() > 179.0
+    assert np.unique(h).size == h.size                     # one draw per agent and game
+    home = cfg.flag_home[cfg.team_of]
+    dist = np.hypot(*np.moveaxis(game.pos - home, -1, 0))
+    # without the redraw ~1.2 % of the 8,000 starts would fall inside the 5 m circle
+    assert (dist > cfg.flag_keepout).all() and dist.min() < cfg.flag_keepout + 0.5
+    x = game.pos[..., 0]
+    assert x[:, :2].min() < cfg.scrimmage_x + 0.5 and x[:, 2:].max() > cfg.scrimmage_x - 0.5
+
+
+def test_varied_start_jitter_fills_its_whole_box_and_stops_2_m_outside_the_keep_out():
+    cfg = CTFConfig()
+    game = CTFGame(cfg, n_games=2000, seed=6)
+    game.reset(varied=True)
+    spawn = CTFGame(cfg, n_games=1).pos[0]
+    jitter = game.pos - spawn
+    dx, dy = cfg.width / 8.0, 0.45 * cfg.height / 3          # 20 m and 12 m for 2v2
+    for k, d in ((0, dx), (1, dy)):
+        assert np.abs(jitter[..., k]).max() <= d + 1e-9
+        assert jitter[..., k].min() < -0.97 * d and jitter[..., k].max() > 0.97 * d
+    home = cfg.flag_home[cfg.team_of]
+    dist = np.hypot(*np.moveaxis(game.pos - home, -1, 0))
+    assert (dist > cfg.flag_keepout + 2.0).all() and dist.min() < cfg.flag_keepout + 2.3
+
+
+def test_reset_takes_negative_game_indices_down_to_minus_n_and_no_index_n():
+    game = CTFGame(CTFConfig(team_size=1), n_games=3)
+    game.step(np.full((3, 2), 4))
+    moved = game.pos.copy()
+    game.reset(games=np.array([-3]))                         # game 0, counted from the end
+    np.testing.assert_array_equal(game.pos[0], CTFGame(CTFConfig(team_size=1), n_games=1).pos[0])
+    np.testing.assert_array_equal(game.pos[1:], moved[1:])
+    with pytest.raises(ValueError, match="out of range for 3 games"):
+        game.reset(games=np.array([3]))
