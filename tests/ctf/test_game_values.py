@@ -3,7 +3,7 @@ varied start's per-agent headings, and the reset's error for a bad game selectio
 import numpy as np
 import pytest
 
-from splash.ctf import CTFConfig, CTFGame
+from splash.ctf import NOOP, CTFConfig, CTFGame
 from splash.ctf.game import _relative_bearing_2024
 
 
@@ -75,8 +75,8 @@ def test_keep_out_removes_the_radial_part_of_the_velocity(speed):
 def test_a_bounce_restores_the_path_start_and_a_float64_speed():
     game = CTFGame(CTFConfig(team_size=1), n_games=1)
     game.reset(pos=[[(100.0, 77.9), (30.0, 60.0)]], heading=[[0.0, 90.0]], speed=[[1.5, 0.0]])
-    game.step(np.array([[4, 16]]))                  # north to y = 78.05, past the 78 m margin
-    game.step(np.array([[4, 16]]))                  # starts out of bounds: back to 77.9, stopped
+    game.step(np.array([[4, NOOP]]))                  # north to y = 78.05, past the 78 m margin
+    game.step(np.array([[4, NOOP]]))                  # starts out of bounds: back to 77.9, stopped
     assert game.oob[0, 0] and game.pos[0, 0].tolist() == game.prev_pos[0, 0].tolist() == [100.0, 77.9]
     act = np.zeros((1, 2, 2))
     act[0, 0] = (1.3, 0.0)                          # not a float32 number
@@ -210,3 +210,37 @@ def test_reset_takes_negative_game_indices_down_to_minus_n_and_no_index_n():
     np.testing.assert_array_equal(game.pos[1:], moved[1:])
     with pytest.raises(ValueError, match="out of range for 3 games"):
         game.reset(games=np.array([3]))
+
+
+def test_the_default_seed_is_0():
+    a, b = CTFGame(CTFConfig(), n_games=4), CTFGame(CTFConfig(), n_games=4, seed=0)
+    a.reset(random_init=True)
+    b.reset(random_init=True)
+    np.testing.assert_array_equal(a.pos, b.pos)
+
+
+def test_wrong_engine_arguments_name_what_was_given():
+    with pytest.raises(TypeError, match="cfg must be a CTFConfig, got dict"):
+        CTFGame({})
+    game = CTFGame(CTFConfig(team_size=1))
+    with pytest.raises(TypeError, match=r"^CTFGame\.step: actions must be int indices or float"):
+        game.step(np.array([["a", "b"]]))
+
+
+def test_a_negative_speed_command_is_a_stop_command():
+    cfg = CTFConfig(team_size=1)
+    stop, reverse = CTFGame(cfg), CTFGame(cfg)
+    for game, v in ((stop, 0.0), (reverse, -1.0)):
+        game.reset(pos=[[(100.0, 40.0), (40.0, 40.0)]], heading=[[90.0, 0.0]], speed=[[1.5, 0.0]])
+        for _ in range(20):
+            game.step(np.array([[[v, 0.0], [0.0, 0.0]]]))
+    np.testing.assert_array_equal(reverse.pos, stop.pos)
+    assert (stop.speed >= 0).all() and stop.pos[0, 0, 0] > 100.0
+
+
+def test_a_2024_heading_just_west_of_south_stays_in_minus_180_to_180():
+    # moving at cruise on compass -179.5 (the float32 velocity round trip re-derives the heading)
+    game = CTFGame(CTFConfig(team_size=1))
+    game.reset(pos=[[(120.0, 60.0), (40.0, 40.0)]], heading=[[-179.5, 0.0]], speed=[[1.5, 0.0]])
+    game.step(np.array([[4, NOOP]]))
+    assert game.heading[0, 0] == pytest.approx(-179.5, abs=1e-4)

@@ -262,6 +262,17 @@ def test_taggers_must_be_on_side_untagged_and_recharged_targets_off_side():
     assert not game.tagged[0, 1]
 
 
+@pytest.mark.parametrize("blue_x, red_x, tagged", [
+    (100.0, 100.5, 1), (100.0, 110.0, None),     # in blue's half: 0.5 m tags, exactly 10 m does not
+    (60.5, 60.0, 0), (70.0, 60.0, None),         # in red's half, red tagging blue
+])
+def test_tag_distance_is_strictly_between_0_and_the_catch_radius_for_both_teams(blue_x, red_x, tagged):
+    game = make([(blue_x, 40.0), (red_x, 40.0)], [0.0, 0.0])
+    act(game, NOOP, NOOP)
+    assert list(game.tagged[0]) == [tagged == 0, tagged == 1]
+    assert list(game.tags[0]) == [int(tagged == 1), int(tagged == 0)]
+
+
 def test_tag_cooldown_recharges_before_the_tag_check():
     game = make([(100.0, 40.0), (105.0, 40.0)], [0.0, 0.0])
     game.cooldown[0, 0] = 29.8
@@ -522,3 +533,67 @@ def test_varied_start_is_seeded_jittered_and_inside_each_half():
     assert not np.array_equal(plain.pos[0], plain.pos[1])
     a.reset(varied=False)
     assert (a.pos == a.pos[0]).all()
+
+
+def test_a_dropped_flag_goes_home_and_the_other_teams_flag_stays_carried():
+    # blue 0 carries red's flag in red's half, red 2 carries blue's in blue's half; blue 0 is tagged
+    # by red 3 (on its side, 5 m away), red 2 keeps blue's flag
+    game = make([(50.0, 40.0), PARK["blue"], (140.0, 70.0), (55.0, 40.0)], [0.0, 0.0, 0.0, 0.0])
+    game.has_flag[0, [0, 2]] = game.flag_taken[0] = True
+    act(game, NOOP, NOOP, NOOP, NOOP)
+    assert game.tagged[0, 0] and list(game.has_flag[0]) == [False, False, True, False]
+    assert list(game.flag_taken[0]) == [True, False]
+    np.testing.assert_allclose(game.flag_pos[0, 1], [20.0, 40.0])
+    np.testing.assert_allclose(game.flag_pos[0, 0], game.pos[0, 2])
+
+
+@pytest.mark.parametrize("carrier", [0, 1])
+def test_the_carried_flag_follows_either_blue_agent(carrier):
+    pos = [PARK["blue"], (150.0, 20.0), PARK["red"], (10.0, 20.0)]
+    pos[carrier] = (60.0, 40.0)                        # in red's half, heading east at cruise
+    speed = [0.0] * 4
+    speed[carrier] = 1.5
+    game = make(pos, [90.0, 90.0, 0.0, 0.0], speed)
+    game.has_flag[0, carrier] = game.flag_taken[0, 1] = True
+    actions = [NOOP] * 4
+    actions[carrier] = STRAIGHT
+    act(game, *actions)
+    np.testing.assert_allclose(game.flag_pos[0, 1], [60.15, 40.0], atol=1e-9)
+
+
+def test_grab_and_capture_counters_add_up_over_a_game():
+    game = make([PARK["blue"], (133.0, 40.0)], [0.0, 0.0])     # red 1 within 7 m of blue's flag
+    game.grabs[0, 1] = game.captures[0, 1] = 2                 # two earlier grabs and captures
+    act(game, NOOP, NOOP)
+    assert game.has_flag[0, 1] and list(game.grabs[0]) == [0, 3]
+    assert list(game.grabbed[0]) == [False, True]
+    game.pos[0, 1] = game.prev_pos[0, 1] = (70.0, 40.0)        # carried home across the line
+    act(game, NOOP, NOOP)
+    assert game.captured[0, 1] and list(game.captures[0]) == [0, 3]
+    assert not game.grabbed.any()                               # event flags are per step
+
+
+def test_captures_in_two_games_in_one_step_go_to_each_games_own_carrier():
+    game = CTFGame(CTFConfig(), n_games=2)
+    pos = np.array([[(100.0, 20.0), (100.0, 60.0), PARK["red"], (10.0, 20.0)]] * 2)
+    game.reset(pos=pos, heading=[[0.0] * 4] * 2)
+    game.has_flag[0, 0] = game.has_flag[1, 1] = game.flag_taken[:, 1] = True
+    act(game, *[NOOP] * 4)
+    assert list(game.captured[0]) == [True, False, False, False]
+    assert list(game.captured[1]) == [False, True, False, False]
+    assert not game.has_flag.any() and (game.captures == [1, 0]).all()
+
+
+def test_a_tagged_agent_exactly_at_the_catch_radius_of_home_stays_tagged():
+    # forced home at cruise, 0.15 m an update: 30.15 -> exactly 30.0, 10 m from home (20, 40)
+    game = make([PARK["blue"], (30.15, 40.0)], [0.0, -90.0], [0.0, 1.5])
+    game.tagged[0, 1] = True
+    act(game, NOOP, NOOP)
+    assert game.pos[0, 1, 0] == 30.0 and game.pos[0, 1, 1] == 40.0 and game.tagged[0, 1]
+    act(game, NOOP, NOOP)
+    assert not game.tagged[0, 1]
+
+
+def test_an_agent_reset_on_the_scrimmage_line_is_on_its_side_for_both_teams():
+    game = make([(80.0, 20.0), (80.0, 60.0)], [0.0, 0.0])
+    assert game.on_side[0].all()
