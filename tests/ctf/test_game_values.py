@@ -244,3 +244,14 @@ def test_a_2024_heading_just_west_of_south_stays_in_minus_180_to_180():
     game.reset(pos=[[(120.0, 60.0), (40.0, 40.0)]], heading=[[-179.5, 0.0]], speed=[[1.5, 0.0]])
     game.step(np.array([[4, NOOP]]))
     assert game.heading[0, 0] == pytest.approx(-179.5, abs=1e-4)
+
+
+def test_varied_start_is_clipped_to_the_boundary_margin_when_the_jitter_would_leave_it():
+    # a 25 m margin is narrower than the jitter box (x ± 20 m, y ± 12 m round the spawns): every
+    # start inside [25, 135] x [25, 55], some on each margin line
+    cfg = CTFConfig(agent_radius=25.0)
+    game = CTFGame(cfg, n_games=500, seed=2)
+    game.reset(varied=True)
+    x, y = game.pos[..., 0], game.pos[..., 1]
+    assert x.min() == 25.0 and x.max() == 135.0 and y.min() == 25.0 and y.max() == 55.0
+    assert (x[:, 2:] <= cfg.scrimmage_x).all() and (x[:, :2] >= cfg.scrimmage_x).all()
