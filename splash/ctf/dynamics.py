@@ -53,10 +53,17 @@ class USVParams:
         return np.interp(thrust, self.map_thrust, self.map_speed)
 
     def speed_to_thrust(self, speed: np.ndarray) -> np.ndarray:
-        """Smallest non-negative thrust that holds ``speed`` (used when a reset gives a speed)."""
-        t, s = np.asarray(self.map_thrust), np.asarray(self.map_speed)
-        keep = (t >= 0) & np.concatenate([[True], np.diff(s) > 0])  # strictly increasing part
-        return np.interp(speed, s[keep], t[keep])
+        """Smallest non-negative thrust that holds ``speed`` (used when a reset gives a speed): on a
+        plateau of the map its first thrust, above one the segment that leaves it (speeds outside the
+        map are clipped to it)."""
+        keep = np.asarray(self.map_thrust) >= 0
+        t, s = np.asarray(self.map_thrust)[keep], np.asarray(self.map_speed)[keep]
+        v = np.clip(speed, s[0], s[-1])
+        i = np.minimum(np.searchsorted(s, v, side="left"), len(s) - 1)   # first breakpoint >= v
+        j = np.maximum(i - 1, 0)
+        rise = s[i] - s[j]
+        frac = (v - s[j]) / np.where(rise > 0, rise, 1.0)
+        return np.where(s[i] == v, t[i], t[j] + frac * (t[i] - t[j]))
 
 
 def params_2024(max_speed: float = 1.5) -> USVParams:

@@ -250,3 +250,21 @@ def test_yaw_integral_is_clamped_both_ways_kept_where_the_loop_waits_and_added_t
 def test_snap_to_a_step_of_zero_leaves_the_value():
     assert _snap(np.array([0.123]), 0.0).tolist() == [0.123]
     assert _snap(np.array([0.125]), 0.01).tolist() == pytest.approx([0.13])
+
+
+def test_pid_integral_is_clamped_both_ways_at_its_limit():
+    # ki 1, dt 0.1: the integral moves 0.1 a call at an error of 1 and stops at the limit 0.5
+    from splash.ctf.dynamics import PIDMemory
+    for sign in (1.0, -1.0):
+        pid = PIDMemory(PIDGains(kp=0.0, ki=1.0, integral_limit=0.5), (1,))
+        outs = [float(pid.output(np.array([sign]), 0.1)[0]) for _ in range(8)]
+        np.testing.assert_allclose(outs, sign * np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.5, 0.5, 0.5]), atol=1e-12)
+
+
+def test_speed_to_thrust_takes_the_smallest_thrust_of_a_plateau():
+    # the map holds 1 m/s from 20 % to 40 % thrust: the smallest thrust that holds it is 20 %
+    from dataclasses import replace
+    p = replace(params_2024(), map_thrust=(0.0, 20.0, 40.0, 60.0), map_speed=(0.0, 1.0, 1.0, 2.0))
+    np.testing.assert_allclose(p.speed_to_thrust(np.array([0.5, 1.0, 1.5, 2.0])), [10.0, 20.0, 50.0, 60.0])
+    v = np.linspace(0.0, 2.0, 41)
+    np.testing.assert_allclose(p.thrust_to_speed(p.speed_to_thrust(v)), v, atol=1e-12)
