@@ -250,3 +250,66 @@ def test_client_names_that_are_not_utf8_go_out_as_they_came_in():
     clock.t = 100.0 + REFRESH_PERIOD
     send(eng, note("X", 1.0))
     assert eng._vars[db_vars.DB_CLIENTS].current.string == b"bo\xffat,app,"   # newest first
+
+
+def test_a_plain_register_with_an_interval_counts_it_from_the_current_value():
+    eng, clock = engine()
+    clock.t = 101.0
+    send(eng, note("X", 1.0))
+    got = send(eng, MOOSMsg("R", DOUBLE, "X", double=1.0, src="app"))
+    assert [(m.key, m.double) for m in got] == [("X", 1.0)]
+    clock.t = 101.5
+    assert send(eng, note("X", 2.0)) == []              # 0.5 s after the register copy: dropped
+    clock.t = 102.0
+    assert [m.double for m in send(eng, note("X", 3.0))] == [3.0]
+
+
+def test_the_register_copy_of_a_string_carries_double_minus_1_and_of_a_double_no_string():
+    eng, _ = engine()
+    send(eng, MOOSMsg(NOTIFY, STRING, "S", double=3.0, string="text", time=0.0, src="app"),
+         MOOSMsg(NOTIFY, DOUBLE, "D", double=2.5, string="junk", time=0.0, src="app"))
+    got = {m.key: m for m in send(eng, MOOSMsg("R", DOUBLE, "S", double=0.0, src="app"),
+                                  MOOSMsg("R", DOUBLE, "D", double=0.0, src="app"))}
+    assert (got["S"].double, got["S"].string, got["S"].id) == (-1.0, b"text", -1)
+    assert (got["D"].double, got["D"].string, got["D"].id) == (2.5, b"", -1)
+
+
+def test_disconnect_forgets_plain_subscriptions_and_unregister_of_a_stranger_is_quiet():
+    eng, _ = engine()
+    eng.connect("b", False, 100.0)
+    eng.handle_packet("b", [MOOSMsg("R", DOUBLE, "X", double=0.0, src="b")])
+    eng.disconnect("b")
+    eng.connect("b", False, 100.0)                     # the same name again: no old subscription
+    send(eng, note("X", 1.0))
+    reply, _ = eng.handle_packet("b", [note("OTHER", 0.0)])
+    assert [m.key for m in decode_packet(reply)[1:]] == []
+    reply, _ = eng.handle_packet("b", [MOOSMsg("U", DOUBLE, "X", double=0.0, src="b")])   # never subscribed
+    assert decode_packet(reply)[1:] == [] and "b" not in eng._vars["X"].subscribers
+
+
+def test_write_rates_start_at_0_and_count_each_refresh_period_alone():
+    eng, clock = engine()
+    eng.handle_packet("app", [MOOSMsg("R", DOUBLE, "Y", double=0.0, src="app")])   # created, unwritten
+    assert all_entries(eng)["Y"].double2 == 0.0          # before any refresh
+    clock.t = 100.5
+    send(eng, note("X", 1.0), note("X", 2.0), note("X", 3.0))
+    clock.t = 100.0 + REFRESH_PERIOD                     # refresh: 3 writes in the period
+    send(eng, note("Z", 0.0))
+    assert all_entries(eng)["X"].double2 == pytest.approx(3 / REFRESH_PERIOD)
+    clock.t = 100.0 + 1.5 * REFRESH_PERIOD
+    send(eng, note("X", 4.0))
+    clock.t = 100.0 + 2 * REFRESH_PERIOD                 # the next period holds 1 write
+    send(eng, note("Z", 0.0))
+    assert all_entries(eng)["X"].double2 == pytest.approx(1 / REFRESH_PERIOD)
+
+
+def test_parse_filter_takes_a_value_up_to_the_next_comma_and_an_empty_interval_is_0():
+    assert parse_filter("AppPattern=a=b,VarPattern=X,Interval=") == ("a=b", "X", 0.0)
+
+
+def test_a_rejected_binary_value_is_logged_with_its_size_in_kilobytes(caplog):
+    eng, _ = engine()
+    send(eng, note("V", 1.0))
+    with caplog.at_level(logging.INFO, logger="moos_missions.moos.db_engine"):
+        send(eng, MOOSMsg(NOTIFY, "B", "V", string=b"\x00" * 2000, time=0.0, src="app"))
+    assert "(=BINARY DATA [2.000 kB])" in caplog.text
