@@ -326,3 +326,26 @@ def test_the_fast_path_looks_a_head_up_by_the_head_bytes_alone():
     first = msg("xyz", b"hello" + x)                           # same head length as the second's
     out = decode_packet(encode_packet([first, second]))
     assert [(m.src, m.string) for m in out] == [("xyz", b"hello" + x), ("abc", b"v")]
+
+
+def test_a_packet_of_exactly_the_limit_is_read_and_one_byte_more_is_not():
+    packet = encode_packet([MOOSMsg("N", "S", "K", string=b"v" * 40, time=1.0, src="a")])
+    assert decode_packet(packet, max_packet=len(packet))[0].string == b"v" * 40
+    with pytest.raises(ProtocolError, match=f"packet length {len(packet)} exceeds the {len(packet) - 1}-byte limit"):
+        decode_packet(packet, max_packet=len(packet) - 1)
+
+
+def test_the_fast_path_refuses_a_string_length_that_disagrees_with_the_message_size():
+    # two messages with one head: the second is read by the fast path (head known from the first);
+    # its string length field is raised by 56, which the message size no longer holds
+    msgs = [MOOSMsg("N", "S", "K", string=b"abcd", time=1.0, src="a") for _ in range(2)]
+    good = encode_packet(msgs)
+    assert [m.string for m in decode_packet(good)] == [b"abcd", b"abcd"]
+    enc = encode_message(msgs[0])
+    head_len = len(enc) - 8 - 28 - 4
+    n_at = len(good) - len(enc) + 8 + head_len + 24          # the second message's string length
+    assert struct.unpack_from("<i", good, n_at) == (4,)
+    bad = bytearray(good)
+    struct.pack_into("<i", bad, n_at, 4 + 56)
+    with pytest.raises(ProtocolError, match="message 2 of 2"):
+        decode_packet(bytes(bad))
