@@ -315,9 +315,9 @@ def step_2024(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired
     mem.thrust[...] = thrust
     raw = params.thrust_to_speed(thrust)
     loss = turn_loss(params, rudder)
-    if fixed:
+    if fixed:  # and never below 0: the position moves with the speed that is stored
         new = np.minimum(raw * (1.0 - loss), params.max_speed)
-        new = np.clip(new, speed - params.max_dec * dt, speed + params.max_acc * dt)
+        new = np.maximum(np.clip(new, speed - params.max_dec * dt, speed + params.max_acc * dt), 0.0)
     else:
         new = np.minimum(raw - loss, params.max_speed)  # [BUG] kept: loss subtracted, not multiplied
         # [BUG] kept: the limit is applied to the new speed, not relative to the previous one

@@ -230,3 +230,16 @@ def test_a_fixed_profile_stop_never_stores_a_negative_speed():
         game.step(np.array([[NOOP, NOOP]]))
         speeds.append(game.speed[0, 0])
     np.testing.assert_allclose(speeds, np.maximum(1.5 - 0.1 * np.arange(1, 21), 0.0), atol=1e-9)
+
+
+def test_a_fixed_profile_boat_that_has_stopped_stays_where_it_stopped():
+    """No-op from cruise at (100, 40) heading east: 15 updates of 0.1 m/s less, each moving by the
+    mean of old and new speed x 0.1 s (0.1 x (1.45 + 1.35 + ... + 0.05) = 1.125 m); then the
+    thrust keeps winding down below 0 and the boat, at 0 m/s, does not move (it drifted backwards
+    5 mm an update before)."""
+    game = game_of((100.0, 40.0), (30.0, 40.0), heading=(90.0, 0.0), speed=(1.5, 0.0), fixed=True)
+    xs = []
+    for _ in range(60):
+        game.step(np.array([[NOOP, NOOP]]))
+        xs.append(game.pos[0, 0, 0])
+    np.testing.assert_allclose(xs[14:], 101.125, atol=1e-9)
