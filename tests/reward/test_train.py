@@ -38,8 +38,11 @@ def test_on_epoch_sees_each_epoch_end_and_leaves_the_training_as_it_was():
     pairs = build_pairs(bank)
     cfg = TrainConfig(trainer="paper", epochs=3)
     seen = []
-    net, hist = train_splash(bank, pairs, LossConfig(), cfg, progress=False,
-                             on_epoch=lambda n, h: seen.append((h["pair_visits"], h["steps"], state_rewards(n, bank.states))))
+
+    def on_epoch(net, hist):
+        seen.append((hist["pair_visits"], hist["steps"], state_rewards(net, bank.states)))
+
+    train_splash(bank, pairs, LossConfig(), cfg, progress=False, on_epoch=on_epoch)
     per_epoch = int(np.ceil(len(pairs) / 32))
     assert [(v, s) for v, s, _ in seen] == [(k * len(pairs), k * per_epoch) for k in (1, 2, 3)]
     plain, _ = train_splash(bank, pairs, LossConfig(), cfg, progress=False)
