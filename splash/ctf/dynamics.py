@@ -49,6 +49,15 @@ class USVParams:
     thrust_gain: float = 1.0  # 2024 "speed_factor": thrust grows by this times the speed-PID output
     moos: Optional["MOOSApps"] = None  # what the MOOS apps add (step_moos models only)
 
+    def __post_init__(self) -> None:
+        t, s = np.asarray(self.map_thrust, float), np.asarray(self.map_speed, float)
+        if t.ndim != 1 or t.shape != s.shape or len(t) < 2:
+            raise ValueError(f"USVParams: map_thrust and map_speed must be two equal-length lists of >= 2 "
+                             f"breakpoints, got {len(t)} and {len(s)}")
+        if (np.diff(t) <= 0).any() or (np.diff(s) < 0).any() or t[-1] < 0:
+            raise ValueError("USVParams: the thrust map needs map_thrust strictly increasing up to a thrust "
+                             f">= 0 and map_speed not decreasing, got {tuple(t)} -> {tuple(s)}")
+
     def thrust_to_speed(self, thrust: np.ndarray) -> np.ndarray:
         return np.interp(thrust, self.map_thrust, self.map_speed)
 
@@ -304,6 +313,7 @@ def step_2024(params: USVParams, mem: DynamicsMemory, speed: np.ndarray, desired
 
     The new speed is returned *unclipped* because the original integrates position with it (it can
     exceed max speed or go negative after the accel-clamp quirk); the caller stores clip(s, 0, max).
+    With ``fixed`` it is never negative, so position and stored speed agree.
     The controllers run for every agent before the out-of-bounds check (§2.1 steps 1-6); a bounce
     then zeroes the thrust of the agents it stops. ``speed_error`` overrides desired − speed (the
     engine passes the original's float32 difference where the original computes one).

@@ -268,3 +268,15 @@ def test_speed_to_thrust_takes_the_smallest_thrust_of_a_plateau():
     np.testing.assert_allclose(p.speed_to_thrust(np.array([0.5, 1.0, 1.5, 2.0])), [10.0, 20.0, 50.0, 60.0])
     v = np.linspace(0.0, 2.0, 41)
     np.testing.assert_allclose(p.thrust_to_speed(p.speed_to_thrust(v)), v, atol=1e-12)
+
+
+@pytest.mark.parametrize("thrust, speed, message", [
+    ((0.0, 20.0), (0.0,), "equal-length"),
+    ((0.0, 20.0, 10.0), (0.0, 1.0, 2.0), "strictly increasing"),
+    ((0.0, 20.0, 40.0), (0.0, 1.0, 0.5), "not decreasing"),
+    ((-100.0, -50.0), (-2.0, -1.0), "thrust >= 0"),
+])
+def test_a_bad_thrust_map_is_refused_by_name(thrust, speed, message):
+    from dataclasses import replace
+    with pytest.raises(ValueError, match=message):
+        replace(params_2024(), map_thrust=thrust, map_speed=speed)
