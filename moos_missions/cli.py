@@ -16,6 +16,16 @@ def mission() -> None:
 mission.add_command(SplashAgent.command(), "agent")
 
 
+def _check_policy(spec: str, hint: str = "--policy") -> None:
+    """A bad policy spec is a usage error, said before anything starts."""
+    from splash.ctf.config import CTFConfig
+    from splash.ctf.policy import make_policy
+    try:
+        make_policy(spec, CTFConfig(profile="heron"), 0, 1, 0)
+    except (ValueError, OSError) as exc:
+        raise click.BadParameter(str(exc), param_hint=hint)
+
+
 @mission.command("game")
 @click.option("--blue", default="heuristic:hard", show_default=True, help="Policy spec of the blue team.")
 @click.option("--red", default="heuristic:easy", show_default=True, help="Policy spec of the red team.")
@@ -28,30 +38,39 @@ mission.add_command(SplashAgent.command(), "agent")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="Start poses (the simulator's for this seed) and policy seeds.")
 @click.option("--team-size", type=click.IntRange(1, 3), default=2, show_default=True, help="Players a side.")
+@click.option("--stack", type=click.Choice(["python", "real"]), default="python", show_default=True,
+              help="python: our MOOSDB and app stand-ins; real: MOOS-IvP's apps under pAntler (on PATH "
+                   "or under REAL_MOOS), rendered from the boats' own templates.")
+@click.option("--netns", is_flag=True, help="Run the game in a private network namespace (unshare -n, "
+                                            "loopback only): no other game on the machine is met.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
-def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: int, team_size: int,
-         as_json: bool) -> None:
+def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: int, team_size: int, stack: str,
+         netns: bool, as_json: bool) -> None:
     """Play one capture-the-flag game over MOOS on this machine and print the score.
 
-    One MOOSDB per community (the shoreside and one per player), all on 127.0.0.1, each with its
-    apps as threads of the community's own process: simulated Herons, helm stand-ins, pShare routes opened by the
-    broker handshake, the game managers and a pLogger per community. The players are pSplashAgent.
-    DEPLOY is pressed once every vehicle is
-    brokered, PAUSE after DURATION; everything is stopped on the way out, Ctrl-C included.
+    One MOOSDB per community (the shoreside and one per player), all on this host. --stack python:
+    each community's apps are threads of its own process (simulated Herons, helm stand-ins, pShare
+    routes opened by the broker handshake, the game managers, a pLogger per community). --stack
+    real: every community runs under the real pAntler with the real MOOS-IvP and Aquaticus apps
+    (helm + BHV_RLAgent, uSimMarineV22 + pMarinePIDV22, ...), rendered as `splash mission launch
+    --sim` renders a boat; use --netns (the conventional ports 9000, 9011... are fixed). The players
+    are pSplashAgent. DEPLOY is pressed once every vehicle is brokered, PAUSE after DURATION;
+    everything is stopped on the way out, Ctrl-C included.
     """
     import os
 
     from tqdm import tqdm
 
     from moos_missions.missions.game import run_game
-    from splash.ctf.policy import make_policy
-    from splash.ctf.config import CTFConfig
 
-    for spec in (blue, red):  # a bad spec is a usage error, said before anything starts
+    for spec in (blue, red):
+        _check_policy(spec, "--blue/--red")
+    if stack == "real":
+        from moos_missions.launch.realmoos import locate, require
         try:
-            make_policy(spec, CTFConfig(profile="heron"), 0, 1, 0)
-        except (ValueError, OSError) as exc:
-            raise click.BadParameter(str(exc), param_hint="--blue/--red")
+            require(locate())
+        except RuntimeError as exc:
+            raise click.ClickException("--stack real: %s" % exc)
     try:
         os.makedirs(logdir, exist_ok=True)
     except OSError as exc:
@@ -59,7 +78,8 @@ def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: i
     bar = tqdm(total=duration, unit="s", desc="game", disable=as_json or not sys.stderr.isatty())
     try:
         result = run_game(blue, red, warp=warp, duration=duration, logdir=logdir, seed=seed,
-                          team_size=team_size, progress=lambda t: bar.update(max(0.0, min(t, duration) - bar.n)))
+                          team_size=team_size, progress=lambda t: bar.update(max(0.0, min(t, duration) - bar.n)),
+                          stack=stack, netns=netns)
     except RuntimeError as exc:
         raise click.ClickException(str(exc))
     finally:
@@ -67,7 +87,8 @@ def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: i
     if as_json:
         click.echo(json.dumps(result, indent=1))
         return
-    click.echo("%s (blue) vs %s (red), %g s at warp %g, seed %d" % (blue, red, duration, warp, seed))
+    click.echo("%s (blue) vs %s (red), %g s at warp %g, seed %d, %s stack"
+               % (blue, red, duration, warp, seed, result.get("stack", stack)))
     click.echo("%-5s %9s %6s %5s" % ("team", "captures", "grabs", "tags"))
     for team in ("blue", "red"):
         s = result[team]
@@ -113,7 +134,6 @@ def launch() -> None:
 
 
 def _start(rendered, engine: str, dry_run: bool, python_render) -> None:
-    import subprocess
     import threading
 
     for path, what in rendered.files.items():
@@ -123,16 +143,30 @@ def _start(rendered, engine: str, dry_run: bool, python_render) -> None:
         for path, what in rendered.files.items():
             click.echo("rendered %s (from %s, python engine)" % (path, what))
     click.echo("would start: " + " ".join(rendered.command) if dry_run else "starting: " + " ".join(rendered.command))
+    if engine == "pantler":
+        from moos_missions.launch.realmoos import locate, require
+        from moos_missions.moos.mission import MissionFile
+        real = locate()
+        apps = [program for program, _ in MissionFile.read(rendered.command[-1]).antler_apps()]
+        try:
+            require(real, [a for a in apps if a != "pSplashAgent"] + ["pAntler"])
+        except RuntimeError as exc:
+            if not dry_run:
+                raise click.ClickException(str(exc))
+            click.echo("warning: " + str(exc), err=True)
     if dry_run:
         return
     if engine == "pantler":
-        proc = subprocess.Popen(rendered.command)
+        from moos_missions.launch.antler import Antler
+        antler = Antler(rendered.command[-1], env=real.environment())
         try:
-            sys.exit(proc.wait())
+            antler.start()
+            sys.exit(antler.wait())
         except KeyboardInterrupt:
-            proc.terminate()
-            proc.wait(10)
-            return
+            pass
+        finally:
+            antler.stop()
+        return
     from moos_missions.missions.game import run_community
     stop = threading.Event()
     try:
@@ -143,13 +177,15 @@ def _start(rendered, engine: str, dry_run: bool, python_render) -> None:
 
 _COMMON = [
     click.option("--warp", type=float, default=1.0, show_default=True, help="Time warp (only with --sim)."),
-    click.option("--sim", is_flag=True, help="Simulated boat (uSimMarineV22 instead of iM300)."),
-    click.option("--field", "field_name", default="charles-2025", show_default=True, help="Field preset."),
+    click.option("--sim", is_flag=True, help="Simulated boat (uSimMarineV22 instead of iM300); every address "
+                                              "defaults to this host (localhost), so one machine hosts a game."),
+    click.option("--field", "field_name", default="charles-2025", show_default=True,
+                 help="Field preset (charles-2025, wp-2025, popolopen, jervis-2023, sim)."),
     click.option("--outdir", type=click.Path(file_okay=False), default=".", show_default=True,
                  help="Where targ_* files go."),
     click.option("--logpath", default="./logs", show_default=True, help="pLogger's Path."),
     click.option("--engine", type=click.Choice(["pantler", "python"]), default=None,
-                 help="pantler (MOOS-IvP) or python; default: pantler when pAntler is on PATH."),
+                 help="pantler (MOOS-IvP) or python; default: pantler when pAntler is on PATH or under REAL_MOOS."),
     click.option("--dry-run", is_flag=True, help="Render and print what would start, start nothing."),
 ]
 
@@ -162,28 +198,42 @@ def _common(func):
 
 @launch.command("vehicle")
 @click.option("--boat", required=True, help="Boat name (abe, ben, ... pip): sets the IPs.")
-@click.option("--role", required=True, help="Role (red_one ... blue_three): community, port, team.")
-@click.option("--shore", required=True, help="The shoreside's IP (always given).")
-@click.option("--policy", required=True, help="Policy spec or runtime file for pSplashAgent.")
+@click.option("--role", required=True, help="Role (red_one ... blue_three): community, port, team, start pose.")
+@click.option("--shore", default=None, help="The shoreside's IP (required on a boat; --sim: localhost).")
+@click.option("--ip", "ip", default=None, help="This boat's own IP (default 192.168.N.100; --sim: localhost).")
+@click.option("--policy", required=True, help="Policy spec or runtime file for pSplashAgent (heuristic:hard, "
+                                              "bc:policy.npz, policy.npz, ...).")
 @click.option("--players", default="blue_one,blue_two,red_one,red_two", show_default=True, help="Roles in the game.")
+@click.option("--start", default=None, help="uSimMarineV22 start_pos x=..,y=..,heading=.. (default: the "
+                                            "simulator's start of the role on the field).")
+@click.option("--safe-action", default="DEFEND_E", show_default=True,
+              help="ACTION pDeadManPost posts when the policy's heartbeat stops (a mode of the .bhv: "
+                   "DEFEND_E, STATION or CONTROL).")
+@click.option("--policy-timeout", type=click.FloatRange(min=0.5), default=3.0, show_default=True,
+              help="MOOS s without POLICY_HEARTBEAT before the safe action.")
+@click.option("--behavior-dirs", default=None, help="Folder(s) with libBHV_RLAgent.so (default: IVP_BEHAVIOR_DIRS, "
+                                                    "REAL_MOOS/behaviors).")
 @_common
-def launch_vehicle(boat, role, shore, policy, players, warp, sim, field_name, outdir, logpath, engine, dry_run) -> None:
+def launch_vehicle(boat, role, shore, ip, policy, players, start, safe_action, policy_timeout, behavior_dirs,
+                   warp, sim, field_name, outdir, logpath, engine, dry_run) -> None:
     """Render targ_<ROLE>.moos/.bhv for BOAT and start it (field.md A.3.2)."""
     from moos_missions.launch.launch import LaunchError, check_warp, engine_for, render_python, render_vehicle
+    _check_policy(policy)
     try:
         check_warp(warp, sim)
         eng = engine_for(engine)
         if eng == "python" and not sim:
             raise LaunchError("--engine python simulates the boat: add --sim (no iM300 in Python), or install MOOS-IvP")
         rendered = render_vehicle(outdir, boat, role, shore, policy, sim=sim, warp=warp, field_name=field_name,
-                                  logpath=logpath, players=players)
+                                  logpath=logpath, players=players, start=start, safe_action=safe_action,
+                                  policy_timeout=policy_timeout, ip=ip, behavior_dirs=behavior_dirs)
     except LaunchError as exc:
         raise click.UsageError(str(exc))
     _start(rendered, eng, dry_run, lambda: render_python(outdir, role.lower(), rendered.macros, players, policy))
 
 
 @launch.command("shoreside")
-@click.option("--ip", "ip", required=True, help="The shoreside's own IP (pShare listens there).")
+@click.option("--ip", "ip", default=None, help="The shoreside's own IP, where pShare listens (--sim: localhost).")
 @click.option("--players", default="blue_one,blue_two,red_one,red_two", show_default=True, help="Roles in the game.")
 @_common
 def launch_shoreside(ip, players, warp, sim, field_name, outdir, logpath, engine, dry_run) -> None:
@@ -218,7 +268,7 @@ def preflight(mission_file, fseat_ip, shore_ip, field_name, wait, as_json) -> No
                                  param_hint="--field")
     try:
         values = read_vars(mission.value("ServerHost") or "localhost", int(mission.value("ServerPort") or 9000),
-                           wait=wait)
+                           wait=wait, warp=float(mission.value("MOOSTimeWarp") or 1.0))
     except (ConnectionError, OSError, ValueError):
         values = None
     checks = run_checks(mission, values, fseat_ip, shore_ip, origins.get(field_name) if field_name else None)

@@ -4,17 +4,20 @@ The tables are the charles-2025 ``launch_vehicle.sh`` ones: role -> MOOS port an
 (red_one 9011/9311 ... blue_three 9017/9317), boat -> ``192.168.N.100`` backseat and ``192.168.N.1``
 frontseat (abe 14 ... pip 23); the shore's pShare listens on 9300. Every game variable uses the role
 (``Community = <role>``); the boat name only reaches IPs and log names (``LOG_<BOAT>_<ROLE>_...``).
-A shore IP is always required (the script's ``localhost`` default silently isolates a boat), and a
-time warp other than 1 is refused without ``--sim``.
+On a boat a shore IP is always required (the script's ``localhost`` default silently isolates a boat);
+with ``--sim`` every address defaults to this host, so one machine can host a whole game. A time
+warp other than 1 is refused without ``--sim``.
 """
 import os
-import shutil
+import re
 from typing import Dict, List, NamedTuple, Optional
 
 from moos_missions.moos.nsplug import render
 
-from moos_missions.missions.field import FIELDS, team_of
+from moos_missions.missions.field import FIELDS, Field, return_point, start_poses, team_of
 from moos_missions.missions.gamevars import format_pts
+
+from .realmoos import locate
 
 TEMPLATES = os.path.join(os.path.dirname(os.path.dirname(__file__)), "missions", "templates")
 BOATS = {"abe": 14, "ben": 15, "cal": 16, "deb": 17, "eve": 18, "fin": 19, "max": 20, "ned": 21,
@@ -23,8 +26,8 @@ ROLES = {"red_one": 9011, "red_two": 9012, "red_three": 9013,
          "blue_one": 9015, "blue_two": 9016, "blue_three": 9017}
 SHORE_MOOS_PORT = 9000
 SHORE_PSHARE_PORT = 9300
-# field.md A.3.2: RETURN_POS per role is an off-field point
-RETURN_POS = {"red_one": "XNWF", "red_two": "XNWM", "blue_one": "XSWF", "blue_two": "XSWM"}
+LOOPBACK = "localhost"    # a one-machine simulation: every community on this host
+_MODE_ACTION = re.compile(r"^\s*ACTION\s*=\s*(\S+)\s*$")
 
 
 class LaunchError(ValueError):
@@ -44,10 +47,14 @@ def _check_ip(ip: str, what: str) -> str:
     return ip
 
 
-def _field_macros(field_name: str) -> Dict[str, str]:
+def _field(field_name: str) -> Field:
     if field_name not in FIELDS:
         raise LaunchError("--field %s is not one of %s" % (field_name, ", ".join(FIELDS)))
-    fld = FIELDS[field_name]()
+    return FIELDS[field_name]()
+
+
+def _field_macros(field_name: str) -> Dict[str, str]:
+    fld = _field(field_name)
     return {"RED_ZONE": format_pts(fld.red_zone), "BLUE_ZONE": format_pts(fld.blue_zone),
             "RED_FLAG": "x=%g,y=%g" % fld.red_flag, "BLUE_FLAG": "x=%g,y=%g" % fld.blue_flag,
             "REGION": format_pts([(round(x, 2), round(y, 2)) for x, y in fld.region()]), "FIELD": field_name}
@@ -61,57 +68,131 @@ def check_warp(warp: float, sim: bool) -> None:
 
 
 def engine_for(engine: Optional[str]) -> str:
-    """``pantler`` when MOOS-IvP is on PATH (or asked for), else ``python``."""
+    """``pantler`` when MOOS-IvP is on PATH or under REAL_MOOS (or asked for), else ``python``."""
+    found = locate().which("pAntler") is not None
     if engine is None:
-        return "pantler" if shutil.which("pAntler") else "python"
-    if engine == "pantler" and not shutil.which("pAntler"):
-        raise LaunchError("--engine pantler: pAntler is not on PATH (install MOOS-IvP or use --engine python)")
+        return "pantler" if found else "python"
+    if engine == "pantler" and not found:
+        raise LaunchError("--engine pantler: pAntler is not on PATH nor under REAL_MOOS (install MOOS-IvP "
+                          "or use --engine python)")
     return engine
 
 
-def render_vehicle(outdir: str, boat: str, role: str, shore: str, policy: str, sim: bool = False,
+def bhv_actions(text: str) -> List[str]:
+    """The ACTION values whose modes a rendered .bhv defines (``ACTION = X`` inside ``set MODE``)."""
+    actions, in_mode = [], False
+    for line in text.splitlines():
+        stripped = line.split("//")[0].strip()
+        if stripped.startswith("set MODE"):
+            in_mode = True
+        elif in_mode and stripped.startswith("}"):
+            in_mode = False
+        elif in_mode:
+            found = _MODE_ACTION.match(stripped)
+            if found:
+                actions.append(found.group(1))
+    return actions
+
+
+def policy_path(policy: str) -> str:
+    """A spec naming a file that exists here (``file.npz``, ``bc:file.npz``, ``policy:file``) with the
+    path made absolute: pAntler may start pSplashAgent from another directory."""
+    if os.path.exists(policy):
+        return os.path.abspath(policy)
+    kind, sep, rest = policy.partition(":")
+    if sep and rest and os.path.exists(rest):
+        return "%s:%s" % (kind, os.path.abspath(rest))
+    return policy
+
+
+def render_vehicle(outdir: str, boat: str, role: str, shore: Optional[str], policy: str, sim: bool = False,
                    warp: float = 1.0, field_name: str = "charles-2025", lat_origin: float = 42.358436,
-                   long_origin: float = -71.087448, logpath: str = "./logs", start: str = "x=0,y=0,heading=0",
+                   long_origin: float = -71.087448, logpath: str = "./logs", start: Optional[str] = None,
                    players: str = "blue_one,blue_two,red_one,red_two", nostarve: float = 2.0,
-                   policy_timeout: float = 3.0, safe_action: str = "DEFEND_E") -> Rendered:
-    """Write ``targ_<role>.moos`` and ``targ_<role>.bhv`` into ``outdir``."""
+                   policy_timeout: float = 3.0, safe_action: str = "DEFEND_E", ip: Optional[str] = None,
+                   behavior_dirs: Optional[str] = None, return_pos: Optional[str] = None,
+                   profile: Optional[str] = None, seed: Optional[int] = None, player: bool = True,
+                   port: Optional[int] = None, pshare_port: Optional[int] = None,
+                   shore_pshare: int = SHORE_PSHARE_PORT) -> Rendered:
+    """Write ``targ_<role>.moos`` and ``targ_<role>.bhv`` into ``outdir``.
+
+    On a boat the IPs are the boat's (``192.168.N.100``) and a shore IP is required; with ``sim``
+    they default to this host (``localhost``), so every community of a game can share one machine.
+    The start pose is the simulator's fixed start for the role on this field unless ``start`` is
+    given; RETURN brings the boat to :func:`return_point` unless ``return_pos`` is given.
+    ``behavior_dirs`` (else the located stack's, see :mod:`.realmoos`) is rendered into the helm.
+    """
     boat, role = boat.lower(), role.lower()
     if boat not in BOATS:
         raise LaunchError("--boat %s is not one of %s" % (boat, ", ".join(BOATS)))
     if role not in ROLES:
         raise LaunchError("--role %s is not one of %s" % (role, ", ".join(ROLES)))
     if not shore:
-        raise LaunchError("--shore is required: the shoreside's IP (the vehicles must always be given one)")
+        if not sim:
+            raise LaunchError("--shore is required: the shoreside's IP (the vehicles must always be given one)")
+        shore = LOOPBACK
     check_warp(warp, sim)
+    roles = [p.strip().lower() for p in players.split(",") if p.strip()]
+    if role not in roles:
+        raise LaunchError("--role %s is not among --players %s" % (role, players))
     n = BOATS[boat]
     team = team_of(role)
-    fld = FIELDS[field_name]() if field_name in FIELDS else None
-    macros = dict(_field_macros(field_name), VNAME=boat, RNAME=role, VTEAM=team, VPORT=str(ROLES[role]),
-                  PSHARE_PORT=str(ROLES[role] + 300), IP_ADDR="192.168.%d.100" % n, FSEAT_IP="192.168.%d.1" % n,
-                  SHORE_IP=_check_ip(shore, "--shore"), SHORE_PSHARE=str(SHORE_PSHARE_PORT), WARP="%g" % warp,
+    fld = _field(field_name)
+    if start is None:
+        try:
+            x, y, h = start_poses(fld, roles)[role]
+        except ValueError as exc:
+            raise LaunchError("--players %s: %s" % (players, exc)) from None
+        start = "x=%.2f,y=%.2f,heading=%.1f" % (x, y, h)
+    if return_pos is None:
+        return_pos = "x=%.2f,y=%.2f" % return_point(fld, role)
+    own_ip = _check_ip(ip, "--ip") if ip else (LOOPBACK if sim else "192.168.%d.100" % n)
+    vport = ROLES[role] if port is None else int(port)
+    macros = dict(_field_macros(field_name), VNAME=boat, RNAME=role, VTEAM=team, VPORT=str(vport),
+                  PSHARE_PORT=str(vport + 300 if pshare_port is None else pshare_port), IP_ADDR=own_ip,
+                  FSEAT_IP="192.168.%d.1" % n, SHORE_IP=_check_ip(shore, "--shore"),
+                  SHORE_PSHARE=str(shore_pshare), WARP="%g" % warp,
                   LAT_ORIGIN="%.6f" % lat_origin, LONG_ORIGIN="%.6f" % long_origin, LOGPATH=logpath,
-                  POLICY=policy, PLAYERS=players, START_POS=start, START_ACTION="CONTROL",
+                  POLICY=policy_path(policy), PLAYERS=",".join(roles), START_POS=start, START_ACTION="CONTROL",
                   NOSTARVE="%g" % nostarve, POLICY_TIMEOUT="%g" % policy_timeout, SAFE_ACTION=safe_action,
-                  CFT="x=%g,y=%g" % (fld.flag_home(team) if fld else (0, 0)),
-                  RETURN_POS=RETURN_POS.get(role, "XW"))
+                  CFT="x=%g,y=%g" % fld.flag_home(team), RETURN_POS=return_pos)
+    dirs = behavior_dirs or ":".join(locate().behavior_dirs)
+    if dirs:
+        macros["BEHAVIOR_DIRS"] = dirs
     if sim:
         macros["SIM"] = "yes"
+    if player:
+        macros["PLAYER"] = "yes"
+    if profile:
+        macros["PROFILE"] = profile
+    if seed is not None:
+        macros["SEED"] = str(int(seed))
+    texts = {dest: render(os.path.join(TEMPLATES, src), macros, strict=True).text
+             for src, dest in (("meta_vehicle.moos", "targ_%s.moos" % role), ("meta_vehicle.bhv", "targ_%s.bhv" % role))}
+    modes = bhv_actions(texts["targ_%s.bhv" % role])
+    if safe_action not in modes:
+        raise LaunchError("--safe-action %s: targ_%s.bhv defines no mode for it; its ACTIONs are %s"
+                          % (safe_action, role, ", ".join(modes)))
     os.makedirs(outdir, exist_ok=True)
     files = {}
-    for src, dest in (("meta_vehicle.moos", "targ_%s.moos" % role), ("meta_vehicle.bhv", "targ_%s.bhv" % role)):
+    for dest, text in texts.items():
         path = os.path.join(outdir, dest)
         with open(path, "w") as f:
-            f.write(render(os.path.join(TEMPLATES, src), macros, strict=True).text)
-        files[path] = src
+            f.write(text)
+        files[path] = "meta_vehicle" + os.path.splitext(dest)[1]
     moos = os.path.join(outdir, "targ_%s.moos" % role)
     return Rendered(files, ["pAntler", moos], macros)
 
 
-def render_shoreside(outdir: str, ip: str, warp: float = 1.0, sim: bool = False, field_name: str = "charles-2025",
-                     lat_origin: float = 42.358436, long_origin: float = -71.087448, logpath: str = "./logs",
-                     tag_interval: float = 30.0) -> Rendered:
-    """Write ``targ_shoreside.moos`` into ``outdir``."""
+def render_shoreside(outdir: str, ip: Optional[str], warp: float = 1.0, sim: bool = False,
+                     field_name: str = "charles-2025", lat_origin: float = 42.358436,
+                     long_origin: float = -71.087448, logpath: str = "./logs", tag_interval: float = 30.0) -> Rendered:
+    """Write ``targ_shoreside.moos`` into ``outdir`` (``ip`` defaults to this host with ``sim``)."""
     check_warp(warp, sim)
+    if not ip:
+        if not sim:
+            raise LaunchError("--ip is required: the shoreside's own IP, where the boats' pShare reaches it")
+        ip = LOOPBACK
     macros = dict(_field_macros(field_name), SHORE_IP=_check_ip(ip, "--ip"), WARP="%g" % warp,
                   LAT_ORIGIN="%.6f" % lat_origin, LONG_ORIGIN="%.6f" % long_origin, LOGPATH=logpath,
                   TAG_INTERVAL="%g" % tag_interval)

@@ -40,11 +40,20 @@ def tcp_reachable(host: str, port: int, timeout: float = 1.0) -> bool:
         return False
 
 
-def read_vars(host: str, port: int, names=WATCHED, wait: float = 2.0, pymoos: Any = None) -> Dict[str, Any]:
-    """Latest value and age (s) of each variable in the vehicle's MOOSDB: {name: (value, age)}."""
+def read_vars(host: str, port: int, names=WATCHED, wait: float = 2.0, pymoos: Any = None,
+              warp: float = 1.0) -> Dict[str, Any]:
+    """Latest value and age (MOOS s) of each variable in the vehicle's MOOSDB: {name: (value, age)}.
+
+    ``warp`` is the mission's MOOSTimeWarp: the DB's stamps are warped (epoch x warp), so our clock
+    must be too, or every age is off by (warp - 1) x the epoch. The client's name starts with
+    ``uPreflight``, which the missions' uProcessWatch never watches, so its leaving is no AWOL.
+    """
     if pymoos is None:
         from moos_missions.moos import load_pymoos
         pymoos = load_pymoos()
+    current = getattr(pymoos, "get_moos_timewarp", lambda: 1.0)()
+    if warp != current:
+        pymoos.set_moos_timewarp(float(warp))
     comms = pymoos.comms()
     found: Dict[str, Any] = {}
 

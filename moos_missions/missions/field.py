@@ -325,6 +325,34 @@ class Field:
         return obs, names
 
 
+def start_poses(fld: Field, roles: Sequence[str], seed: int = 0,
+                varied: bool = True) -> Dict[str, Tuple[float, float, float]]:
+    """Each role's start (x, y, compass heading) in MOOS coordinates: the simulator's start for this
+    field and team size (its seeded varied start, or with ``varied=False`` the fixed ctf.md §1.13
+    one), so a launched boat or a game starts where the simulator would, inside its own half."""
+    from splash.ctf.game import CTFGame
+    names = slot_order(roles)
+    team_size = sum(team_of(n) == "blue" for n in names)
+    if team_size == 0 or 2 * team_size != len(names):
+        raise ValueError("%s: start poses need as many blue as red roles: %s" % (fld.name, ", ".join(names)))
+    game = CTFGame(fld.sim_config(team_size, "heron", varied_start=varied), 1, seed)
+    mx, my = fld.to_moos(game.pos[0, :, 0], game.pos[0, :, 1])
+    heading = fld.heading_to_moos(game.heading[0])
+    return {role: (round(float(mx[i]), 2), round(float(my[i]), 2), round(float(heading[i]), 1))
+            for i, role in enumerate(names)}
+
+
+def return_point(fld: Field, role: str, offset: float = 10.0) -> Point:
+    """Where RETURN sends ``role``: ``offset`` m outside the field's simulator-y=0 long edge, at 5/8,
+    6/8, 7/8 of the length on blue's half (3/8, 2/8, 1/8 on red's) by role number, so the boats come
+    off the field on their own side, apart, and never through the other team's half."""
+    w, _ = fld.size
+    number = min(max(role_sort_key(role)[1], 1), 3)
+    along = 0.5 + number / 8.0 if team_of(role) == "blue" else 0.5 - number / 8.0
+    x, y = fld.to_moos(along * w, -offset)
+    return round(float(x), 2), round(float(y), 2)
+
+
 # presets of the real fields (field.md A.4, B.6); each a function so a bad edit fails where it is used
 FIELDS = {
     "charles-2025": lambda: Field.from_genop((60.0, 10.0), 245.0, name="charles-2025"),

@@ -27,7 +27,8 @@ from moos_missions.moos import moostime
 from moos_missions.moos.mission import MissionFile
 from moos_missions.moos.nsplug import render
 
-from .field import FIELDS, Field, slot_order
+from .field import FIELDS, Field
+from .field import start_poses as field_start_poses
 from .gamevars import format_pts
 
 TEMPLATES = os.path.join(os.path.dirname(__file__), "templates")
@@ -103,14 +104,12 @@ def _macros(fld: Field) -> Dict[str, str]:
 
 def start_poses(fld: Field, team_size: int, seed: int) -> Dict[str, Tuple[float, float, float]]:
     """The simulator's varied start for ``seed`` (x, y, compass heading) in MOOS coordinates, by role."""
-    from splash.ctf.game import CTFGame
-    cfg = fld.sim_config(team_size, "heron", varied_start=True)
-    game = CTFGame(cfg, 1, seed)  # its first reset: the varied start run_match(seed=seed) plays
-    sx, sy = game.pos[0, :, 0], game.pos[0, :, 1]
-    mx, my = fld.to_moos(sx, sy)
-    heading = fld.heading_to_moos(game.heading[0])
-    roles = slot_order([r for r in ROLES if r.split("_")[1] in ("one", "two", "three")[:team_size]])
-    return {role: (float(mx[i]), float(my[i]), float(heading[i])) for i, role in enumerate(roles)}
+    return field_start_poses(fld, game_roles(team_size), seed, varied=True)
+
+
+def game_roles(team_size: int) -> List[str]:
+    """The roles of a game of ``team_size`` a side, in ROLES order."""
+    return [r for r in ROLES if r.split("_")[1] in ("one", "two", "three")[:team_size]]
 
 
 def render_missions(logdir: str, blue: str, red: str, warp: float, duration: float, seed: int,
@@ -121,7 +120,7 @@ def render_missions(logdir: str, blue: str, red: str, warp: float, duration: flo
     Returns ({community: (mission path, port)}, {role: boat}).
     """
     fld = FIELDS[field_name]()
-    roles = [r for r in ROLES if r.split("_")[1] in ("one", "two", "three")[:team_size]]
+    roles = game_roles(team_size)
     ports = free_ports(len(roles) + 1)
     macros = dict(_macros(fld), HOST=HOST, WARP="%g" % warp, LOGDIR=os.path.abspath(logdir),
                   SHORE_IP=HOST, SHORE_PORT=str(ports[0]), TAG_INTERVAL="%g" % tag_interval,
@@ -223,16 +222,42 @@ def _terminate_as_interrupt() -> Any:
     return signal.signal(signal.SIGTERM, handler)
 
 
+STACKS = ("python", "real")
+
+
 def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, logdir: str = "logs",
-             seed: int = 0, team_size: int = 2, progress: Optional[Any] = None) -> Dict[str, Any]:
-    """Play one game, one process per community; returns what ``splash mission game --json`` prints."""
+             seed: int = 0, team_size: int = 2, progress: Optional[Any] = None, stack: str = "python",
+             netns: bool = False, field_name: str = "popolopen") -> Dict[str, Any]:
+    """Play one game; returns what ``splash mission game --json`` prints.
+
+    ``stack="python"``: our MOOSDB and apps, one process per community; ``"real"``: the real
+    MOOS-IvP apps under pAntler (:mod:`.real_game`). ``netns``: in a private network namespace of
+    its own, loopback only (:mod:`moos_missions.launch.netns`).
+    """
+    if stack not in STACKS:
+        raise ValueError("stack %r is not one of %s" % (stack, ", ".join(STACKS)))
+    from moos_missions.launch import netns as ns
+    if netns and not ns.inside():
+        from .netns_child import run_in_netns
+        return run_in_netns(dict(blue=blue, red=red, warp=warp, duration=duration, logdir=os.path.abspath(logdir),
+                                 seed=seed, team_size=team_size, stack=stack, field_name=field_name), progress)
+    if stack == "real":
+        from .real_game import run_real_game
+        return run_real_game(blue, red, warp=warp, duration=duration, logdir=logdir, seed=seed,
+                             team_size=team_size, progress=progress, field_name=field_name)
+    return _run_python_game(blue, red, warp, duration, logdir, seed, team_size, progress, field_name)
+
+
+def _run_python_game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: int, team_size: int,
+                     progress: Optional[Any], field_name: str) -> Dict[str, Any]:
+    """The Python stack: one process per community."""
     import multiprocessing
     import queue as queue_mod
 
     os.makedirs(logdir, exist_ok=True)
     cls = SplashAgent
     missions, boats = render_missions(os.path.abspath(logdir), blue, red, warp, duration, seed, team_size,
-                                      player=cls.app_name)
+                                      field_name=field_name, player=cls.app_name)
     ctx = multiprocessing.get_context("spawn")
     status, stop = ctx.Queue(), ctx.Event()
     started = time.monotonic()
@@ -297,7 +322,7 @@ def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, l
         raise RuntimeError("the shoreside did not report its score")
     result = dict(reports["shoreside"]["score"])
     result.update(duration=duration, warp=warp, seed=seed, blue_policy=blue, red_policy=red,
-                  player=cls.app_name, boats=boats,
+                  player=cls.app_name, boats=boats, stack="python",
                   logdirs={name: reports[name]["logdir"] for name in missions if name in reports},
                   wall_s=round(time.monotonic() - started, 2),
                   cpu_s=round(sum(r.get("cpu_s", 0.0) for r in reports.values()), 2))

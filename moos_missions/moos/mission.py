@@ -356,6 +356,17 @@ class MissionFile:
         """Block names in file order, first spelling of each."""
         return [b.name for b in self.blocks if self._by_name.get(b.name.upper()) is b]
 
+    def antler_apps(self) -> List[Tuple[str, str]]:
+        """(program, MOOS name) of every ``Run = PROG @ ... [~ NAME]`` line of the ANTLER block."""
+        if not self.has_process_config("ANTLER"):
+            return []
+        apps = []
+        for line in self.process_config("ANTLER").get_all("Run"):
+            program, _, rest = line.partition("@")
+            name = rest.partition("~")[2].strip() if "~" in rest else ""
+            apps.append((program.strip(), name or program.strip()))
+        return apps
+
     def value(self, name: str) -> Optional[str]:
         """MOOS's global lookup (GetValue): the first ``name = ...`` line *anywhere* in the file.
 

@@ -4,7 +4,8 @@ import time
 import pytest
 from click.testing import CliRunner
 
-from moos_missions.launch.launch import LaunchError, render_shoreside, render_vehicle
+from moos_missions.launch.launch import LaunchError, bhv_actions, render_shoreside, render_vehicle
+from moos_missions.missions.field import FIELDS, Field
 from moos_missions.launch.preflight import read_vars, run_checks
 from moos_missions.moos import pymoos
 from moos_missions.moos.db import MOOSDB
@@ -28,7 +29,8 @@ def test_vehicle_follows_the_role_port_and_boat_ip_tables(tmp_path):
     moos = MissionFile.read(list(sim.files)[0], strict=True)
     assert moos.has_process_config("uSimMarineV22") and not moos.has_process_config("iM300")
     assert moos.value("MOOSTimeWarp") == "10"
-    assert moos.process_config("pMarinePIDV22")["simulation"] == "true"
+    # `simulation = true` keeps pMarinePIDV22 stale for ever (its stale flag is cleared only by the check it skips)
+    assert moos.process_config("pMarinePIDV22").get("simulation") is None
     heartbeat = [b for b in ("pDeadManPost_shore", "pDeadManPost_policy") if moos.has_process_config(b)]
     assert len(heartbeat) == 2
 
@@ -36,7 +38,9 @@ def test_vehicle_follows_the_role_port_and_boat_ip_tables(tmp_path):
 @pytest.mark.parametrize("kwargs, word", [
     (dict(warp=10.0), "--warp 10 without --sim"), (dict(boat="zed"), "--boat zed"),
     (dict(role="green_one"), "--role green_one"), (dict(shore=""), "--shore is required"),
-    (dict(shore="300.1.1.1"), "not an IPv4")])
+    (dict(shore="300.1.1.1"), "not an IPv4"), (dict(safe_action="DEFEND_MED"), "defines no mode for it"),
+    (dict(players="blue_one,red_one,red_two"), "as many blue as red"),
+    (dict(role="blue_two", players="blue_one,red_one"), "not among --players")])
 def test_launch_refusals(tmp_path, kwargs, word):
     args = dict(outdir=str(tmp_path), boat="abe", role="blue_one", shore="192.168.14.199", policy="p.npz")
     args.update(kwargs)
@@ -56,10 +60,13 @@ def test_shoreside_and_cli_dry_run(tmp_path):
                                            "--dry-run"])
     assert run.exit_code == 0, run.output
     assert "would start: (python community) %s" % (tmp_path / "targ_blue_one.python.moos") in run.output
+    assert "--shore is required" not in run.output
     python = MissionFile.read(str(tmp_path / "targ_blue_one.python.moos"), strict=True)
-    assert python.value("ServerPort") == "9015" and python.value("ServerHost") == "192.168.14.100"
+    # --sim: this host, whatever the boat (one machine hosts the game)
+    assert python.value("ServerPort") == "9015" and python.value("ServerHost") == "127.0.0.1"
     refused = CliRunner().invoke(splash_main, ["mission", "launch", "vehicle", "--boat", "abe", "--role", "blue_one",
-                                               "--shore", "1.2.3.4", "--policy", "p", "--warp", "4", "--dry-run"])
+                                               "--shore", "1.2.3.4", "--policy", "heuristic:easy", "--warp", "4",
+                                               "--dry-run"])
     assert refused.exit_code == 2 and "without --sim" in refused.output
 
 
@@ -88,3 +95,77 @@ def test_preflight_reads_the_vehicle_db(tmp_path):
                  "iM300 connected, NMEA flowing"):
         assert checks[name].ok, checks[name]
     assert "0.0 m from the field" in checks["LatOrigin matches the field"].read
+
+
+def _mode_blocks(bhv: str):
+    return {b.split("{")[0].split("=")[1].strip(): b for b in bhv.split("set MODE")[1:]}
+
+
+def test_sim_vehicle_is_one_host_and_valid_for_the_real_apps(tmp_path):
+    policy = tmp_path / "options_bc.npz"
+    policy.write_bytes(b"")
+    r = render_vehicle(str(tmp_path / "out"), "abe", "blue_two", None, str(policy), sim=True, warp=4,
+                       field_name="popolopen", behavior_dirs="/opt/ivp/behaviors")
+    moos = MissionFile.read(str(tmp_path / "out" / "targ_blue_two.moos"), strict=True)
+    # one machine: no 192.168.N.100 anywhere, the shore on this host
+    assert "192.168." not in (tmp_path / "out" / "targ_blue_two.moos").read_text()
+    assert moos.process_config("pShare")["input"] == "route = localhost:9316"
+    assert moos.process_config("uFldNodeBroker")["try_shore_host"] == "pshare_route=localhost:9300"
+    assert moos.process_config("pHostInfo")["default_hostip_force"] == "localhost"
+    apps = [name for _, name in moos.antler_apps()]
+    for app in ("pHostInfo", "pContactMgrV20", "pSplashAgent", "uSimMarineV22", "pDeadManPost_policy"):
+        assert app in apps, app
+    assert moos.process_config("pContactMgrV20")["post_closest_range"] == "true"
+    assert moos.process_config("pHelmIvP")["ivp_behavior_dirs"] == "/opt/ivp/behaviors"
+    assert moos.process_config("pHelmIvP")["hold_on_app"] == "pContactMgrV20"
+    assert "POLICY_STATUS @ 0" in moos.process_config("pLogger").get_all("Log")
+    assert moos.process_config("pSplashAgent")["policy"] == str(policy)
+    watch = moos.process_config("uProcessWatch")
+    assert watch["watch_all"] == "antler" and "uPreflight*" in watch.get_all("nowatch")
+    # the start pose is the simulator's for blue_two on popolopen, inside blue's half, facing the field
+    start = dict(kv.split("=") for kv in moos.process_config("uSimMarineV22")["start_pos"].split(","))
+    x, y = float(start["x"]), float(start["y"])
+    assert 0 < x < 80 and 0 < y < 80, start
+    bhv = (tmp_path / "out" / "targ_blue_two.bhv").read_text()
+    waypoints = {b.split("name =")[1].split()[0]: b for b in bhv.split("Behavior = BHV_Waypoint")[1:]}
+    assert "point = x=20,y=40" in waypoints["waypt_untag"] and "points" not in waypoints["waypt_untag"]
+    ret = waypoints["waypt_return"].split("point = ")[1].split()[0]
+    rx, ry = (float(v.split("=")[1]) for v in ret.split(","))
+    fld = FIELDS["popolopen"]()
+    assert fld.boundary_distance(rx, ry) < -5 and fld.to_sim(rx, ry)[0] > 80, ret   # off the field, blue's side
+    modes = _mode_blocks(bhv)
+    assert {"CONTROLLED", "DEFENDING", "HOLDING", "RETURNING"} <= set(modes)
+    assert "updates = CONTACT_INFO" in bhv and "templating = spawn" in bhv
+    assert r.macros["SAFE_ACTION"] in bhv_actions(bhv)
+    assert moos.process_config("pDeadManPost_policy").get_all("deadflag")[0] == "ACTION = DEFEND_E"
+
+
+@pytest.mark.parametrize("field_name", ["charles-2025", "wp-2025", "popolopen", "jervis-2023"])
+def test_every_field_preset_renders_starts_in_own_half(tmp_path, field_name):
+    fld = FIELDS[field_name]()
+    roles = ["blue_one", "blue_two", "blue_three", "red_one", "red_two", "red_three"]
+    starts = []
+    for role, boat in zip(roles, ("abe", "ben", "cal", "deb", "eve", "fin")):
+        render_vehicle(str(tmp_path), boat, role, None, "heuristic:easy", sim=True, field_name=field_name,
+                       players=",".join(roles))
+        moos = MissionFile.read(str(tmp_path / ("targ_%s.moos" % role)), strict=True)
+        pose = dict(kv.split("=") for kv in moos.process_config("uSimMarineV22")["start_pos"].split(","))
+        x, y = float(pose["x"]), float(pose["y"])
+        sx, _ = fld.to_sim(x, y)
+        half = fld.size[0] / 2
+        assert fld.boundary_distance(x, y) > 0, (role, pose)
+        assert (sx > half) if role.startswith("blue") else (sx < half), (role, pose)
+        starts.append((x, y))
+        bhv = (tmp_path / ("targ_%s.bhv" % role)).read_text()
+        assert "$(" not in bhv and "point = x=" in bhv
+    assert len(set(starts)) == len(starts)   # nobody on top of another
+    render_shoreside(str(tmp_path), None, sim=True, field_name=field_name)
+    shore = MissionFile.read(str(tmp_path / "targ_shoreside.moos"), strict=True)
+    assert shore.process_config("pShare")["input"] == "route = localhost:9300"
+    assert shore.process_config("pHostInfo")["default_hostip_force"] == "localhost"
+    assert Field.from_mission(shore).size == fld.size
+
+
+def test_bhv_actions_reads_the_modes():
+    text = "set MODE = A {\n  MODE = ACTIVE\n  ACTION = CONTROL // x\n}\nBehavior = X\n{\n  ACTION = NOPE\n}\n"
+    assert bhv_actions(text) == ["CONTROL"]

@@ -1,0 +1,128 @@
+"""One community under the real pAntler, as a process group we can always take down.
+
+pAntler stops its children on SIGINT; a MOOSDB or app that inherited SIGINT as ignored (started from
+a non-interactive shell) does not, and pHelmIvP can hang on the way out. So each pAntler starts in a
+session of its own with SIGINT/SIGTERM back at their defaults, and :meth:`Antler.stop` escalates over
+the whole group: SIGINT (pAntler's clean stop), then SIGTERM, then SIGKILL. Nothing it started
+outlives it.
+"""
+import os
+import signal
+import subprocess
+import time
+from typing import IO, Dict, List, Optional
+
+
+def _own_session() -> None:  # runs in the child between fork and exec
+    os.setsid()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
+
+
+def group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+        return True
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+
+
+def group_members(pgid: int) -> List[int]:
+    """PIDs in process group ``pgid`` (from /proc; empty where /proc is absent)."""
+    members = []
+    try:
+        names = os.listdir("/proc")
+    except OSError:
+        return members
+    for name in names:
+        if not name.isdigit():
+            continue
+        try:
+            with open("/proc/%s/stat" % name) as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                members.append(int(name))
+        except (OSError, IndexError, ValueError):
+            continue
+    return members
+
+
+class Antler:
+    """``pAntler MISSION`` in its own session; ``stop`` is idempotent and always leaves no process."""
+
+    def __init__(self, mission: str, env: Optional[Dict[str, str]] = None, cwd: Optional[str] = None,
+                 log: Optional[str] = None) -> None:
+        self.mission = os.path.abspath(mission)
+        self.env = env
+        self.cwd = cwd or os.path.dirname(self.mission)
+        self.log = log
+        self.proc: Optional[subprocess.Popen] = None
+        self._log_file: Optional[IO] = None
+
+    def start(self) -> "Antler":
+        out = None
+        if self.log:
+            self._log_file = open(self.log, "ab")
+            out = self._log_file
+        self.proc = subprocess.Popen(["pAntler", self.mission], cwd=self.cwd, env=self.env, stdin=subprocess.DEVNULL,
+                                     stdout=out, stderr=subprocess.STDOUT if out else None,
+                                     preexec_fn=_own_session)
+        return self
+
+    @property
+    def pid(self) -> Optional[int]:
+        return self.proc.pid if self.proc else None
+
+    def running(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def wait(self, timeout: Optional[float] = None) -> int:
+        assert self.proc is not None
+        return self.proc.wait(timeout)
+
+    def members(self) -> List[int]:
+        return group_members(self.proc.pid) if self.proc else []
+
+    def find(self, program: str) -> Optional[int]:
+        """PID of the child running ``program`` (its argv[0] basename), or None."""
+        for pid in self.members():
+            try:
+                with open("/proc/%d/cmdline" % pid, "rb") as f:
+                    argv = f.read().split(b"\0")
+            except OSError:
+                continue
+            names = [os.path.basename(a.decode(errors="replace")) for a in argv[:2]]
+            if program in names and pid != self.proc.pid:
+                return pid
+        return None
+
+    def stop(self, grace: float = 8.0) -> None:
+        """SIGINT to the group, then SIGTERM, then SIGKILL, until nobody of it is left."""
+        if self.proc is None:
+            return
+        pgid = self.proc.pid
+        for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+            if not group_alive(pgid) and self.proc.poll() is not None:
+                break
+            try:
+                os.killpg(pgid, sig)
+            except ProcessLookupError:
+                pass
+            deadline = time.monotonic() + wait
+            while time.monotonic() < deadline:
+                self.proc.poll()
+                if self.proc.returncode is not None and not group_members(pgid):
+                    break
+                time.sleep(0.05)
+            else:
+                continue
+            break
+        try:
+            self.proc.wait(1.0)
+        except subprocess.TimeoutExpired:
+            pass
+        if self._log_file is not None:
+            self._log_file.close()
+            self._log_file = None
