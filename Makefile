@@ -10,7 +10,7 @@ $(STAMP): setup.cfg pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip
 	$(BIN)/pip install torch==2.13.0
-	$(BIN)/pip install -e '.[train,env,test]'
+	$(BIN)/pip install -e '.[field,train,env,test]'
 	@# headless Chromium renders the field report in tests/field (skipped where it cannot be installed)
 	@if ! command -v chromium >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
 		export DEBIAN_FRONTEND=noninteractive; apt-get install -y -q chromium || \

@@ -4,6 +4,7 @@ Subcommand groups are found through the ``splash.commands`` entry-point group so
 never imports the packages above it (`moos_missions`, `field_tools`) while their commands still live
 under the same program (``splash sim``, ``splash moos``, ...).
 """
+import re
 import sys
 from typing import Dict, List, Optional
 
@@ -19,6 +20,43 @@ else:  # Python 3.9: entry_points() returns a dict of lists
 
     def _command_points() -> list:
         return list(_entry_points().get("splash.commands", []))
+
+
+def _norm(name: str) -> str:
+    return name.lower().replace("-", "_").replace(".", "_")
+
+
+def extra_for(module: Optional[str], dist: str = "splash-moos") -> Optional[str]:
+    """The extra of ``dist`` whose requirements provide top-level ``module`` (None if none does).
+
+    Read from the installed metadata, so a new extra in setup.cfg is known here without an edit;
+    the ``test`` extra is only named when no other extra has the package.
+    """
+    if not module:
+        return None
+    from importlib import metadata
+    try:
+        requires = metadata.requires(dist) or []
+    except metadata.PackageNotFoundError:
+        return None
+    found = []
+    for req in requires:
+        name = re.match(r"[A-Za-z0-9._-]+", req)
+        extra = re.search(r"extra\s*==\s*[\"']([^\"']+)", req)
+        if name and extra and _norm(name.group(0)) == _norm(module.split(".")[0]) and extra.group(1) not in found:
+            found.append(extra.group(1))
+    found.sort(key=lambda e: e == "test")
+    return found[0] if found else None
+
+
+def missing_hint(exc: ImportError) -> str:
+    """What to install for ``exc``: the extra that holds the missing package, or a reinstall."""
+    module = getattr(exc, "name", None)
+    extra = extra_for(module)
+    if extra is not None:
+        return "%s is not installed: install splash-moos[%s] (pip install 'splash-moos[%s]', or " \
+               "`pip install -e '.[%s]'` in a checkout)" % (module, extra, extra, extra)
+    return "%s. Reinstall the project with `make venv`" % exc
 
 
 class _PluginGroup(click.Group):
@@ -39,19 +77,29 @@ class _PluginGroup(click.Group):
             return None
         try:
             return ep.load()
-        except ImportError as exc:  # a broken install must not take the whole program down
+        except ImportError as exc:  # a lean (boat) install or a broken one must not take the program down
             return _unavailable(cmd_name, ep.value, exc)
 
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except ImportError as exc:  # a command that imports an extra's package only when it runs
+            if extra_for(getattr(exc, "name", None)) is None:
+                raise
+            raise click.ClickException(missing_hint(exc)) from exc
 
-def _unavailable(name: str, target: str, exc: Exception) -> click.Command:
-    """A placeholder command that explains why the real one could not be loaded."""
-    reason = f"{target} could not be imported: {exc}"
 
-    @click.command(name=name, help=f"(unavailable: {reason})",
-                   context_settings={"ignore_unknown_options": True, "allow_extra_args": True})
+def _unavailable(name: str, target: str, exc: ImportError) -> click.Command:
+    """A placeholder command that says what to install for the real one."""
+    hint = missing_hint(exc)
+    extra = extra_for(getattr(exc, "name", None))
+    short = "needs splash-moos[%s]" % extra if extra else "%s could not be imported" % target
+
+    @click.command(name=name, help=f"(unavailable: {short}) {hint}", short_help=f"(unavailable: {short})",
+                   context_settings={"ignore_unknown_options": True, "allow_extra_args": True,
+                                     "help_option_names": []})
     def _cmd() -> None:
-        raise click.ClickException(f"'splash {name}' is unavailable: {reason}. "
-                                   "Reinstall the project with `make venv`.")
+        raise click.ClickException(f"'splash {name}' is unavailable: {hint}.")
 
     return _cmd
 
