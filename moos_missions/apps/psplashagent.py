@@ -97,7 +97,8 @@ class SplashAgent(MOOSApp):
         Setting("boat", "abe", "(optional) the boat's own name, for the log (roles name the game variables)"),
         Setting("players", "blue_one,blue_two,red_one,red_two", "every player's role name; team size from it"),
         Setting("policy", "heuristic:hard", "a make_policy spec: heuristic|attacker|defender:easy|medium|hard, "
-                                            "option:<name>, demonstrator, bc:<runtime file>, noop, random"),
+                                            "option:<name>, demonstrator, noop, random, or a runtime policy "
+                                            "file (BC or RL): its path, policy:<file>, bc:<file>"),
         Setting("policy_sha256", "<sha256 of the policy file>", "(optional) the policy runtime file's SHA-256"),
         Setting("reward", "reward.npz", "(optional) a reward runtime file: post SPLASH_REWARD of the state"),
         Setting("seed", "0", "seed of a stochastic policy"),

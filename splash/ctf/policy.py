@@ -5,10 +5,16 @@ observations (n_games, obs_dim) to ACTION_MAP indices (n_games,) int, or to cont
 (n_games, 2) float (desired speed m/s, desired relative heading deg). Per-game memory is forgotten
 with ``reset(games)`` when the engine resets those games.
 
-Options-level specs (``option:<name>``, ``demonstrator``) are built by the packages that define them,
-imported only when such a spec is asked for.
+This module owns the spec language; it builds only the simulator's own policies (heuristics, noop,
+random). The packages above register the kinds they define (``option:<name>``, ``demonstrator``,
+runtime files) as ``splash.policies`` entry points (setup.cfg), loaded when such a spec is asked for,
+so the import arrow points down. A runtime policy file is named as ``policy:<file>`` (greedy),
+``policy-sample:<file>`` (drawing from the network's distribution), the older ``bc:`` / ``bc-sample:``,
+or by its bare path (``out/options_bc.npz``): the same spec wherever a policy is taken.
 """
-from typing import Optional, Protocol, runtime_checkable
+import os
+import sys
+from typing import Callable, Dict, Optional, Protocol, Tuple, runtime_checkable
 
 import numpy as np
 
@@ -18,10 +24,12 @@ from splash.ctf.heuristics import MODES, BaseAttacker, BaseDefender, HeuristicCT
 
 HEURISTICS = {"heuristic": HeuristicCTFAgent, "attacker": BaseAttacker, "defender": BaseDefender}
 SPECS = tuple(f"{kind}:{mode}" for kind in HEURISTICS for mode in MODES) + ("noop", "random")
-# specs that take a name: option:<attack|flank|avoid|retreat|guard|tag|noop>; the scripted demonstrator
-SPEC_FORMS = SPECS + ("option:<name>", "demonstrator")
-# a runtime policy file (splash.runtime): greedy, or drawing from the network's distribution
-SPEC_FORMS += ("bc:<file>", "bc-sample:<file>")
+# kinds whose argument is a runtime policy file; the "-sample" ones draw from its distribution
+FILE_KINDS = ("policy", "policy-sample", "bc", "bc-sample")
+FILE_SUFFIX = ".npz"
+PLUGIN_GROUP = "splash.policies"
+# (mode, cfg, agent, n_games, seed) -> Policy; a builder's ``form`` attribute is its spec form for help
+Builder = Callable[[str, CTFConfig, int, int, int], "Policy"]
 
 
 @runtime_checkable
@@ -61,38 +69,73 @@ class RandomPolicy:
         return self.rng.integers(0, N_ACTIONS, size=len(raw_obs)).astype(np.intp)
 
 
+def _plugin_points() -> Dict[str, object]:
+    from importlib.metadata import entry_points
+
+    if sys.version_info >= (3, 10):
+        points = entry_points(group=PLUGIN_GROUP)
+    else:  # Python 3.9: entry_points() returns a dict of lists
+        points = entry_points().get(PLUGIN_GROUP, [])
+    return {ep.name: ep for ep in points}
+
+
+def _builder(kind: str) -> Optional[Builder]:
+    ep = _plugin_points().get(kind)
+    return None if ep is None else ep.load()
+
+
+def spec_forms() -> Tuple[str, ...]:
+    """Every spec form this install understands, for help texts and error messages."""
+    forms = list(SPECS)
+    for name in sorted(_plugin_points()):
+        try:
+            forms.append(getattr(_builder(name), "form", f"{name}:<...>"))
+        except ImportError:
+            continue
+    return tuple(dict.fromkeys(forms)) + (f"<file{FILE_SUFFIX}> (a runtime policy file's path)",)
+
+
+def _split(spec: str) -> Tuple[str, str]:
+    """(kind, argument) of a spec; a bare file path is ``policy:<path>``."""
+    spec = spec.strip()
+    kind, _, mode = spec.partition(":")
+    if kind not in HEURISTICS and kind not in FILE_KINDS and (spec.endswith(FILE_SUFFIX) or os.sep in spec):
+        return "policy", spec
+    return kind, mode
+
+
 def spec_file(spec: str) -> Optional[str]:
-    """The file a policy spec reads (``bc:<file>``, ``bc-sample:<file>``), else None."""
-    kind, _, mode = spec.strip().partition(":")
-    return mode if kind in ("bc", "bc-sample") and mode else None
+    """The runtime file a policy spec reads (``policy:<file>``, ``bc:<file>``, a bare path...), else None."""
+    kind, mode = _split(spec)
+    return mode if kind in FILE_KINDS and mode else None
+
+
+def with_file(spec: str, path: str) -> str:
+    """``spec`` reading ``path`` instead of its own file (same kind: greedy or sampling)."""
+    kind, _ = _split(spec)
+    return f"{kind}:{path}"
 
 
 def make_policy(spec: str, cfg: CTFConfig, agent: int, n_games: int, seed: int) -> Policy:
-    """Build a policy from ``spec`` (one of ``SPEC_FORMS``, e.g. "heuristic:hard", "option:guard",
-    "demonstrator", "noop").
+    """Build a policy from ``spec`` (one of `spec_forms`, e.g. "heuristic:hard", "option:guard",
+    "demonstrator", "noop", "policy:options_bc.npz", "out/options_bc.npz").
 
     Each agent slot gets its own random stream derived from (seed, agent), so two agents given the
     same seed still act independently, and a run is reproducible from its seed.
     """
     if not isinstance(spec, str):
-        raise ValueError(f"policy spec {spec!r} is not a string; expected one of: {', '.join(SPEC_FORMS)}")
+        raise ValueError(f"policy spec {spec!r} is not a string; expected one of: {', '.join(spec_forms())}")
     agent_seed = int(np.random.SeedSequence([int(seed), int(agent)]).generate_state(1)[0])
-    kind, _, mode = spec.strip().partition(":")
+    kind, mode = _split(spec)
     if kind == "noop" and not mode:
         return NoopPolicy(n_games)
     if kind == "random" and not mode:
         return RandomPolicy(n_games, agent_seed)
     if kind in HEURISTICS and mode in MODES:
         return HEURISTICS[kind](cfg, agent, n_games, mode=mode, seed=agent_seed)
-    if kind == "option":
-        from splash.options import FixedOption, OptionLevelPolicy
-
-        return OptionLevelPolicy(FixedOption(mode), cfg, n_games, agent)
-    if kind == "demonstrator" and not mode:
-        from splash.demos.demonstrator import demonstrator_policy
-
-        return demonstrator_policy(cfg, agent, n_games, agent_seed)
-    if spec_file(spec) is not None:
-        from splash.runtime.policy import bc_policy   # imported on use: splash.runtime reads splash.ctf
-        return bc_policy(mode, cfg, n_games, sample=kind == "bc-sample", seed=agent_seed, agent=agent)
-    raise ValueError(f"unknown policy spec {spec!r}; expected one of: {', '.join(SPEC_FORMS)}")
+    if kind in FILE_KINDS and not mode:
+        raise ValueError(f"policy spec {spec!r} names no file; expected {kind}:<file{FILE_SUFFIX}>")
+    builder = None if kind in HEURISTICS else _builder(kind)
+    if builder is not None:
+        return builder(mode, cfg, agent, n_games, agent_seed)
+    raise ValueError(f"unknown policy spec {spec!r}; expected one of: {', '.join(spec_forms())}")

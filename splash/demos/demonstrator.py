@@ -124,3 +124,13 @@ def demonstrator_policy(cfg: CTFConfig, agent: int, n_games: int, seed: int = 0)
     if cfg.team_of[agent] != 0:
         raise ValueError("the scripted demonstrator plays blue (agents 0..team_size-1)")
     return OptionLevelPolicy(ScriptedDemonstrator(cfg, agent, n_games, seed), cfg, n_games, agent)
+
+
+def demonstrator_spec(mode: str, cfg: CTFConfig, agent: int, n_games: int, seed: int) -> OptionLevelPolicy:
+    """The ``demonstrator`` spec (a ``splash.policies`` entry point of splash.ctf.policy); takes no argument."""
+    if mode:
+        raise ValueError(f"policy spec 'demonstrator:{mode}': the demonstrator takes no argument")
+    return demonstrator_policy(cfg, agent, n_games, seed)
+
+
+demonstrator_spec.form = "demonstrator"

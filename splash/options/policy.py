@@ -58,3 +58,11 @@ class FixedOption:
 
     def __call__(self, raw_obs: np.ndarray, norm_obs: np.ndarray) -> np.ndarray:
         return np.full(len(raw_obs), self.index, dtype=np.intp)
+
+
+def option_spec(mode: str, cfg: CTFConfig, agent: int, n_games: int, seed: int) -> OptionLevelPolicy:
+    """The ``option:<name>`` spec (a ``splash.policies`` entry point of splash.ctf.policy)."""
+    return OptionLevelPolicy(FixedOption(mode), cfg, n_games, agent)
+
+
+option_spec.form = f"option:<{'|'.join(OPTIONS)}>"

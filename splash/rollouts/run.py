@@ -21,7 +21,7 @@ from splash.ctf.actions import action_map, joint_actions
 from splash.ctf.config import CTFConfig
 from splash.ctf.game import CTFGame
 from splash.ctf.match import team_policies
-from splash.ctf.policy import make_policy, spec_file
+from splash.ctf.policy import make_policy, spec_file, with_file
 from splash.executors import Executor, PoolExecutor, checked
 from splash.rollouts.noise import noisy_policy
 from splash.trajectory import Trajectory, outcome_of, state_snapshot, trajectory_bytes, write_trajectory_bytes
@@ -158,7 +158,7 @@ def _local_specs(specs: Sequence[str], files: Dict[str, bytes]) -> Iterator[List
             local[path] = os.path.join(tmp, f"{k}_{os.path.basename(path)}")
             with open(local[path], "wb") as f:
                 f.write(data)
-        yield [s if spec_file(s) is None else f"{s.strip().partition(':')[0]}:{local[spec_file(s)]}" for s in specs]
+        yield [s if spec_file(s) is None else with_file(s, local[spec_file(s)]) for s in specs]
 
 
 def _shard_job(cfg: CTFConfig, specs: Sequence[str], bins: Sequence[BinSpec], seed: int, stride: int,

@@ -81,3 +81,17 @@ def bc_policy(path: str, cfg: CTFConfig, n_games: int, sample: bool = False, see
     if model.kind == "vanilla_policy":
         return VanillaBCPolicy(model, n_games, sample=sample, seed=seed)
     return OptionLevelPolicy(BCOptionChooser(model, cfg, sample, seed), cfg, n_games, agent)
+
+
+def file_policy(mode: str, cfg: CTFConfig, agent: int, n_games: int, seed: int):
+    """The ``policy:<file>`` spec (also ``bc:<file>`` and a bare path): the file's greedy policy."""
+    return bc_policy(mode, cfg, n_games, sample=False, seed=seed, agent=agent)
+
+
+def file_policy_sample(mode: str, cfg: CTFConfig, agent: int, n_games: int, seed: int):
+    """The ``policy-sample:<file>`` spec (also ``bc-sample:<file>``): draws from the file's distribution."""
+    return bc_policy(mode, cfg, n_games, sample=True, seed=seed, agent=agent)
+
+
+file_policy.form = "policy:<file> (or bc:<file>)"
+file_policy_sample.form = "policy-sample:<file> (or bc-sample:<file>)"

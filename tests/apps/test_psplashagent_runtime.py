@@ -71,12 +71,14 @@ def test_live_reward(tmp_path):
         make_app("  reward = %s\n" % policy_file)
 
 
-def test_options_policy_posts_the_option(tmp_path):
+@pytest.mark.parametrize("form", ["bc:%s", "policy:%s", "%s"])
+def test_options_policy_posts_the_option(tmp_path, form):
+    """A policy file named any way the spec language allows (the README passes a bare path)."""
     from splash.options import OPTIONS
     field, cfg, game = game_state(steps=10)
     path = tmp_path / "options.npz"
     _save(path, "options_policy", cfg, len(OPTIONS))
-    app = make_app(policy="bc:%s" % path)
+    app = make_app(policy=form % path)
     for _ in range(5):
         _tick(app, field, game)
     assert commands(app) and set(posted(app, "SPLASH_OPTION")) <= set(OPTIONS) | {"auto_return"}
