@@ -229,3 +229,66 @@ def preflight(mission_file, fseat_ip, shore_ip, field_name, wait, as_json) -> No
         for c in checks:
             click.echo("%s  %-32s %s" % ("PASS" if c.ok else "FAIL", c.name, c.read))
     sys.exit(0 if passed else 1)
+
+
+def _control_command(action: str, summary: str) -> click.Command:
+    """`splash mission deploy|return|stop`: the shoreside's buttons from a terminal (launch/control.py)."""
+
+    @click.option("--shore", required=True, metavar="HOST[:PORT]",
+                  help="The shoreside MOOSDB (port 9000 unless given).")
+    @click.option("--boat", "boats", multiple=True, metavar="NAME",
+                  help="A vehicle's community name (blue_one ...); repeatable.")
+    @click.option("--all", "all_boats", is_flag=True, help="Every boat (the *_ALL variables).")
+    @click.option("--operator", default=None,
+                  help="Who presses, for the shoreside log (default: $SPLASH_OPERATOR or the login name).")
+    @click.option("--timeout", type=click.FloatRange(min=0.1), default=5.0, show_default=True,
+                  help="Seconds to reach the DB and read the posts back.")
+    @click.option("--dry-run", is_flag=True, help="Print what would be posted, connect to nothing.")
+    @click.option("--json", "as_json", is_flag=True, help="One JSON object: every post and whether the DB holds it.")
+    def command(shore, boats, all_boats, operator, timeout, dry_run, as_json) -> None:
+        from moos_missions.launch.control import ControlError, parse_shore, posts_for, send, sender
+        if bool(boats) == all_boats:
+            raise click.UsageError("give --boat NAME (repeatable) or --all, not both and not neither")
+        try:
+            host, port = parse_shore(shore)
+            posts = posts_for(action, boats)
+            name, aux = sender(operator)
+        except ControlError as exc:
+            raise click.UsageError(str(exc))
+        if dry_run:
+            if as_json:
+                click.echo(json.dumps({"shore": "%s:%d" % (host, port), "sender": name, "src_aux": aux,
+                                       "posts": [{"var": v, "value": x} for v, x in posts]}, indent=1))
+            else:
+                for var, value in posts:
+                    click.echo("would post %s=%s (as %s, %s) in %s:%d" % (var, value, name, aux, host, port))
+            return
+        try:
+            sent = send(host, port, posts, operator=operator, timeout=timeout)
+        except ConnectionError as exc:
+            raise click.ClickException(str(exc))
+        if as_json:
+            click.echo(json.dumps(sent.as_dict(), indent=1))
+        else:
+            for (var, value), ok in zip(sent.posts, sent.confirmed):
+                held = sent.held.get(var)
+                note = "" if ok else "  NOT CONFIRMED (DB holds %s)" % (
+                    "%s from %s" % held[:2] if held else "nothing")
+                click.echo("posted %s=%s%s" % (var, value, note))
+            click.echo("%s %s:%d as %s (%s)" % ("done:" if sent.ok else "INCOMPLETE:", host, port,
+                                                sent.name, sent.src_aux))
+        sys.exit(0 if sent.ok else 1)
+
+    command.__doc__ = summary
+    return click.command(action)(command)
+
+
+for _action, _summary in (
+        ("deploy", "DEPLOY: the boats drive (DEPLOY=true, manual override off), as the viewer's DEPLOY.\n\n"
+                   "Posts in the shoreside MOOSDB what its uFldShoreBroker bridges to each boat, reads it\n"
+                   "back, and names the sender (MOOS name uSplashCtl_<operator>, aux operator/host/pid)."),
+        ("return", "RETURN: the boats go to their off-field return points, also from a stop.\n\n"
+                   "Posts DEPLOY=true, override off and RETURN=true for the boats (the viewer's RETURN command)."),
+        ("stop", "STOP: the boats all-stop and drift (DEPLOY=false, manual override on), as PAUSE.\n\n"
+                 "The helm parks, pMarinePID zeroes thrust; `deploy` starts them again.")):
+    mission.add_command(_control_command(_action, _summary))

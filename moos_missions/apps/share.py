@@ -12,6 +12,7 @@ import random
 import time as _time
 from typing import Any, Dict, List, Optional, Set, Tuple
 
+from moos_missions.launch.control import shore_posts
 from moos_missions.missions.gamevars import GameVarError, parse_pairs
 from moos_missions.moos import codec
 from moos_missions.moos.app import MOOSApp, Setting, Var
@@ -308,8 +309,10 @@ class GameClock(MOOSApp):
                 Setting("wait_nodes", "4", "press DEPLOY only once this many vehicles are brokered"),
                 Setting("game_time", "600", "MOOS s after DEPLOY to press PAUSE (<= 0: never)"))
     subscribes = (Var("UFSB_NODE_COUNT", "vehicles the shore broker knows"),)
-    publishes = (Var("HEARTBEAT", "true every second"), Var("DEPLOY_ALL", ""), Var("MOOS_MANUAL_OVERRIDE_ALL", ""),
-                 Var("RETURN_ALL", ""), Var("AQUATICUS_GAME_ALL", "play / pause"))
+    publishes = (Var("HEARTBEAT", "true every second"),
+                 Var("DEPLOY_ALL", "and the rest of the DEPLOY / PAUSE buttons (launch/control.py)"),
+                 Var("MOOS_MANUAL_OVERRIDE_ALL", ""), Var("RETURN_ALL", ""), Var("STATION_KEEP_ALL", ""),
+                 Var("AQUATICUS_GAME_STATE", "pause"), Var("AQUATICUS_GAME_ALL", "play / pause"))
 
     def on_startup(self) -> bool:
         self.deploy_at = self.config.get_float("deploy_at", 5.0)
@@ -341,12 +344,10 @@ class GameClock(MOOSApp):
         if not self.deployed and self.all_nodes_at is not None and now - self.all_nodes_at >= self.deploy_at:
             self.deployed = True
             self.deploy_time = now
-            for var, value in (("DEPLOY_ALL", "true"), ("MOOS_MANUAL_OVERRIDE_ALL", "false"),
-                               ("RETURN_ALL", "false"), ("AQUATICUS_GAME_ALL", "play")):
+            for var, value in shore_posts("deploy") + [("AQUATICUS_GAME_ALL", "play")]:
                 self.notify(var, value)
         if self.deployed and not self.paused and self.game_time > 0 and now - self.deploy_time >= self.game_time:
             self.paused = True
-            for var, value in (("DEPLOY_ALL", "false"), ("MOOS_MANUAL_OVERRIDE_ALL", "true"),
-                               ("AQUATICUS_GAME_ALL", "pause")):
+            for var, value in shore_posts("stop") + [("AQUATICUS_GAME_ALL", "pause")]:
                 self.notify(var, value)
         return True
