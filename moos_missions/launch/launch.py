@@ -16,6 +16,7 @@ from moos_missions.moos.nsplug import render
 
 from moos_missions.missions.field import FIELDS, Field, return_point, start_poses, team_of
 from moos_missions.missions.gamevars import format_pts
+from splash.ctf.policy import spec_file, with_file
 
 from .realmoos import locate
 
@@ -95,14 +96,12 @@ def bhv_actions(text: str) -> List[str]:
 
 
 def policy_path(policy: str) -> str:
-    """A spec naming a file that exists here (``file.npz``, ``bc:file.npz``, ``policy:file``) with the
-    path made absolute: pAntler may start pSplashAgent from another directory."""
-    if os.path.exists(policy):
-        return os.path.abspath(policy)
-    kind, sep, rest = policy.partition(":")
-    if sep and rest and os.path.exists(rest):
-        return "%s:%s" % (kind, os.path.abspath(rest))
-    return policy
+    """A spec naming a runtime file that exists here (``file.npz``, ``bc:file.npz``, ``policy:file``)
+    with the path made absolute: pAntler may start pSplashAgent in another directory."""
+    path = spec_file(policy)
+    if not path or not os.path.exists(path) or os.path.isabs(path):
+        return policy
+    return os.path.abspath(path) if path == policy.strip() else with_file(policy, os.path.abspath(path))
 
 
 def render_vehicle(outdir: str, boat: str, role: str, shore: Optional[str], policy: str, sim: bool = False,

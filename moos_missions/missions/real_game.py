@@ -9,8 +9,8 @@ use the conventional ports (shore 9000/9300, red_one 9011/9311 ... blue_three 90
 a private network namespace (``--netns``; :mod:`moos_missions.launch.netns`).
 
 The game's own client, ``uSplashGame`` in the shoreside's MOOSDB, plays the operator: it waits until
-the shore broker knows every vehicle, presses DEPLOY as the viewer does (DEPLOY_ALL,
-MOOS_MANUAL_OVERRIDE_ALL=false, AQUATICUS_GAME_ALL=play), PAUSE after the game time, and counts the
+the shore broker knows every vehicle, presses DEPLOY as the viewer does (the table of
+``launch/control.py``, as `splash mission deploy` posts it), PAUSE after the game time, and counts the
 managers' posts as they happen: a tag is a ``TAG_RESULT_<V>`` with ``tagged=<name>``, a grab a
 ``HAS_FLAG_<V>`` turning true, a capture a ``CTF_GOAL``. The result and the log layout are those of
 the Python stack (:func:`moos_missions.missions.game.run_game`).
@@ -22,6 +22,7 @@ import time
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
 from moos_missions.launch.antler import Antler, group_members
+from moos_missions.launch.control import shore_posts
 from moos_missions.launch.launch import ROLES, SHORE_MOOS_PORT, render_shoreside, render_vehicle
 from moos_missions.launch.realmoos import ALL_APPS, RealMOOS, locate, require
 from moos_missions.moos import pymoos
@@ -33,9 +34,9 @@ WATCHER = "uSplashGame"
 DEPLOY_AT = 5.0            # MOOS s after every vehicle is brokered
 HANDSHAKE_LIMIT = 120.0    # wall s for start-up and the broker handshake on a loaded machine
 ORIGINS = {"popolopen": (41.3548, -74.0540)}   # LatOrigin/LongOrigin of a game on that field
-DEPLOY_POSTS = (("DEPLOY_ALL", "true"), ("MOOS_MANUAL_OVERRIDE_ALL", "false"), ("RETURN_ALL", "false"),
-                ("AQUATICUS_GAME_ALL", "play"))
-PAUSE_POSTS = (("DEPLOY_ALL", "false"), ("MOOS_MANUAL_OVERRIDE_ALL", "true"), ("AQUATICUS_GAME_ALL", "pause"))
+# the viewer's buttons (one table: launch/control.py), as the Python stack's uTimerScript presses them
+DEPLOY_POSTS = tuple(shore_posts("deploy")) + (("AQUATICUS_GAME_ALL", "play"),)
+PAUSE_POSTS = tuple(shore_posts("stop")) + (("AQUATICUS_GAME_ALL", "pause"),)
 
 
 def _kv(value: str) -> Dict[str, str]:

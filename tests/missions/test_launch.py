@@ -169,3 +169,15 @@ def test_every_field_preset_renders_starts_in_own_half(tmp_path, field_name):
 def test_bhv_actions_reads_the_modes():
     text = "set MODE = A {\n  MODE = ACTIVE\n  ACTION = CONTROL // x\n}\nBehavior = X\n{\n  ACTION = NOPE\n}\n"
     assert bhv_actions(text) == ["CONTROL"]
+
+
+def test_a_policy_file_reaches_psplashagent_by_absolute_path(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "options_bc.npz").write_bytes(b"")
+    for spec, expected in (("options_bc.npz", str(tmp_path / "options_bc.npz")),
+                           ("bc:options_bc.npz", "bc:" + str(tmp_path / "options_bc.npz")),
+                           ("policy:options_bc.npz", "policy:" + str(tmp_path / "options_bc.npz")),
+                           ("heuristic:hard", "heuristic:hard")):
+        render_vehicle(str(tmp_path / "out"), "abe", "blue_one", None, spec, sim=True)
+        moos = MissionFile.read(str(tmp_path / "out" / "targ_blue_one.moos"), strict=True)
+        assert moos.process_config("pSplashAgent")["policy"] == expected
