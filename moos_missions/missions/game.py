@@ -237,15 +237,22 @@ def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, l
     if stack not in STACKS:
         raise ValueError("stack %r is not one of %s" % (stack, ", ".join(STACKS)))
     from moos_missions.launch import netns as ns
-    if netns and not ns.inside():
-        from .netns_child import run_in_netns
-        return run_in_netns(dict(blue=blue, red=red, warp=warp, duration=duration, logdir=os.path.abspath(logdir),
-                                 seed=seed, team_size=team_size, stack=stack, field_name=field_name), progress)
-    if stack == "real":
+    if not (netns and not ns.inside()) and stack == "python":
+        return _run_python_game(blue, red, warp, duration, logdir, seed, team_size, progress, field_name)
+    previous = _terminate_as_interrupt()
+    try:
+        if netns and not ns.inside():
+            from .netns_child import run_in_netns
+            return run_in_netns(dict(blue=blue, red=red, warp=warp, duration=duration,
+                                     logdir=os.path.abspath(logdir), seed=seed, team_size=team_size, stack=stack,
+                                     field_name=field_name), progress)
         from .real_game import run_real_game
         return run_real_game(blue, red, warp=warp, duration=duration, logdir=logdir, seed=seed,
                              team_size=team_size, progress=progress, field_name=field_name)
-    return _run_python_game(blue, red, warp, duration, logdir, seed, team_size, progress, field_name)
+    finally:
+        if previous is not None:
+            import signal
+            signal.signal(signal.SIGTERM, previous)
 
 
 def _run_python_game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: int, team_size: int,
