@@ -1,10 +1,11 @@
-"""One community under the real pAntler, as a process group we can always take down.
+"""One community under the real pAntler, as a session of processes we can always take down.
 
 pAntler stops its children on SIGINT; a MOOSDB or app that inherited SIGINT as ignored (started from
-a non-interactive shell) does not, and pHelmIvP can hang on the way out. So each pAntler starts in a
-session of its own with SIGINT/SIGTERM back at their defaults, and :meth:`Antler.stop` escalates over
-the whole group: SIGINT (pAntler's clean stop), then SIGTERM, then SIGKILL. Nothing it started
-outlives it.
+a non-interactive shell) does not, and pHelmIvP can hang on the way out. pAntler also puts every
+child in a process group of its own (its "gentle kill"), so a process group is not the unit: each
+pAntler starts in a *session* of its own, with SIGINT/SIGTERM back at their defaults, and
+:meth:`Antler.stop` escalates over every process of that session: SIGINT to pAntler (its clean
+stop), then SIGTERM, then SIGKILL to all of them. Nothing it started outlives it.
 """
 import os
 import signal
@@ -19,18 +20,8 @@ def _own_session() -> None:  # runs in the child between fork and exec
         signal.signal(sig, signal.SIG_DFL)
 
 
-def group_alive(pgid: int) -> bool:
-    try:
-        os.killpg(pgid, 0)
-        return True
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-
-
-def group_members(pgid: int) -> List[int]:
-    """PIDs in process group ``pgid`` (from /proc; empty where /proc is absent)."""
+def session_members(sid: int) -> List[int]:
+    """Live PIDs of session ``sid`` (from /proc; empty where /proc is absent)."""
     members = []
     try:
         names = os.listdir("/proc")
@@ -42,7 +33,7 @@ def group_members(pgid: int) -> List[int]:
         try:
             with open("/proc/%s/stat" % name) as f:
                 fields = f.read().rsplit(")", 1)[1].split()
-            if int(fields[2]) == pgid and fields[0] != "Z":
+            if int(fields[3]) == sid and fields[0] != "Z":
                 members.append(int(name))
         except (OSError, IndexError, ValueError):
             continue
@@ -83,7 +74,7 @@ class Antler:
         return self.proc.wait(timeout)
 
     def members(self) -> List[int]:
-        return group_members(self.proc.pid) if self.proc else []
+        return session_members(self.proc.pid) if self.proc else []
 
     def find(self, program: str) -> Optional[int]:
         """PID of the child running ``program`` (its argv[0] basename), or None."""
@@ -99,26 +90,26 @@ class Antler:
         return None
 
     def stop(self, grace: float = 8.0) -> None:
-        """SIGINT to the group, then SIGTERM, then SIGKILL, until nobody of it is left."""
+        """SIGINT to pAntler, then SIGTERM, then SIGKILL to every process of its session, until none is left."""
         if self.proc is None:
             return
-        pgid = self.proc.pid
+        sid = self.proc.pid
         for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            if not group_alive(pgid) and self.proc.poll() is not None:
+            self.proc.poll()
+            targets = session_members(sid) if sig != signal.SIGINT else [sid]
+            if self.proc.returncode is not None and not session_members(sid):
                 break
-            try:
-                os.killpg(pgid, sig)
-            except ProcessLookupError:
-                pass
+            for pid in targets:
+                try:
+                    os.kill(pid, sig)
+                except ProcessLookupError:
+                    pass
             deadline = time.monotonic() + wait
             while time.monotonic() < deadline:
                 self.proc.poll()
-                if self.proc.returncode is not None and not group_members(pgid):
+                if self.proc.returncode is not None and not session_members(sid):
                     break
                 time.sleep(0.05)
-            else:
-                continue
-            break
         try:
             self.proc.wait(1.0)
         except subprocess.TimeoutExpired:

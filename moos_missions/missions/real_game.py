@@ -21,7 +21,7 @@ import socket
 import time
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
-from moos_missions.launch.antler import Antler, group_members
+from moos_missions.launch.antler import Antler, session_members
 from moos_missions.launch.control import shore_posts
 from moos_missions.launch.launch import ROLES, SHORE_MOOS_PORT, render_shoreside, render_vehicle
 from moos_missions.launch.realmoos import ALL_APPS, RealMOOS, locate, require
@@ -126,9 +126,9 @@ class CpuMeter:
         self.tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
         self.own_start = time.process_time()
 
-    def sample(self, groups: List[int]) -> None:
-        for pgid in groups:
-            for pid in group_members(pgid):
+    def sample(self, sessions: List[int]) -> None:
+        for sid in sessions:
+            for pid in session_members(sid):
                 try:
                     with open("/proc/%d/stat" % pid) as f:
                         fields = f.read().rsplit(")", 1)[1].split()
@@ -183,7 +183,7 @@ def render_real_missions(logdir: str, blue: str, red: str, warp: float, seed: in
 class RealStack:
     """Every community of a rendered game under pAntler (shore first), and the shore watcher.
 
-    A context manager: whatever happens inside, every pAntler group is stopped on the way out,
+    A context manager: whatever happens inside, every pAntler session is stopped on the way out,
     vehicles before the shore.
     """
 
