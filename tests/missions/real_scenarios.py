@@ -15,6 +15,7 @@ from typing import Any, Dict, List, Optional, Tuple
 from moos_missions.launch import netns
 from moos_missions.launch.antler import Antler
 from moos_missions.launch.launch import ROLES, render_vehicle
+from moos_missions.launch.preflight import read_vars
 from moos_missions.launch.realmoos import locate
 from moos_missions.missions.real_game import DEPLOY_POSTS, RealStack, render_real_missions
 from moos_missions.moos import pymoos
@@ -131,12 +132,17 @@ def kill(args: Dict[str, Any]) -> Dict[str, Any]:
     stack, missions, warp = _game_stack(args, players=True)
     with stack:
         probe = Probe(missions["blue_one"][1], "uSplashProbe", ["DESIRED_SPEED", "MODE", "ACTION", "RLA_SPEED",
-                                                                 "POLICY_HEARTBEAT"])
+                                                                 "POLICY_HEARTBEAT", "PROC_WATCH_SUMMARY"])
         try:
             stack.wait_nodes(120.0)
             stack.watcher.post(DEPLOY_POSTS)
             moving = wait_for(lambda: (probe.latest("DESIRED_SPEED") or 0) > 0.3, 60.0)
-            stack.sleep_moos(4.0)
+            # the backseat preflight on the warped vehicle DB: ages in MOOS s, and no AWOL once it has gone
+            values = read_vars("localhost", missions["blue_one"][1], wait=1.0, pymoos=pymoos, warp=warp)
+            ages = {k: age for k, (_, age) in values.items()}
+            t_preflight = pymoos.time()
+            stack.sleep_moos(16.0)
+            watch = [str(v) for _, v in probe.values("PROC_WATCH_SUMMARY", since=t_preflight)]
             agent = stack.antlers["blue_one"].find("pSplashAgent")
             before = probe.latest("DESIRED_SPEED")
             t_kill = pymoos.time()
@@ -151,7 +157,8 @@ def kill(args: Dict[str, Any]) -> Dict[str, Any]:
                     "last_heartbeat_before_kill": (t_kill - last_beat[-1][0]) if last_beat else None,
                     "moved_again": any(float(v) > 0 for t, v in after if stopped and t > stopped[0]),
                     "actions": sorted({str(v) for _, v in probe.values("ACTION", since=t_kill)}),
-                    "modes_after": sorted(set(modes)), "nostarve": 2.0}
+                    "modes_after": sorted(set(modes)), "nostarve": 2.0,
+                    "preflight_ages": ages, "watch_after_preflight": sorted(set(watch))}
         finally:
             probe.close()
 

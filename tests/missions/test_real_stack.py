@@ -17,7 +17,7 @@ import pytest
 from moos_missions.launch import netns
 from moos_missions.launch.launch import render_shoreside, render_vehicle
 from moos_missions.launch.realmoos import locate
-from moos_missions.moos.alog import iter_records
+from moos_missions.moos.alog import iter_records, read_header
 from moos_missions.moos.nsplug import render
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -116,6 +116,10 @@ def test_killed_agent_stops_the_boat_within_nostarve(tmp_path):
     assert r["stop_after"] is not None and r["stop_after"] <= r["nostarve"] + 1.0, r
     # then pDeadManPost hands the boat to DEFEND_E, a mode the .bhv defines, which drives it again
     assert "DEFEND_E" in r["actions"] and any("DEFENDING" in m for m in r["modes_after"]), r
+    # preflight under warp 4: ages in MOOS seconds (not -5e9), and uProcessWatch never misses it
+    ages = r["preflight_ages"]
+    assert ages and all(-1.0 <= a < 600.0 for a in ages.values()) and ages["NAV_X"] < 5.0, ages
+    assert r["watch_after_preflight"] and not any("uPreflight" in w for w in r["watch_after_preflight"]), r
 
 
 @needs_real
@@ -131,13 +135,15 @@ def test_collision_course_the_real_helm_turns_them_apart(tmp_path):
 
 # ---- a whole 2v2 game on the real stack -----------------------------------------------------------------
 def _alog_records(logdir: str):
+    """(absolute MOOS time, record) of a log, repeated lines once."""
     alog = next(Path(logdir).glob("*.alog"))
+    start = read_header(alog).logstart
     seen = set()
     for r in iter_records(alog):
         key = (r.time, r.var, r.source, r.value)
         if key not in seen:
             seen.add(key)
-            yield r
+            yield start + r.time, r
 
 
 @needs_real
@@ -152,7 +158,7 @@ def test_real_stack_game_matches_the_managers(tmp_path):
     score = json.loads(run.stdout)
     assert score["stack"] == "real" and set(score["logdirs"]) == {"shoreside", "blue_one", "blue_two", "red_one",
                                                                    "red_two"}
-    shore = list(_alog_records(score["logdirs"]["shoreside"]))
+    shore = [r for _, r in _alog_records(score["logdirs"]["shoreside"])]
     tags, grabs, captures = defaultdict(int), defaultdict(int), defaultdict(int)
     has_flag = {}
     for r in shore:
@@ -168,19 +174,19 @@ def test_real_stack_game_matches_the_managers(tmp_path):
             captures[dict(p.split("=") for p in r.value.strip().split(","))["vteam"]] += 1
     for team in ("blue", "red"):
         assert score[team] == {"tags": tags[team], "grabs": grabs[team], "captures": captures[team]}, (team, score)
-    deploy = min(r.time for r in shore if r.var == "DEPLOY_ALL" and r.value.strip() == "true")
-    pause = max(r.time for r in shore if r.var == "DEPLOY_ALL" and r.value.strip() == "false")
+    shore_abs = list(_alog_records(score["logdirs"]["shoreside"]))
+    deploy = min(t for t, r in shore_abs if r.var == "DEPLOY_ALL" and r.value.strip() == "true")
+    pause = max(t for t, r in shore_abs if r.var == "DEPLOY_ALL" and r.value.strip() == "false")
+    assert pause - deploy >= 300 - 1, (deploy, pause)
     for name, logdir in score["logdirs"].items():
         recs = list(_alog_records(logdir))
-        awol = [r.value for r in recs if r.var == "PROC_WATCH_SUMMARY" and "AWOL" in r.value]
+        # no app AWOL while the game runs (the start-up and the shutdown aside)
+        awol = [r.value for t, r in recs if r.var == "PROC_WATCH_SUMMARY" and "AWOL" in r.value and deploy < t < pause]
+        assert not awol, (name, awol[:3])
         if name != "shoreside":
-            states = {r.value.strip() for r in recs if r.var == "IVPHELM_STATE"}
+            states = {r.value.strip() for _, r in recs if r.var == "IVPHELM_STATE"}
             assert "MALCONFIG" not in states and "DRIVE" in states, (name, states)
-            assert any(r.var == "POLICY_STATUS" for r in recs), "%s logged no POLICY_STATUS" % name
-            assert any(r.var == "NAV_SPEED" and float(r.value) > 0.5 for r in recs), "%s never moved" % name
-        start = min(r.time for r in recs)
-        late = [r.value for r in recs if r.var == "PROC_WATCH_SUMMARY" and "AWOL" in r.value
-                and start + 20 < r.time < start + (pause - deploy)]
-        assert not late, (name, late[:3], awol[:3])
+            assert any(r.var == "POLICY_STATUS" for _, r in recs), "%s logged no POLICY_STATUS" % name
+            assert any(r.var == "NAV_SPEED" and float(r.value) > 0.5 for _, r in recs), "%s never moved" % name
     assert sum(score[t]["tags"] + score[t]["grabs"] for t in ("blue", "red")) > 0, score
     assert os.path.isfile(os.path.join(str(tmp_path), "targ_blue_one.bhv"))
