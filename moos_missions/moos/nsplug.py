@@ -254,12 +254,11 @@ class _Renderer:
 
 
 def _read_lines(path: str) -> List[str]:
+    """A file's lines as nsplug reads them: split on newlines, so a file that ends with one has a
+    last, empty line (nsplug writes it out; checked against MOOS-IvP 24.8's nsplug)."""
     with open(path, encoding="utf-8", errors="replace") as handle:
         text = handle.read()
-    lines = text.split("\n")
-    if lines and lines[-1] == "":
-        lines.pop()
-    return lines
+    return text.split("\n") if text else []
 
 
 def render(path: PathLike, macros: Optional[Mapping[str, str]] = None,

@@ -163,7 +163,7 @@ def test_structural_errors_name_line(meta, line, message):
 def test_missing_tag_is_reported(mission_dir):
     (mission_dir / "m.moos").write_text("#include plugs.moos <pNope>\nA = 1\n")
     rendered = render(mission_dir / "m.moos")
-    assert rendered.text == "A = 1\n"
+    assert rendered.text == "A = 1\n\n"   # a file's last newline is one more (empty) line, as nsplug has it
     assert [w.message for w in rendered.warnings] == ["no <tag><pNope> section: nothing included"]
 
 
@@ -177,7 +177,7 @@ def test_include_loop_and_search_path(tmp_path):
     (shared / "plug.moos").write_text("from_shared = $(X)\n")
     (tmp_path / "m.moos").write_text("#include plug.moos\n")
     assert render(tmp_path / "m.moos", {"X": "1"}, include_paths=[shared]).text == \
-        "from_shared = 1\n"
+        "from_shared = 1\n\n\n"   # the included file's and the including file's last empty lines (real nsplug)
     with pytest.raises(NsplugError, match="m.moos:1: #include file 'plug.moos' not found"):
         render(tmp_path / "m.moos")
 
