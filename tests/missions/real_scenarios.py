@@ -142,7 +142,8 @@ def kill(args: Dict[str, Any]) -> Dict[str, Any]:
             ages = {k: age for k, (_, age) in values.items()}
             t_preflight = pymoos.time()
             stack.sleep_moos(16.0)
-            watch = [str(v) for _, v in probe.values("PROC_WATCH_SUMMARY", since=t_preflight)]
+            watch = [str(probe.latest("PROC_WATCH_SUMMARY"))] + \
+                [str(v) for _, v in probe.values("PROC_WATCH_SUMMARY", since=t_preflight)]
             agent = stack.antlers["blue_one"].find("pSplashAgent")
             before = probe.latest("DESIRED_SPEED")
             t_kill = pymoos.time()
@@ -184,7 +185,9 @@ def collision(args: Dict[str, Any]) -> Dict[str, Any]:
             t0 = pymoos.time()
             track: List[Tuple[float, float]] = []
             deviation = 0.0
-            while pymoos.time() - t0 < 45.0:
+            # until they have passed each other and opened 20 m again (or 90 MOOS s)
+            while pymoos.time() - t0 < 90.0 and not (track and track[-1][1] > 20.0
+                                                     and track[-1][1] > min(d for _, d in track) + 10.0):
                 for r, p in probes.items():
                     p.post("RLA_SPEED", 1.5)
                     p.post("RLA_HEADING", commands[r])
@@ -199,11 +202,17 @@ def collision(args: Dict[str, Any]) -> Dict[str, Any]:
                 stack.check()
                 time.sleep(0.25 / warp)
             spawned = sorted({str(v) for p in probes.values() for _, v in p.values("IVPHELM_LIFE_EVENT")
-                              if "spawn" in str(v)})
-            return {"min_distance": min(d for _, d in track) if track else None,
+                              if "event=spawn" in str(v) and "BHV_AvdColregsV22" in str(v)})
+            samples = []
+            for t, d in track:
+                if not samples or t - samples[-1][0] >= 2.0:
+                    samples.append((round(t, 1), round(d, 1)))
+            return {"min_distance": min(d for _, d in track) if track else None, "track": samples,
+                    "headings": {r: sorted({round(float(v)) for _, v in p.values("DESIRED_HEADING")})
+                                 for r, p in probes.items()},
                     "start_distance": track[0][1] if track else None,
                     "final_distance": track[-1][1] if track else None,
-                    "max_heading_deviation": deviation, "spawn_events": spawned[:10],
+                    "max_heading_deviation": deviation, "avoid_spawns": spawned, "took": pymoos.time() - t0,
                     "closest_range_seen": min((float(v) for p in probes.values()
                                                for _, v in p.values("CONTACT_CLOSEST_RANGE")), default=None)}
         finally:

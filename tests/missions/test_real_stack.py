@@ -130,7 +130,7 @@ def test_collision_course_the_real_helm_turns_them_apart(tmp_path):
     assert r["final_distance"] > 20, r                   # they passed each other
     assert r["min_distance"] > 4.0, r                    # without the helm's avoidance they meet head on
     assert r["max_heading_deviation"] > 10.0, r          # the helm, not the command, turned them
-    assert r["spawn_events"], r
+    assert r["avoid_spawns"], r                          # pContactMgrV20's alert spawned BHV_AvdColregsV22
 
 
 # ---- a whole 2v2 game on the real stack -----------------------------------------------------------------
