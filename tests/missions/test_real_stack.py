@@ -140,7 +140,8 @@ def _alog_records(logdir: str):
     start = read_header(alog).logstart
     seen = set()
     for r in iter_records(alog):
-        key = (r.time, r.var, r.source, r.value)
+        r = r._replace(value=str(r.value).strip())
+        key = (r.time, r.var, r.src, r.value)
         if key not in seen:
             seen.add(key)
             yield start + r.time, r
