@@ -19,7 +19,7 @@ FORBIDDEN = {
 BOAT_PATHS = ["splash/ctf", "moos_missions"]
 BOAT_PATHS += ["splash/options"]   # h7a: the intra-option policies run on the backseat
 BOAT_PATHS += ["splash/runtime"]   # h7b: the numpy runtime of trained networks runs on the backseat
-BOAT_HEAVY_DEPS = {"torch", "pandas", "scipy", "gymnasium", "pettingzoo", "sklearn"}
+BOAT_HEAVY_DEPS = {"torch", "pandas", "scipy", "gymnasium", "pettingzoo", "sklearn", "stable_baselines3"}
 # modules inside boat paths that never run on a boat (plots, the RL env wrapper) and may import more
 BOAT_EXEMPT = {"splash/ctf/render.py", "splash/ctf/env.py"}
 

@@ -9,7 +9,7 @@ one thread).
 import dataclasses
 import json
 import os
-from typing import Dict, List, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -113,10 +113,13 @@ def train_bc(x: np.ndarray, y: np.ndarray, n_classes: int, seed: int = 0,
 
 
 
-def save_bc(out: str, kind: str, net: torch.nn.Sequential, cfg, provenance: Dict) -> str:
-    """Write a BC network as a runtime file with its class names and provenance; returns its SHA-256."""
+def save_bc(out: str, kind: str, net: torch.nn.Sequential, cfg, provenance: Dict,
+            extra: Optional[Dict] = None) -> str:
+    """Write a BC network (or an RL policy of the same form) as a runtime file with its class names,
+    ``extra`` metadata and provenance; returns its SHA-256."""
     classes = {"options": list(OPTIONS)} if kind == "options" else {"actions": list(LOW_LEVEL_ACTIONS)}
-    meta = dict(classes, provenance=dict(provenance, versions=dict(platform_versions(), torch=torch.__version__)))
+    meta = dict(classes, **(extra or {}),
+                provenance=dict(provenance, versions=dict(platform_versions(), torch=torch.__version__)))
     acts = ["tanh"] * (len([m for m in net if isinstance(m, torch.nn.Linear)]) - 1)
     folder = os.path.dirname(os.path.abspath(out))
     os.makedirs(folder, exist_ok=True)

@@ -55,6 +55,11 @@ class RuntimeModel:
         self._act = [np.tanh if a == "tanh" else _relu for a in self.activations]
 
     @property
+    def layers(self) -> List[Layer]:
+        """The (W (in, out), b (out,)) pairs, input layer first (copies)."""
+        return [(w.copy(), b.copy()) for w, b in self._layers]
+
+    @property
     def in_dim(self) -> int:
         return self._layers[0][0].shape[0]
 

@@ -5,6 +5,9 @@ An options policy picks an option per game (argmax of its logits, or a draw from
 a vanilla policy picks one of the paper's 4 low-level actions and returns its ACTION_MAP index.
 Inputs are normalized with the bounds stored in the file, not the caller's configuration, so the
 network always sees the scale it was trained on; the entry order (team size) must be the caller's.
+An options file whose metadata holds ``decision_steps`` k (an RL policy, trained choosing every k
+engine steps: `splash.rl`) keeps each game's choice for k calls, as in training; options-BC files
+have none and choose every call.
 """
 from typing import Optional
 
@@ -60,16 +63,47 @@ class VanillaBCPolicy:
         return self._actions[choose(logits, self.rng)]
 
 
+def decision_steps(model: RuntimeModel) -> int:
+    """How many calls an options file's choice is kept for (its ``meta.decision_steps``; 1 if absent)."""
+    k = model.meta.get("decision_steps", 1)
+    if not isinstance(k, int) or isinstance(k, bool) or k < 1:
+        raise ValueError(f"meta.decision_steps is {k!r}, expected an integer >= 1")
+    return k
+
+
 class BCOptionChooser:
-    """Options-BC's choice of option: argmax (or a draw) over the network's 7 logits."""
+    """An options file's choice of option: argmax (or a draw) over the network's 7 logits, made
+    every call, or every ``decision_steps`` calls per game (then held; ``reset`` starts afresh)."""
 
     def __init__(self, model: RuntimeModel, cfg: CTFConfig, sample: bool = False, seed: int = 0):
         self.model = model
         self.rng = np.random.default_rng(seed) if sample else None
         # the caller's normalized observation is the network's when the bounds agree (the usual case)
         self._own_scale = layout_mismatch(model.obs_layout, obs_layout(cfg), fields=("low", "high")) is not None
+        self.hold = decision_steps(model)
+        self._held: Optional[np.ndarray] = None   # (n_games,) option held, and calls until the next choice
+        self._due: Optional[np.ndarray] = None
+
+    def reset(self, games: Optional[np.ndarray] = None) -> None:
+        """The reset games choose afresh at their next call."""
+        if self._due is not None:
+            self._due[slice(None) if games is None else games] = 0
 
     def __call__(self, raw_obs: np.ndarray, norm_obs: np.ndarray) -> np.ndarray:
+        if self.hold == 1:
+            return self._choose(raw_obs, norm_obs)
+        if self._due is None or len(self._due) != len(raw_obs):
+            self._held = np.zeros(len(raw_obs), dtype=np.intp)
+            self._due = np.zeros(len(raw_obs), dtype=np.int64)
+        rows = np.flatnonzero(self._due <= 0)
+        if rows.size:
+            every = rows.size == len(raw_obs)
+            self._held[rows] = self._choose(raw_obs if every else raw_obs[rows], norm_obs if every else norm_obs[rows])
+            self._due[rows] = self.hold
+        self._due -= 1
+        return self._held.copy()
+
+    def _choose(self, raw_obs: np.ndarray, norm_obs: np.ndarray) -> np.ndarray:
         x = self.model.normalize(raw_obs) if self._own_scale else norm_obs
         return choose(self.model.forward(x), self.rng)
 
@@ -78,6 +112,10 @@ def bc_policy(path: str, cfg: CTFConfig, n_games: int, sample: bool = False, see
               agent: Optional[int] = None):
     """The policy of a runtime file: options-BC through `splash.options`, or vanilla BC."""
     model = load_policy_model(path, cfg)
+    try:
+        decision_steps(model)
+    except ValueError as exc:
+        raise RuntimeFileError(path, "field", str(exc)) from None
     if model.kind == "vanilla_policy":
         return VanillaBCPolicy(model, n_games, sample=sample, seed=seed)
     return OptionLevelPolicy(BCOptionChooser(model, cfg, sample, seed), cfg, n_games, agent)

@@ -1,0 +1,263 @@
+"""`splash rl experiment`: does the learned reward make a better policy than its demonstrator?
+
+From one set of demonstrations and one options-BC: the SPLASH and D-REX rewards (the reward
+experiment, or a finished one's models), then RL initialised from options-BC on the SPLASH reward, on
+the D-REX reward and on the true score, the same agent-steps each, side by side on the Executor;
+then each policy and options-BC played 100 games a cell against easy, medium and hard (seeded varied
+starts, 720 s, max 2 captures), the cells on the Executor too. Every stage resumes: finished RL runs
+and evaluation cells are kept, an interrupted RL run continues from its checkpoint.
+"""
+import dataclasses
+import json
+import os
+import time
+from typing import Dict, List, Optional, Tuple
+
+from splash.executors import Executor, PoolExecutor, checked
+
+RUNS = ("splash", "drex", "score")
+EVAL_OPPONENTS = ("heuristic:easy", "heuristic:medium", "heuristic:hard")
+
+
+@dataclasses.dataclass(frozen=True)
+class RLPreset:
+    """Sizes of one experiment: the RL budget and settings, the evaluation, the rewards' experiment."""
+
+    steps: int                      # agent-steps per RL run
+    n_games: int
+    n_steps: int
+    batch_size: int
+    eval_every: int                 # updates between curve points
+    curve_games: int                # games of each curve point (vs heuristic:hard)
+    eval_games: int                 # games of each final evaluation cell
+    max_time: float                 # the RL games' and the evaluation's length
+    reward_preset: str              # `splash reward experiment --preset`
+    reward_games: Optional[int] = None
+    reward_unseen: Optional[int] = None
+    reward_max_time: Optional[float] = None
+    bc_epochs: int = 10
+
+
+PRESETS = {
+    # sized so that one run stays under 30 min of wall time on the shared 2-core machine (BENCHMARKS.md)
+    "paper": RLPreset(steps=24_000_000, n_games=128, n_steps=16, batch_size=1024, eval_every=15, curve_games=30,
+                      eval_games=100, max_time=720.0, reward_preset="small", reward_games=30, reward_unseen=10),
+    "small": RLPreset(steps=2_000_000, n_games=64, n_steps=16, batch_size=1024, eval_every=5, curve_games=10,
+                      eval_games=100, max_time=720.0, reward_preset="small"),
+    # CI only: seconds per stage, numbers without meaning
+    "tiny": RLPreset(steps=6_000, n_games=4, n_steps=8, batch_size=32, eval_every=2, curve_games=1, eval_games=2,
+                     max_time=30.0, reward_preset="small", reward_games=3, reward_unseen=2, reward_max_time=30.0,
+                     bc_epochs=1),
+}
+
+
+def rl_settings(p: RLPreset, profile: str, team_size: int):
+    """The `RLSettings` of a preset (the rest at their defaults)."""
+    from splash.rl.train import RLSettings
+
+    return RLSettings(n_games=p.n_games, n_steps=p.n_steps, batch_size=p.batch_size, eval_every=p.eval_every,
+                      eval_games=p.curve_games, max_time=p.max_time, profile=profile, team_size=team_size)
+
+
+def _rl_job(name: str, reward: str, out: str, settings, init: str, steps: int, seed: int) -> Dict[str, object]:
+    """One RL run in a worker (torch single-threaded there too), resuming from its checkpoint."""
+    from splash.rl.train import train_rl
+
+    summary = train_rl(reward, out, settings=settings, init=init, steps=steps, seed=seed, progress=False, label=name)
+    with open(os.path.join(os.path.dirname(out), "done.json"), "w") as fh:
+        json.dump(summary, fh, indent=1)
+    return summary
+
+
+def _eval_job(policy: str, opponent: str, games: int, seed: int, profile: str, max_time: float) -> Dict[str, object]:
+    from splash.bc.evaluate import evaluate_bc
+
+    return evaluate_bc(policy, games=games, opponent=opponent, seed=seed, profile=profile, max_time=max_time).summary()
+
+
+def _read(path: str) -> Optional[dict]:
+    try:
+        with open(path) as fh:
+            return json.load(fh)
+    except (OSError, ValueError):
+        return None
+
+
+def _write(path: str, data) -> None:
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w") as fh:
+        json.dump(data, fh, indent=1)
+    os.replace(tmp, path)
+
+
+class Experiment:
+    """The stages over one output folder; ``run()`` returns results.json's content."""
+
+    def __init__(self, preset: str, demos: str, out: str, seed: int = 0, rewards: Optional[str] = None,
+                 bc: Optional[str] = None, executor: Optional[Executor] = None, workers: int = 3,
+                 progress: bool = True, say=print):
+        if preset not in PRESETS:
+            raise ValueError(f"preset {preset!r} is not one of {sorted(PRESETS)}")
+        self.name, self.p, self.demos, self.out, self.seed = preset, PRESETS[preset], demos, out, seed
+        self.rewards_dir, self.bc_file = rewards, bc
+        self.executor = executor or PoolExecutor(workers)
+        self.workers, self.progress, self.say = workers, progress, say
+        self.timings: Dict[str, float] = {}
+
+    def run(self) -> Dict[str, object]:
+        from splash.reward.experiment import check_demos, load_dir
+
+        os.makedirs(self.out, exist_ok=True)
+        t0 = time.perf_counter()
+        demos = load_dir(self.demos)
+        check_demos(demos, self.demos)
+        cfg = demos[0].config()
+        self.profile, self.team_size = cfg.profile, cfg.team_size
+        bc = self._bc(demos)
+        rewards = self._rewards(bc)
+        runs = self._rl(bc, rewards)
+        cells = self._evaluate(bc, runs)
+        self.timings["total"] = round(time.perf_counter() - t0, 1)
+        return self._report(bc, rewards, runs, cells)
+
+    # ---- stages --------------------------------------------------------------------------------
+    def _timed(self, name: str, t: float) -> None:
+        self.timings[name] = round(time.perf_counter() - t, 1)
+
+    def _bc(self, demos) -> str:
+        if self.bc_file:
+            return self.bc_file
+        from splash.bc.train import BCSettings, train_from_trajectories
+
+        path = os.path.join(self.out, "options_bc.npz")
+        if not os.path.exists(path):
+            t = time.perf_counter()
+            self.say(f"options-BC on {len(demos)} demonstrations -> {path}")
+            train_from_trajectories(demos, "options", self.seed, path, settings=BCSettings(epochs=self.p.bc_epochs),
+                                    progress=self.progress)
+            self._timed("options_bc", t)
+        return path
+
+    def _rewards(self, bc: str) -> Dict[str, str]:
+        folder = os.path.join(self.rewards_dir or os.path.join(self.out, "reward"), "models")
+        files = {m: os.path.join(folder, f"{m}.npz") for m in ("splash", "drex")}
+        if self.rewards_dir:
+            missing = [f for f in files.values() if not os.path.exists(f)]
+            if missing:
+                raise ValueError(f"--rewards {self.rewards_dir}: no {', '.join(missing)}")
+            return files
+        if not all(os.path.exists(f) for f in files.values()):
+            from splash.reward.cli import run_experiment
+            from splash.reward.experiment import PRESETS as REWARD_PRESETS
+
+            p = self.p
+            sizes = dataclasses.replace(REWARD_PRESETS[p.reward_preset],
+                                        **{k: v for k, v in (("games", p.reward_games), ("unseen_games", p.reward_unseen),
+                                                             ("max_time", p.reward_max_time)) if v is not None})
+            t = time.perf_counter()
+            self.say(f"SPLASH and D-REX rewards (reward experiment, preset {p.reward_preset}) -> {folder}")
+            run_experiment(p.reward_preset, self.demos, os.path.dirname(folder), self.seed, f"bc:{bc}", None, "fast",
+                           min(self.workers, 2), self.progress, sizes=sizes, methods=["splash", "drex"])
+            self._timed("rewards", t)
+        return files
+
+    def _rl(self, bc: str, rewards: Dict[str, str]) -> Dict[str, dict]:
+        s = rl_settings(self.p, self.profile, self.team_size)
+        specs = {"splash": rewards["splash"], "drex": rewards["drex"], "score": "score"}
+        done: Dict[str, dict] = {}
+        jobs, names = [], []
+        for name in RUNS:
+            folder = os.path.join(self.out, "rl", name)
+            os.makedirs(folder, exist_ok=True)
+            finished = _read(os.path.join(folder, "done.json"))
+            if finished and finished.get("agent_steps", 0) >= self.p.steps and os.path.exists(finished["out"]):
+                done[name] = finished
+                continue
+            jobs.append((name, specs[name], os.path.join(folder, "policy.npz"), s, f"bc:{bc}", self.p.steps, self.seed))
+            names.append(name)
+        if jobs:
+            t = time.perf_counter()
+            self.say(f"RL on {', '.join(names)}: {self.p.steps:,} agent-steps each, side by side on "
+                     f"{self.executor.describe()}")
+            for k, summary in checked(self.executor, _rl_job, jobs, [f"RL run {n}" for n in names]):
+                done[names[k]] = summary
+                self.say(f"  {names[k]} done: {summary['final_eval']} ({summary['wall_seconds']:.0f} s)")
+            self._timed("rl", t)
+        return {n: done[n] for n in RUNS}
+
+    def _evaluate(self, bc: str, runs: Dict[str, dict]) -> Dict[Tuple[str, str], dict]:
+        policies = dict([("options_bc", bc)] + [(f"rl_{n}", runs[n]["out"]) for n in RUNS])
+        folder = os.path.join(self.out, "eval")
+        os.makedirs(folder, exist_ok=True)
+        cells: Dict[Tuple[str, str], dict] = {}
+        jobs, keys = [], []
+        for name, path in policies.items():
+            for opp in EVAL_OPPONENTS:
+                cell = _read(os.path.join(folder, f"{name}_vs_{opp.replace(':', '_')}.json"))
+                if cell and cell.get("games") == self.p.eval_games:
+                    cells[(name, opp)] = cell
+                    continue
+                jobs.append((path, opp, self.p.eval_games, self.seed, self.profile, self.p.max_time))
+                keys.append((name, opp))
+        if jobs:
+            t = time.perf_counter()
+            self.say(f"evaluation: {len(jobs)} cells of {self.p.eval_games} games on {self.executor.describe()}")
+            for k, summary in checked(self.executor, _eval_job, jobs, [f"{n} vs {o}" for n, o in keys]):
+                name, opp = keys[k]
+                cells[(name, opp)] = summary
+                _write(os.path.join(folder, f"{name}_vs_{opp.replace(':', '_')}.json"), summary)
+            self._timed("evaluate", t)
+        return cells
+
+    # ---- outputs -------------------------------------------------------------------------------
+    def _report(self, bc: str, rewards: Dict[str, str], runs: Dict[str, dict],
+                cells: Dict[Tuple[str, str], dict]) -> Dict[str, object]:
+        from splash.rl.train import curve_plot
+
+        curves = {n: _curve_rows(runs[n]["curve"]) for n in RUNS}
+        curve_plot(os.path.join(self.out, "curves.png"), {f"RL on {n}": rows for n, rows in curves.items()})
+        table = {f"{n}|{o}": {k: c[k] for k in ("games", "wins", "losses", "draws", "mean_score")}
+                 for (n, o), c in cells.items()}
+        results = {"preset": self.name, "settings": dataclasses.asdict(self.p), "seed": self.seed,
+                   "demos": os.path.abspath(self.demos), "options_bc": os.path.abspath(bc),
+                   "rewards": {k: os.path.abspath(v) for k, v in rewards.items()},
+                   "runs": {n: {k: r[k] for k in ("out", "sha256", "agent_steps", "updates", "wall_seconds",
+                                                  "final_eval", "curve")} for n, r in runs.items()},
+                   "cells": table, "timings": self.timings}
+        _write(os.path.join(self.out, "results.json"), results)
+        with open(os.path.join(self.out, "results.md"), "w") as fh:
+            fh.write(results_markdown(results))
+        return results
+
+
+def _curve_rows(path: str) -> List[dict]:
+    import csv
+
+    with open(path) as fh:
+        rows = list(csv.DictReader(fh))
+    out = []
+    for r in rows:
+        out.append({k: (float(v) if v not in ("", None) else None) for k, v in r.items()})
+    return out
+
+
+def results_markdown(results: Dict[str, object]) -> str:
+    """results.md: W / L / D and mean score per policy and opponent, and the runs' cost."""
+    names = ["options_bc"] + [f"rl_{n}" for n in RUNS]
+    lines = [f"# RL experiment, preset {results['preset']}, seed {results['seed']}", "",
+             f"{results['settings']['eval_games']} games a cell, seeded varied starts, "
+             f"{results['settings']['max_time']:g} s, max 2 captures; W / L / D, mean score (blue − red captures).", "",
+             "| policy | " + " | ".join(EVAL_OPPONENTS) + " |", "|---|" + "---|" * len(EVAL_OPPONENTS)]
+    for n in names:
+        row = []
+        for o in EVAL_OPPONENTS:
+            c = results["cells"].get(f"{n}|{o}")
+            row.append(f"{c['wins']} / {c['losses']} / {c['draws']}, {c['mean_score']:.2f}" if c else "–")
+        lines.append(f"| {n} | " + " | ".join(row) + " |")
+    lines += ["", "| run | agent-steps | updates | wall s | last curve point vs hard (wins / games, mean score) |",
+              "|---|---|---|---|---|"]
+    for n, r in results["runs"].items():
+        e = r["final_eval"]
+        lines.append(f"| RL on {n} | {r['agent_steps']:,} | {r['updates']} | {r['wall_seconds']:.0f} | "
+                     f"{e['eval_wins']} / {e['eval_games']}, {e['eval_mean_score']:.2f} |")
+    return "\n".join(lines) + "\n"
