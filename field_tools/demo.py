@@ -1,14 +1,16 @@
 """``splash demo``: the whole mission end to end, into one folder a newcomer can open (issue 12).
 
-Five steps, each one CALLING the stage the user can also run alone (``splash demos generate``,
-``splash bc train/eval``, ``splash reward experiment``, ``splash mission game``, ``splash field
-analyze``), each into its own folder of ``OUT``:
+Six steps, each one CALLING the stage the user can also run alone (``splash demos generate``,
+``splash bc train/eval``, ``splash reward experiment``, ``splash rl train``, ``splash mission game``,
+``splash field analyze``), each into its own folder of ``OUT``:
 
 1. ``1_demos``: options-level demonstrations of the scripted demonstrator (or ``--demos DIR``);
 2. ``2_bc``: options-BC and vanilla BC trained on them and evaluated against the heuristic;
 3. ``3_reward``: the SPLASH and D-REX rewards (and ablations) of the reward experiment;
-4. ``4_game``: a simulated 2v2 MOOS game over TCP, blue two pSplashAgents on step 2's options-BC file;
-5. ``5_field``: the field tools on step 4's logs, scored with step 3's SPLASH reward;
+4. ``4_rl``: PPO on step 3's SPLASH reward from step 2's options-BC; it and options-BC vs heuristic:hard;
+5. ``5_game``: a simulated 2v2 MOOS game over TCP, blue two pSplashAgents on step 4's RL policy when it
+   beat options-BC vs heuristic:hard, else on options-BC;
+6. ``6_field``: the field tools on step 5's logs, scored with step 3's SPLASH reward;
 
 then ``report/index.html``, the page to open first. A step whose ``step.json`` says it finished with
 the same settings and the same inputs is reused; ``--force`` runs everything again. This module lives
@@ -30,9 +32,11 @@ import click
 
 from splash.runtime.model_file import files_sha256
 
-STEPS = ("1_demos", "2_bc", "3_reward", "4_game", "5_field")
+STEPS = ("1_demos", "2_bc", "3_reward", "4_rl", "5_game", "6_field")
 TITLES = {"1_demos": "demonstrations", "2_bc": "behavioural cloning", "3_reward": "SPLASH and D-REX rewards",
-          "4_game": "simulated MOOS game", "5_field": "field tools on the game's logs"}
+          "4_rl": "RL on the SPLASH reward", "5_game": "simulated MOOS game",
+          "6_field": "field tools on the game's logs"}
+RL_JUDGE = "heuristic:hard"   # the RL policy flies in the game when it beats options-BC against this one
 RED = "heuristic:easy"   # the demonstrations' opponent, the BC evaluation's and the MOOS game's red
 
 
@@ -50,6 +54,8 @@ class Scale:
     game_duration: float          # MOOS game time, s
     warp: float                   # MOOS time warp
     game_time: Optional[float] = None  # demonstrations', BC evaluation's and rollouts' game length (None: theirs)
+    rl_preset: str = "small"      # `splash rl experiment --preset`: the RL run's size (step 4)
+    rl_eval_games: int = 50       # games of RL and of options-BC vs RL_JUDGE that decide who flies
 
 
 SCALES = {
@@ -57,15 +63,15 @@ SCALES = {
     # (BENCHMARKS.md, the simulated MOOS game); at warp 10 they fell to half rate and the game changed
     "small": Scale(20, 3, 50, (RED,), "small", None, None, 300.0, 5.0),
     "paper": Scale(50, 10, 100, ("heuristic:easy", "heuristic:medium", "heuristic:hard"), "paper", None, None,
-                   600.0, 5.0),
+                   600.0, 5.0, rl_preset="paper", rl_eval_games=100),
     # CI only: seconds per step, numbers without meaning
-    "tiny": Scale(3, 1, 3, (RED,), "small", 3, 2, 30.0, 10.0, game_time=30.0),
+    "tiny": Scale(3, 1, 3, (RED,), "small", 3, 2, 30.0, 10.0, game_time=30.0, rl_preset="tiny", rl_eval_games=2),
 }
 
 
 
 class Pipeline:
-    """The five steps over one output folder; ``run()`` returns the report's summary."""
+    """The six steps over one output folder; ``run()`` returns the report's summary."""
 
     def __init__(self, out: str, preset: str = "small", demos: Optional[str] = None, seed: int = 0,
                  force: bool = False, progress: bool = True, say: Callable[[str], None] = print):
@@ -226,9 +232,48 @@ class Pipeline:
 
         return self.step(3, "3_reward", key, run)
 
-    def game(self, bc: dict) -> dict:
+    def rl(self, bc: dict, reward: dict) -> dict:
         s = self.scale
-        key = {"policy_sha256": bc["result"]["sha256"]["options"], "red": RED, "duration": s.game_duration,
+        key = {"policy_sha256": bc["result"]["sha256"]["options"], "reward_sha256": reward["result"]["splash_sha256"],
+               "preset": s.rl_preset, "games": s.rl_eval_games, "judge": RL_JUDGE, "seed": self.seed,
+               "max_time": s.game_time}
+
+        def run(folder: str):
+            from dataclasses import replace
+
+            from splash.bc.evaluate import evaluate_bc
+            from splash.rl.experiment import PRESETS, rl_settings
+            from splash.rl.train import train_rl
+
+            p = PRESETS[s.rl_preset]
+            p = p if s.game_time is None else replace(p, max_time=s.game_time)
+            options_bc = bc["outputs"]["options_bc"]
+            settings = rl_settings(p, "splash2024", 2)
+            path = os.path.join(folder, "policy.npz")
+            trained = train_rl(reward["outputs"]["splash"], path, settings=settings, init=f"bc:{options_bc}",
+                               steps=p.steps, seed=self.seed, opponents=p.opponents, progress=self.progress,
+                               label="SPLASH reward")
+            length = {} if s.game_time is None else {"max_time": s.game_time}
+            evals = {name: evaluate_bc(f, games=s.rl_eval_games, opponent=RL_JUDGE, seed=self.seed,
+                                       progress=self.progress, **length).summary()
+                     for name, f in (("rl", path), ("options_bc", options_bc))}
+            flies = "rl" if evals["rl"]["wins"] > evals["options_bc"]["wins"] else "options_bc"
+            why = (f"vs {RL_JUDGE} over {s.rl_eval_games} games the RL policy won {evals['rl']['wins']}, "
+                   f"options-BC {evals['options_bc']['wins']}: "
+                   + ("RL beats options-BC, so RL flies" if flies == "rl" else
+                      "RL does not beat options-BC, so options-BC flies"))
+            outputs = {"policy": path, "curve_csv": trained["curve"],
+                       "curve_png": os.path.splitext(trained["curve"])[0] + ".png",
+                       "flies": path if flies == "rl" else options_bc}
+            return outputs, {"trained": {k: trained[k] for k in ("sha256", "agent_steps", "updates", "wall_seconds")},
+                             "evaluations": evals, "flies": flies, "why": why,
+                             "flies_sha256": files_sha256([outputs["flies"]])}
+
+        return self.step(4, "4_rl", key, run)
+
+    def game(self, rl: dict) -> dict:
+        s = self.scale
+        key = {"policy_sha256": rl["result"]["flies_sha256"], "red": RED, "duration": s.game_duration,
                "warp": s.warp, "seed": self.seed}
 
         def run(folder: str):
@@ -242,7 +287,7 @@ class Pipeline:
 
             bar = tqdm(total=s.game_duration, unit="s", desc="MOOS game", disable=not self.progress, leave=False)
             try:
-                result = run_game("bc:" + bc["outputs"]["options_bc"], RED, warp=s.warp, duration=s.game_duration,
+                result = run_game("bc:" + rl["outputs"]["flies"], RED, warp=s.warp, duration=s.game_duration,
                                   logdir=logdir, seed=self.seed,
                                   progress=lambda t: bar.update(max(0.0, min(t, s.game_duration) - bar.n)))
             finally:
@@ -253,7 +298,7 @@ class Pipeline:
             return {"score": path, "logs": logdir}, {k: result[k] for k in ("blue", "red", "duration", "warp",
                                                                              "wall_s", "logdirs", "player")}
 
-        return self.step(4, "4_game", key, run)
+        return self.step(5, "5_game", key, run)
 
     def field(self, game: dict, reward: dict) -> dict:
         key = {"game": game["finished"], "reward_sha256": reward["result"]["splash_sha256"]}
@@ -274,7 +319,7 @@ class Pipeline:
             result.update(reward_sha256=scores.sha256, returns=scores.returns())
             return files, result
 
-        return self.step(5, "5_field", key, run)
+        return self.step(6, "6_field", key, run)
 
     # ---- all of it ---------------------------------------------------------------------------------
     def run(self) -> dict:
@@ -282,7 +327,8 @@ class Pipeline:
         demos = self.demos()
         bc = self.bc(demos)
         reward = self.reward(demos, bc)
-        game = self.game(bc)
+        rl = self.rl(bc, reward)
+        game = self.game(rl)
         field = self.field(game, reward)
         summary = {"preset": self.preset, "scale": asdict(self.scale), "seed": self.seed, "out": self.out,
                    "seconds": {s: self.manifests[s]["seconds"] for s in STEPS},
@@ -292,6 +338,7 @@ class Pipeline:
                    "log_score": field["result"]["captures"],
                    "reward_sha256": field["result"]["reward_sha256"],
                    "step3_splash_sha256": reward["result"]["splash_sha256"],
+                   "flew": rl["result"]["flies"], "why": rl["result"]["why"],
                    "machine": machine(), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
                    "outputs": {s: self.manifests[s]["outputs"] for s in STEPS}}
         summary["checks"] = {"log_score_equals_game_score": summary["log_score"] == summary["game_score"],
@@ -421,10 +468,10 @@ def render_index(summary: dict, manifests: Dict[str, dict]) -> str:
     here = os.path.join(summary["out"], "report")
     o = summary["outputs"]
     ok = lambda flag: "<span class='ok'>yes</span>" if flag else "<span class='bad'>NO</span>"  # noqa: E731
-    d, b, r, g, f = (manifests[s] for s in STEPS)
+    d, b, r, rl, g, f = (manifests[s] for s in STEPS)
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>SPLASH demo</title><style>{_STYLE}</style>"
              "</head><body>",
-             "<h1>SPLASH end to end: demonstrations → BC → reward → MOOS game → field analysis</h1>",
+             "<h1>SPLASH end to end: demonstrations → BC → reward → RL → MOOS game → field analysis</h1>",
              f"<p>Preset <code>{html.escape(summary['preset'])}</code>, seed {summary['seed']}, made "
              f"{html.escape(summary['date'])} on {html.escape(summary['machine'])}. Each step's folder holds its "
              "outputs and a <code>step.json</code>; rerunning <code>splash demo</code> reuses them "
@@ -458,26 +505,40 @@ def render_index(summary: dict, manifests: Dict[str, dict]) -> str:
             parts.append(f"<img alt='{fig}' src='{_png_uri(o['3_reward'][fig])}'>")
     parts.append(f"<p>Reward files: <code>{_rel(o['3_reward']['splash'], here)}</code> (sha256 "
                  f"{r['result']['splash_sha256']}), <code>{_rel(o['3_reward']['drex'], here)}</code>.</p>")
+    lr = rl["result"]
+    t = lr["trained"]
+    parts += ["<h2>4. RL on the SPLASH reward</h2>",
+              f"<p>PPO (stable-baselines3) in the batched simulator, paid only by step 3's SPLASH reward file, "
+              f"started from step 2's options-BC: {t['agent_steps']:,} agent-steps, {t['updates']} updates, "
+              f"{t['wall_seconds']:.0f} s. Then it and options-BC against {RL_JUDGE} (seeded varied starts):</p>",
+              _rows(["policy", "opponent", "games", "wins", "losses", "draws", "mean score"],
+                    [[n, e["opponent"], e["games"], e["wins"], e["losses"], e["draws"], f"{e['mean_score']:.2f}"]
+                     for n, e in lr["evaluations"].items()]),
+              f"<p><b>Flies in the MOOS game: {'the RL policy' if lr['flies'] == 'rl' else 'options-BC'}</b> "
+              f"({html.escape(lr['why'])}).</p>"]
+    if os.path.exists(o["4_rl"]["curve_png"]):
+        parts.append(f"<img alt='learning curve' src='{_png_uri(o['4_rl']['curve_png'])}'>")
     gr = g["result"]
-    parts += ["<h2>4. Simulated MOOS game</h2>",
+    flew = "RL policy" if lr["flies"] == "rl" else "options-BC"
+    parts += ["<h2>5. Simulated MOOS game</h2>",
               f"<p>{gr['duration']:g} s of game time at warp {gr['warp']:g} ({gr['wall_s']:.0f} s wall): blue two "
-              f"{html.escape(gr['player'])} apps on the options-BC file, red {RED}; one MOOSDB, bridges, game "
+              f"{html.escape(gr['player'])} apps on the {flew} file, red {RED}; one MOOSDB, bridges, game "
               "managers and logger per community, all over TCP on 127.0.0.1. Score the game printed:</p>",
               _rows(["team", "captures", "grabs", "tags"],
                     [[t, gr[t]["captures"], gr[t]["grabs"], gr[t]["tags"]] for t in ("blue", "red")]),
               "<p>Log directories: " + ", ".join(f"<code>{_rel(p, here)}</code>" for p in gr["logdirs"].values())
               + "</p>",
-              "<h2>5. Field tools on the game's logs</h2>",
+              "<h2>6. Field tools on the game's logs</h2>",
               f"<p>What <code>splash field analyze</code> made of the logs (all its files in "
-              f"<code>{_rel(os.path.dirname(o['5_field']['report']), here)}</code>):</p>"]
-    with open(o["5_field"]["report"], encoding="utf-8") as fh:
+              f"<code>{_rel(os.path.dirname(o['6_field']['report']), here)}</code>):</p>"]
+    with open(o["6_field"]["report"], encoding="utf-8") as fh:
         field_page = fh.read()
     match = re.search(r"<body[^>]*>(.*)</body>", field_page, flags=re.S)
     if match:
         body = re.sub(r"<h1>", "<h2>", re.sub(r"</h1>", "</h2>", match.group(1)))
         parts.append(f"<div class='field'>{body}</div>")
     else:
-        parts.append(f"<p><a href='{_rel(o['5_field']['report'], here)}'>the field report</a></p>")
+        parts.append(f"<p><a href='{_rel(o['6_field']['report'], here)}'>the field report</a></p>")
     parts.append("</body></html>")
     return "\n".join(parts)
 
@@ -485,7 +546,7 @@ def render_index(summary: dict, manifests: Dict[str, dict]) -> str:
 # ---- the command -------------------------------------------------------------------------------------
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--out", "out", type=click.Path(file_okay=False), default=os.path.join("out", "demo"),
-              show_default=True, help="Folder of the five steps and report/index.html.")
+              show_default=True, help="Folder of the six steps and report/index.html.")
 @click.option("--preset", type=click.Choice(sorted(SCALES)), default="small", show_default=True,
               help="small: about ten minutes on 2 cores; paper: the paper's sizes; tiny: CI only (seconds a step).")
 @click.option("--demos", "demos", type=click.Path(exists=True, file_okay=False), default=None,
@@ -501,11 +562,13 @@ def demo(out: str, preset: str, demos: Optional[str], seed: int, force: bool, as
     1. OUT/1_demos   demonstrations (the scripted demonstrator, or --demos DIR)
     2. OUT/2_bc      options-BC and vanilla BC, trained and evaluated against the heuristic
     3. OUT/3_reward  SPLASH and D-REX rewards: metrics.md, figures, runtime reward files
-    4. OUT/4_game    a 2v2 MOOS game over TCP: blue two pSplashAgents on the options-BC file
-    5. OUT/5_field   the field tools on the game's logs, scored with the SPLASH reward
+    4. OUT/4_rl      PPO on the SPLASH reward from options-BC; it and options-BC vs heuristic:hard
+    5. OUT/5_game    a 2v2 MOOS game over TCP: blue two pSplashAgents on the RL policy if it beat
+                     options-BC vs heuristic:hard, else on the options-BC file
+    6. OUT/6_field   the field tools on the game's logs, scored with the SPLASH reward
 
     Each step is a `splash` command of its own (`splash demos generate`, `splash bc train/eval`,
-    `splash reward experiment`, `splash mission game`, `splash field analyze`); a second run reuses
+    `splash reward experiment`, `splash rl train`, `splash mission game`, `splash field analyze`); a second run reuses
     every step whose settings and inputs are unchanged.
 
     \b
@@ -528,6 +591,7 @@ def demo(out: str, preset: str, demos: Optional[str], seed: int, force: bool, as
         say(f"{TITLES[step]:<32} {pipeline.folder(step)}  ({summary['seconds'][step]:.0f} s)")
     say(f"game score {_score(summary['game_score'])}, in the logs {_score(summary['log_score'])}; "
         f"reward sha256 {summary['reward_sha256'][:16]}...")
+    say(f"flew in the MOOS game: {summary['flew']} ({summary['why']})")
     say(f"open {summary['outputs']['report']['index']}")
     if not all(summary["checks"].values()):
         raise click.ClickException("a check failed: " + ", ".join(k for k, v in summary["checks"].items() if not v))

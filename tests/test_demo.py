@@ -73,13 +73,25 @@ def test_each_step_agrees_with_the_one_before(run):
     # 3: the rollouts are of that options-BC file
     with open(os.path.join(out, "3_reward", "rollouts", "rollouts.json")) as fh:
         assert json.load(fh)["policy"] == "bc:" + _step(out, "2_bc")["outputs"]["options_bc"]
-    # 4: the blue players loaded that file (POLICY_MODEL in their logs), red the heuristic
-    blue_logs = glob.glob(os.path.join(out, "4_game", "logs", "LOG_*_BLUE_*", "*.alog"))
+    # 4: RL paid by step 3's SPLASH file, started from that options-BC; the better of the two vs hard flies
+    rl = _step(out, "4_rl")
+    policy = load_model(rl["outputs"]["policy"], kind="options_policy")
+    splash = load_model(os.path.join(out, "3_reward", "models", "splash.npz"), kind="reward")
+    assert policy.meta["provenance"]["reward"]["sha256"] == splash.sha256
+    assert policy.meta["provenance"]["init_sha256"] == options.sha256
+    wins = {k: e["wins"] for k, e in rl["result"]["evaluations"].items()}
+    assert rl["result"]["flies"] == ("rl" if wins["rl"] > wins["options_bc"] else "options_bc")
+    flown = load_model(rl["outputs"]["flies"], kind="options_policy")
+    assert flown.sha256 == (policy if rl["result"]["flies"] == "rl" else options).sha256
+    assert summary["flew"] == rl["result"]["flies"] and summary["why"] in open(
+        os.path.join(out, "report", "index.html"), encoding="utf-8").read().replace("&#x27;", "'")
+    # 5: the blue players loaded the file that flies (POLICY_MODEL in their logs), red the heuristic
+    blue_logs = glob.glob(os.path.join(out, "5_game", "logs", "LOG_*_BLUE_*", "*.alog"))
     assert len(blue_logs) == 2
     for alog in blue_logs:
         models = [r.value for r in iter_records(alog) if r.var == "POLICY_MODEL"]
-        assert models and options.sha256 in models[0], (alog, models)
-    assert len(_step(out, "4_game")["result"]["logdirs"]) == 5   # shoreside + 4 players
+        assert models and flown.sha256 in models[0], (alog, models)
+    assert len(_step(out, "5_game")["result"]["logdirs"]) == 5   # shoreside + 4 players
 
 
 @pytest.mark.slow
@@ -90,9 +102,9 @@ def test_report_score_and_reward_come_from_the_logs_and_step3(run):
     from splash.runtime import load_model
 
     out, summary = run
-    game = load_game([os.path.join(out, "4_game", "logs")], quiet=True)
+    game = load_game([os.path.join(out, "5_game", "logs")], quiet=True)
     logged = game.summary()["captures"]
-    printed = {t: _step(out, "4_game")["result"][t]["captures"] for t in ("blue", "red")}
+    printed = {t: _step(out, "5_game")["result"][t]["captures"] for t in ("blue", "red")}
     assert logged == printed == summary["log_score"] == summary["game_score"]
     page = open(os.path.join(out, "report", "index.html"), encoding="utf-8").read()
     table_one = re.search(r"<h2>Table I</h2>(.*?)</table>", page, flags=re.S).group(1)
@@ -104,7 +116,7 @@ def test_report_score_and_reward_come_from_the_logs_and_step3(run):
     sha = load_model(model_path, kind="reward").sha256
     assert summary["reward_sha256"] == sha and f"sha256 {sha}" in page
     scores = score(game, grid(game, 10.0), load_reward(model_path), model_path)
-    written = pd.read_csv(os.path.join(out, "5_field", "scores.csv"))
+    written = pd.read_csv(os.path.join(out, "6_field", "scores.csv"))
     # float32 forward passes: batch blocking (BLAS threads) moves the last digits, another model all of them
     assert np.allclose(written[scores.names].to_numpy(), scores.reward, rtol=1e-4, atol=1e-5, equal_nan=True)
 

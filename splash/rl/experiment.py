@@ -36,13 +36,16 @@ class RLPreset:
     reward_unseen: Optional[int] = None
     reward_max_time: Optional[float] = None
     bc_epochs: int = 10
+    # red while learning: the games dealt evenly among these team specs (hard twice: the hardest
+    # opponent gets half the games, easy and medium a quarter each)
+    opponents: Tuple[str, ...] = ("heuristic:easy", "heuristic:medium", "heuristic:hard", "heuristic:hard")
 
 
 PRESETS = {
     # sized so that one run stays under 30 min of wall time on the shared 2-core machine (BENCHMARKS.md)
-    "paper": RLPreset(steps=24_000_000, n_games=128, n_steps=16, batch_size=1024, eval_every=15, curve_games=30,
-                      eval_games=100, max_time=720.0, reward_preset="small", reward_games=30, reward_unseen=10),
-    "small": RLPreset(steps=2_000_000, n_games=64, n_steps=16, batch_size=1024, eval_every=5, curve_games=10,
+    "paper": RLPreset(steps=12_000_000, n_games=128, n_steps=32, batch_size=2048, eval_every=20, curve_games=20,
+                      eval_games=100, max_time=720.0, reward_preset="small", reward_games=20, reward_unseen=6),
+    "small": RLPreset(steps=1_000_000, n_games=64, n_steps=16, batch_size=1024, eval_every=10, curve_games=10,
                       eval_games=100, max_time=720.0, reward_preset="small"),
     # CI only: seconds per stage, numbers without meaning
     "tiny": RLPreset(steps=6_000, n_games=4, n_steps=8, batch_size=32, eval_every=2, curve_games=1, eval_games=2,
@@ -59,11 +62,13 @@ def rl_settings(p: RLPreset, profile: str, team_size: int):
                       eval_games=p.curve_games, max_time=p.max_time, profile=profile, team_size=team_size)
 
 
-def _rl_job(name: str, reward: str, out: str, settings, init: str, steps: int, seed: int) -> Dict[str, object]:
+def _rl_job(name: str, reward: str, out: str, settings, init: str, steps: int, seed: int,
+            opponents: Tuple[str, ...]) -> Dict[str, object]:
     """One RL run in a worker (torch single-threaded there too), resuming from its checkpoint."""
     from splash.rl.train import train_rl
 
-    summary = train_rl(reward, out, settings=settings, init=init, steps=steps, seed=seed, progress=False, label=name)
+    summary = train_rl(reward, out, settings=settings, init=init, steps=steps, seed=seed, opponents=opponents,
+                       progress=False, label=name)
     with open(os.path.join(os.path.dirname(out), "done.json"), "w") as fh:
         json.dump(summary, fh, indent=1)
     return summary
@@ -173,7 +178,8 @@ class Experiment:
             if finished and finished.get("agent_steps", 0) >= self.p.steps and os.path.exists(finished["out"]):
                 done[name] = finished
                 continue
-            jobs.append((name, specs[name], os.path.join(folder, "policy.npz"), s, f"bc:{bc}", self.p.steps, self.seed))
+            jobs.append((name, specs[name], os.path.join(folder, "policy.npz"), s, f"bc:{bc}", self.p.steps, self.seed,
+                         self.p.opponents))
             names.append(name)
         if jobs:
             t = time.perf_counter()

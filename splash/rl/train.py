@@ -49,7 +49,7 @@ class RLSettings:
     n_steps: int = 32              # decisions per slot per rollout: a batch of n_games * 2 * 32
     batch_size: int = 1024
     n_epochs: int = 4
-    lr: float = 1e-4
+    lr: float = 2.5e-4
     gamma: float = 0.99            # a horizon of ~100 decisions = 100 s, a capture's time scale
     gae_lambda: float = 0.95
     clip_range: float = 0.1

@@ -1,0 +1,86 @@
+"""`splash rl experiment --preset tiny` end to end, and killed mid-run then resumed (slow)."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from splash.demos.generate import demo_config, generate_demos
+from splash.rl.experiment import EVAL_OPPONENTS, RUNS
+from splash.runtime import load_model
+from splash.trajectory import save_trajectories
+
+
+def _cmd(demos, out):
+    return [sys.executable, "-m", "splash.cli", "rl", "experiment", "--preset", "tiny", "--demos", demos, "--out", out,
+            "--workers", "2", "--no-progress", "--json"]
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("demos")
+    for k, traj in enumerate(generate_demos(3, seed=0, cfg=demo_config(max_time=30.0))):
+        save_trajectories(str(folder / f"demo_{k:03d}.npz"), [traj])
+    return str(folder)
+
+
+def _run(cmd, timeout=900):
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except BaseException:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        raise
+    return proc.returncode, out, err
+
+
+@pytest.mark.slow
+def test_experiment_end_to_end_then_killed_and_resumed(demos, tmp_path):
+    out = str(tmp_path / "exp")
+    # first run: killed (the whole process group, its workers too) once an RL run has checkpointed
+    proc = subprocess.Popen(_cmd(demos, out), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    ckpts = [os.path.join(out, "rl", n, "policy.npz.ckpt.pt") for n in RUNS]
+    try:
+        deadline = time.time() + 600
+        while time.time() < deadline and proc.poll() is None and not any(os.path.exists(c) for c in ckpts):
+            time.sleep(0.2)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert any(os.path.exists(c) for c in ckpts), "no RL run checkpointed before the deadline"
+    assert not os.path.exists(os.path.join(out, "results.json"))
+    code, stdout, err = _run(_cmd(demos, out))
+    assert code == 0, err
+    results = json.loads(stdout)
+    assert set(results["runs"]) == set(RUNS)
+    for name in RUNS:
+        run = results["runs"][name]
+        assert run["agent_steps"] >= 6000
+        model = load_model(run["out"], kind="options_policy")
+        assert model.meta["decision_steps"] == 10
+        reward = model.meta["provenance"]["reward"]
+        if name == "score":
+            assert reward["reward"] == "score"
+        else:
+            assert reward["sha256"] == load_model(results["rewards"][name], kind="reward").sha256
+        assert model.meta["provenance"]["init_sha256"] == load_model(results["options_bc"]).sha256
+    resumed = [json.load(open(os.path.join(out, "rl", n, "done.json")))["resumed_at"] for n in RUNS]
+    assert any(r > 0 for r in resumed), resumed        # the killed run went on from its checkpoint
+    for policy in ["options_bc"] + [f"rl_{n}" for n in RUNS]:
+        for opp in EVAL_OPPONENTS:
+            cell = results["cells"][f"{policy}|{opp}"]
+            assert cell["games"] == 2 and cell["wins"] + cell["losses"] + cell["draws"] == 2
+    md = open(os.path.join(out, "results.md")).read()
+    assert "rl_splash" in md and "heuristic:hard" in md
+    assert os.path.getsize(os.path.join(out, "curves.png")) > 1000
+    # a third run finds everything done and changes nothing
+    before = os.path.getmtime(os.path.join(out, "rl", "splash", "policy.npz"))
+    code, stdout, err = _run(_cmd(demos, out))
+    assert code == 0, err
+    assert json.loads(stdout)["cells"] == results["cells"]
+    assert os.path.getmtime(os.path.join(out, "rl", "splash", "policy.npz")) == before
