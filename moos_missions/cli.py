@@ -1,5 +1,6 @@
 """`splash mission ...`: simulated MOOS games, mission launch and preflight, and the apps we ship."""
 import json
+import os
 import sys
 from typing import Optional
 
@@ -39,8 +40,6 @@ def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: i
     DEPLOY is pressed once every vehicle is
     brokered, PAUSE after DURATION; everything is stopped on the way out, Ctrl-C included.
     """
-    import os
-
     from tqdm import tqdm
 
     from moos_missions.missions.game import run_game
@@ -292,3 +291,92 @@ for _action, _summary in (
         ("stop", "STOP: the boats all-stop and drift (DEPLOY=false, manual override on), as PAUSE.\n\n"
                  "The helm parks, pMarinePID zeroes thrust; `deploy` starts them again.")):
     mission.add_command(_control_command(_action, _summary))
+
+
+@mission.command("package")
+@click.option("--boat", required=True, help="Boat name (abe, ben, ... pip): sets the IPs.")
+@click.option("--role", required=True, help="Role (red_one ... blue_three) the boat plays.")
+@click.option("--shore", required=True, help="The shoreside's IP.")
+@click.option("--policy", "policy_file", required=True, type=click.Path(dir_okay=False),
+              help="Policy runtime file (checked: hash, layout, kind) that pSplashAgent will run.")
+@click.option("--reward", "reward_file", type=click.Path(dir_okay=False), help="Reward runtime file to carry along.")
+@click.option("--out", required=True, type=click.Path(file_okay=False), help="Bundle folder to write (and OUT.tar.gz).")
+@click.option("--python", "pythons", default="3.9,3.10,3.11,3.12", show_default=True,
+              help="The boat's Python versions (comma-separated): core wheels for each.")
+@click.option("--platform", "platform_name", default="aarch64", show_default=True,
+              help="The boat's platform: aarch64 (64-bit Raspberry Pi OS).")
+@click.option("--host", is_flag=True, help="Also this machine's wheels (rehearse the install here).")
+@click.option("--field", "field_name", default="charles-2025", show_default=True, help="Field preset.")
+@click.option("--players", default="blue_one,blue_two,red_one,red_two", show_default=True, help="Roles in the game.")
+@click.option("--wheel", type=click.Path(exists=True, dir_okay=False),
+              help="Our wheel to bundle (default: built from this checkout).")
+@click.option("--cache", type=click.Path(file_okay=False),
+              help="Wheel cache (default: $SPLASH_WHEEL_CACHE or ~/.cache/splash-moos/wheels).")
+@click.option("--refresh", is_flag=True, help="Ask the registry again instead of reusing cached wheels.")
+@click.option("--force", is_flag=True, help="Replace an existing OUT.")
+@click.option("--json", "as_json", is_flag=True, help="Print the manifest as JSON.")
+def package_cmd(boat, role, shore, policy_file, reward_file, out, pythons, platform_name, host, field_name, players,
+                wheel, cache, refresh, force, as_json) -> None:
+    """Make an offline bundle for one boat: copy OUT to the boat, run OUT/install.sh there.
+
+    The bundle holds our wheel and the core requirements' wheels for the boat's platform and
+    Pythons (fetched from the package registries, so run this with internet), the policy (and
+    reward) runtime files, targ_ROLE.moos/.bhv rendered for BOAT and ROLE, and a manifest with the
+    SHA-256 of every file. install.sh installs with no network, verifies, and runs the preflight.
+    """
+    from moos_missions.bundle.package import package
+    from moos_missions.bundle.wheels import BundleError
+
+    def say(msg: str) -> None:
+        if not as_json:
+            click.echo(msg, err=True)
+
+    try:
+        doc = package(out, boat, role, shore, policy_file, reward_file,
+                      [p.strip() for p in pythons.split(",") if p.strip()], platform_name, host, field_name,
+                      players, wheel, cache, refresh, force, progress=say)
+    except BundleError as exc:
+        raise click.ClickException(str(exc))
+    if as_json:
+        click.echo(json.dumps(doc, indent=1, sort_keys=True))
+        return
+    total = sum(f["size"] for f in doc["files"].values())
+    click.echo("%s: %d files, %.1f MB, for %s; %s.tar.gz" % (
+        out, len(doc["files"]), total / 1e6,
+        ", ".join("Python %s on %s" % (t["python"], t["machine"]) for t in doc["targets"]), out))
+    click.echo("on the boat: %s/install.sh" % os.path.basename(os.path.abspath(out)))
+
+
+@mission.command("verify")
+@click.argument("bundle", type=click.Path(exists=True, file_okay=False))
+@click.option("--venv", type=click.Path(file_okay=False),
+              help="Installed venv to check too (default: BUNDLE/venv when there).")
+@click.option("--json", "as_json", is_flag=True, help="One JSON object: ok and what differs.")
+def verify_cmd(bundle, venv, as_json) -> None:
+    """Check a bundle (or an installed boat) against its manifest and print what differs.
+
+    Every bundled file must have its manifest SHA-256; with an installed venv, every bundled wheel's
+    package must be installed at that version with the files pip recorded. Exit status 1 if not.
+    """
+    from moos_missions.bundle.installed import installed_differences
+    from moos_missions.bundle.manifest import ManifestError, differences, read_manifest
+
+    try:
+        doc = read_manifest(bundle)
+    except ManifestError as exc:
+        diff, doc = [str(exc)], None
+    else:
+        diff = differences(bundle, doc)
+        venv = venv or (os.path.join(bundle, "venv") if os.path.isdir(os.path.join(bundle, "venv")) else None)
+        if venv:
+            diff += installed_differences(venv, doc)
+    if as_json:
+        click.echo(json.dumps({"ok": not diff, "bundle": bundle, "venv": venv if doc else None,
+                               "differences": diff}, indent=1))
+    else:
+        for line in diff:
+            click.echo("DIFFERS  %s" % line)
+        if not diff:
+            click.echo("%s: all %d files match the manifest%s" % (
+                bundle, len(doc["files"]), "; %s holds the bundled packages as installed" % venv if venv else ""))
+    sys.exit(1 if diff else 0)
