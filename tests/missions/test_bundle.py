@@ -147,11 +147,13 @@ def test_installs_offline_in_py39_and_runs_pSplashAgent_and_its_tests(bundle, tm
     pytest_wheels = _pytest_wheels_for(PY39)
     copy = tmp_path / "feed"
     for rel in ("tests/__init__.py", "tests/apps/__init__.py", "tests/apps/agent_helpers.py",
-                "tests/apps/test_psplashagent.py"):
+                "tests/apps/test_psplashagent.py", "tests/apps/test_psplashagent_moosdb.py",
+                "tests/moos/__init__.py", "tests/moos/db_helpers.py"):
         (copy / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(ROOT / rel, copy / rel)
     run = _in_netns("%s -m pip install -q --no-index --find-links %s pytest && %s -m pytest -q -p no:cacheprovider "
-                    "tests/apps/test_psplashagent.py" % (py, pytest_wheels, py), cwd=copy, env=_env())
+                    "tests/apps/test_psplashagent.py tests/apps/test_psplashagent_moosdb.py" % (py, pytest_wheels, py),
+                    cwd=copy, env=_env())
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
     assert " passed" in run.stdout and "failed" not in run.stdout
     # an installed file edited after the install is named by verify
