@@ -24,7 +24,7 @@ import re
 import sys
 import time
 from dataclasses import asdict, dataclass
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, Optional, Sequence, Tuple
 
 import click
 
@@ -199,7 +199,7 @@ class Pipeline:
                "max_time": s.game_time}
 
         def run(folder: str):
-            from splash.reward.cli import run_experiment
+            from splash.reward.experiment import run_experiment
 
             sizes = None
             if s.reward_games or s.reward_unseen or s.game_time:

@@ -1,8 +1,8 @@
 """``splash reward``: the paper's experiment in one command, and each of its stages on its own."""
 import json
 import os
-import time
-from typing import Dict, List, Optional, Sequence
+import sys
+from typing import Dict, List, Sequence
 
 import click
 import numpy as np
@@ -17,10 +17,6 @@ RAY_HELP = ("Run the rollout shards as Ray tasks: 'auto' joins the running clust
 
 def _fail(exc: Exception) -> None:
     raise click.ClickException(str(exc)) from None
-
-
-def _dump(obj) -> str:
-    return json.dumps(obj, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
 
 
 @click.group(context_settings=CONTEXT)
@@ -64,18 +60,18 @@ def experiment(preset, demos, out, seed, policy, red, games, unseen_games, train
     sizes = ex.preset_with(preset, games, unseen_games)
     if dry_run:
         p = ex.plan(preset, seed, sizes)
-        click.echo(_dump(p) if as_json else "\n".join(f"{k}: {v}" for k, v in p.items()))
+        click.echo(ex.dump_json(p) if as_json else "\n".join(f"{k}: {v}" for k, v in p.items()))
         return
     if not demos or not out:
         raise click.UsageError("--demos and --out are needed (or --dry-run)")
     _threads(threads)
     try:
-        metrics = run_experiment(preset, demos, out, seed, policy, red, trainer, workers, progress, sizes,
+        metrics = ex.run_experiment(preset, demos, out, seed, policy, red, trainer, workers, progress, sizes,
                                  executor=make_executor(ray_address, workers))
     except (ValueError, RuntimeError, OSError) as exc:
         _fail(exc)
     if as_json:
-        click.echo(_dump(metrics))
+        click.echo(ex.dump_json(metrics))
     else:
         with open(os.path.join(out, "metrics.md")) as f:
             click.echo(f.read())
@@ -85,86 +81,6 @@ def _threads(n: int) -> None:
     import torch
 
     torch.set_num_threads(n)
-
-
-def _red_of(demos, red: Optional[str], team_size: int) -> List[str]:
-    from splash.ctf.match import side_specs
-
-    if red:
-        return side_specs(red, team_size, "red")
-    found = demos[0].meta.get("red") if demos else None
-    if isinstance(found, list) and len(found) == team_size:
-        return [str(s) for s in found]
-    return side_specs(found if isinstance(found, str) else "heuristic:easy", team_size, "red")
-
-
-def run_experiment(preset: str, demos_dir: str, out: str, seed: int, policy: Optional[str], red: Optional[str],
-                   trainer: str, workers: int, progress: bool, sizes=None,
-                   methods: Optional[Sequence[str]] = None, executor=None) -> Dict[str, object]:
-    """The experiment behind the command; returns metrics.json's content. ``methods``: a subset of
-    ``experiment.METHODS`` to train (default all; a sweep's --methods); ``executor``: where the
-    ``workers`` rollout shards run (default local processes)."""
-    from splash.reward import experiment as ex
-
-    p = sizes or ex.PRESETS[preset]
-    timings: Dict[str, float] = {}
-    t0 = time.perf_counter()
-    demos = ex.load_dir(demos_dir)
-    ex.check_demos(demos, demos_dir)
-    cfg = ex.experiment_config(demos, p)
-    os.makedirs(out, exist_ok=True)
-    if policy is None:
-        from splash.bc.train import train_from_trajectories
-
-        path = os.path.join(out, "options_bc.npz")
-        train_from_trajectories(demos, "options", seed, path)
-        policy = f"bc:{path}"
-        timings["options_bc"] = time.perf_counter() - t0
-    reds = _red_of(demos, red, cfg.team_size)
-    t = time.perf_counter()
-    roll_dir = os.path.join(out, "rollouts")
-    ex.rollout_stage(cfg, policy, reds, p, seed, roll_dir, workers, progress, executor)
-    timings["rollouts"] = time.perf_counter() - t
-    t = time.perf_counter()
-    trajs, roles = ex.load_rollouts(roll_dir)
-    bank = ex.role_bank(trajs, roles, "train")
-    train, pruned, full, counts = ex.pair_stage(bank, p, seed)
-    pairs_path = os.path.join(out, "pairs.npz")
-    ex.save_pairs(pairs_path, bank, train, pruned, full, counts)
-    with open(os.path.join(out, "pairs.json"), "w") as f:
-        json.dump(counts, f, indent=1)
-    if counts["empty_bins_after_pruning"]:
-        click.echo(f"warning: bins {counts['empty_bins_after_pruning']} have no pair left after pruning", err=True)
-    timings["pairs"] = time.perf_counter() - t
-    t = time.perf_counter()
-    models_dir, methods = os.path.join(out, "models"), list(methods or ex.METHODS)
-    if workers > 1:
-        hist = ex.train_methods_parallel(roll_dir, pairs_path, cfg, models_dir, seed, p.epochs, trainer, methods,
-                                         workers, progress)
-    else:
-        fine = ex.fine_bank(roll_dir, trajs, roles) if "drex" in methods else None
-        hist = ex.train_methods(bank, fine, train, pruned, full, cfg, models_dir, seed, p.epochs, trainer,
-                                methods=methods, progress=progress)
-    timings["train"] = time.perf_counter() - t
-    for m, h in hist.items():
-        timings[f"train_{m}"] = h["wall_seconds"]
-    t = time.perf_counter()
-    banks = {"validation": bank.subset(np.flatnonzero(~train)),
-             "unseen": ex.role_bank(trajs, roles, "unseen"), "demos": ex.demo_bank(demos, cfg)}
-    metrics = ex.evaluate_models({m: h["file"] for m, h in hist.items()}, banks, bank.subset(np.flatnonzero(train)), out)
-    timings["evaluate"] = time.perf_counter() - t
-    timings["total"] = time.perf_counter() - t0
-    header = (f"# SPLASH experiment, preset {preset} ({p.games} rollouts a training bin, {p.unseen_games} an "
-              f"unseen one, {p.max_time:g} s), seed {seed}, policy {policy}, red {','.join(reds)}, trainer {trainer}")
-    with open(os.path.join(out, "metrics.json"), "w") as f:
-        f.write(_dump(metrics))
-    with open(os.path.join(out, "metrics.md"), "w") as f:
-        f.write(ex.metrics_markdown(metrics, header))
-    with open(os.path.join(out, "timings.json"), "w") as f:
-        json.dump({k: round(v, 2) for k, v in timings.items()}, f, indent=1)
-    with open(os.path.join(out, "training.json"), "w") as f:
-        f.write(_dump({m: {k: v for k, v in h.items() if k != "loss"} for m, h in hist.items()}))
-    return metrics
 
 
 # ---- stages ---------------------------------------------------------------------------------------
@@ -206,7 +122,7 @@ def rollouts(policy, red, out, preset, games, max_time, profile, team_size, seed
     except (ValueError, RuntimeError, OSError) as exc:
         _fail(exc)
     if as_json:
-        click.echo(_dump(summaries))
+        click.echo(ex.dump_json(summaries))
         return
     click.echo(f"{'bin':>6} {'role':>6} {'kept':>5} {'played':>6} {'discarded':>9} {'mean eta':>8} {'W/L':>7}")
     for s in summaries:
@@ -245,7 +161,7 @@ def pairs(rollouts_dir, seed, train_frac, out, as_json) -> None:
         click.echo(f"warning: bins {counts['empty_bins_after_pruning']} have no pair left after pruning", err=True)
     if not len(pruned):
         _fail(ValueError(f"{rollouts_dir}: no training pair is left after pruning"))
-    click.echo(_dump(counts) if as_json else "\n".join(f"{k}: {v}" for k, v in counts.items()))
+    click.echo(ex.dump_json(counts) if as_json else "\n".join(f"{k}: {v}" for k, v in counts.items()))
 
 
 @reward.command(short_help="Train a SPLASH (or D-REX) reward on a rollouts folder; write a runtime reward file.")
@@ -298,7 +214,7 @@ def train(rollouts_dir, pairs_file, method, no_pruning, no_if, no_dr, if_form, t
         _fail(exc)
     hist["file"] = out
     if as_json:
-        click.echo(_dump({k: v for k, v in hist.items() if k != "loss"}))
+        click.echo(ex.dump_json({k: v for k, v in hist.items() if k != "loss"}))
     else:
         click.echo(f"{method}: {hist['steps']} steps, {hist['pair_visits']} pair visits, "
                    f"{hist['seconds']:.1f} s -> {out} (sha256 {hist['sha256'][:12]})")
@@ -345,10 +261,10 @@ def evaluate(rollouts_dir, pairs_file, demos, models, out, as_json) -> None:
         _fail(exc)
     md = ex.metrics_markdown(metrics, f"# reward evaluation of {rollouts_dir}")
     with open(os.path.join(out, "metrics.json"), "w") as f:
-        f.write(_dump(metrics))
+        f.write(ex.dump_json(metrics))
     with open(os.path.join(out, "metrics.md"), "w") as f:
         f.write(md)
-    click.echo(_dump(metrics) if as_json else md)
+    click.echo(ex.dump_json(metrics) if as_json else md)
 
 
 @reward.command(short_help="Score trajectories with a runtime reward file: returns and reward over time.")
@@ -381,7 +297,7 @@ def score(model, trajectories, as_json) -> None:
                          "eta": tr.meta.get("eta"), "psi": tr.meta.get("psi"), "time": tr.time.tolist(),
                          "reward": team.tolist()})
     if as_json:
-        click.echo(_dump(rows))
+        click.echo(json.dumps(rows, indent=1))      # plain values: no torch-side helper on this numpy path
         return
     click.echo(f"{'file':<40} {'#':>3} {'states':>6} {'return':>9} {'eta':>4} {'psi':>4}")
     for r in rows:
@@ -435,6 +351,7 @@ def sweep(preset, seeds, methods, opponents, team_sizes, profiles, demos, demo_g
     partial ones. A failed run is reported (OUT/runs/.../error.json) and the others go on. Writes
     OUT/summary.md, OUT/summary.json (per condition, method and split: mean, std and 95 % interval
     of each metric over seeds) and OUT/kendall_tau.png. Exit status 1 if any run failed."""
+    from splash.reward import experiment as ex
     from splash.reward import sweep as sw
 
     try:
@@ -453,7 +370,7 @@ def sweep(preset, seeds, methods, opponents, team_sizes, profiles, demos, demo_g
         rows = [{"run": s.name, "finished": sw.finished(os.path.join(out, "runs", s.name), s.as_dict(),
                                                          demos or sw.demos_folder(out, s)) is not None}
                 for s in specs]
-        click.echo(_dump(rows) if as_json else "\n".join(f"{r['run']}: {'finished' if r['finished'] else 'to run'}"
+        click.echo(ex.dump_json(rows) if as_json else "\n".join(f"{r['run']}: {'finished' if r['finished'] else 'to run'}"
                                                         for r in rows))
         return
     try:
@@ -463,7 +380,7 @@ def sweep(preset, seeds, methods, opponents, team_sizes, profiles, demos, demo_g
     except (ValueError, RuntimeError, OSError) as exc:
         _fail(exc)
     if as_json:
-        click.echo(_dump(summary))
+        click.echo(ex.dump_json(summary))
     else:
         with open(os.path.join(out, "summary.md")) as f:
             click.echo(f.read())

@@ -4,6 +4,7 @@ import glob
 import json
 import math
 import os
+import sys
 import time
 from dataclasses import dataclass, replace
 from typing import Dict, List, Optional, Sequence, Tuple
@@ -348,3 +349,86 @@ def load_pairs(path: str, bank: AgentBank) -> Tuple[np.ndarray, PairSet, PairSet
     counts = header["counts"]
     return (arrays["train"], PairSet(arrays["worse"], arrays["better"], counts),
             PairSet(arrays["worse_all"], arrays["better_all"], {"before_pruning": counts["before_pruning"]}))
+
+
+def dump_json(obj) -> str:
+    """JSON text of metrics and histories (numpy values as lists, anything else as its text)."""
+    return json.dumps(obj, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+
+
+def _red_of(demos, red: Optional[str], team_size: int) -> List[str]:
+    from splash.ctf.match import side_specs
+
+    if red:
+        return side_specs(red, team_size, "red")
+    found = demos[0].meta.get("red") if demos else None
+    if isinstance(found, list) and len(found) == team_size:
+        return [str(s) for s in found]
+    return side_specs(found if isinstance(found, str) else "heuristic:easy", team_size, "red")
+
+
+def run_experiment(preset: str, demos_dir: str, out: str, seed: int, policy: Optional[str], red: Optional[str],
+                   trainer: str, workers: int, progress: bool, sizes=None,
+                   methods: Optional[Sequence[str]] = None, executor=None) -> Dict[str, object]:
+    """The experiment behind the command; returns metrics.json's content. ``methods``: a subset of
+    ``experiment.METHODS`` to train (default all; a sweep's --methods); ``executor``: where the
+    ``workers`` rollout shards run (default local processes)."""
+    p = sizes or PRESETS[preset]
+    timings: Dict[str, float] = {}
+    t0 = time.perf_counter()
+    demos = load_dir(demos_dir)
+    check_demos(demos, demos_dir)
+    cfg = experiment_config(demos, p)
+    os.makedirs(out, exist_ok=True)
+    if policy is None:
+        from splash.bc.train import train_from_trajectories
+
+        path = os.path.join(out, "options_bc.npz")
+        train_from_trajectories(demos, "options", seed, path)
+        policy = f"bc:{path}"
+        timings["options_bc"] = time.perf_counter() - t0
+    reds = _red_of(demos, red, cfg.team_size)
+    t = time.perf_counter()
+    roll_dir = os.path.join(out, "rollouts")
+    rollout_stage(cfg, policy, reds, p, seed, roll_dir, workers, progress, executor)
+    timings["rollouts"] = time.perf_counter() - t
+    t = time.perf_counter()
+    trajs, roles = load_rollouts(roll_dir)
+    bank = role_bank(trajs, roles, "train")
+    train, pruned, full, counts = pair_stage(bank, p, seed)
+    pairs_path = os.path.join(out, "pairs.npz")
+    save_pairs(pairs_path, bank, train, pruned, full, counts)
+    with open(os.path.join(out, "pairs.json"), "w") as f:
+        json.dump(counts, f, indent=1)
+    if counts["empty_bins_after_pruning"]:
+        print(f"warning: bins {counts['empty_bins_after_pruning']} have no pair left after pruning", file=sys.stderr)
+    timings["pairs"] = time.perf_counter() - t
+    t = time.perf_counter()
+    models_dir, methods = os.path.join(out, "models"), list(methods or METHODS)
+    if workers > 1:
+        hist = train_methods_parallel(roll_dir, pairs_path, cfg, models_dir, seed, p.epochs, trainer, methods,
+                                         workers, progress)
+    else:
+        fine = fine_bank(roll_dir, trajs, roles) if "drex" in methods else None
+        hist = train_methods(bank, fine, train, pruned, full, cfg, models_dir, seed, p.epochs, trainer,
+                                methods=methods, progress=progress)
+    timings["train"] = time.perf_counter() - t
+    for m, h in hist.items():
+        timings[f"train_{m}"] = h["wall_seconds"]
+    t = time.perf_counter()
+    banks = {"validation": bank.subset(np.flatnonzero(~train)),
+             "unseen": role_bank(trajs, roles, "unseen"), "demos": demo_bank(demos, cfg)}
+    metrics = evaluate_models({m: h["file"] for m, h in hist.items()}, banks, bank.subset(np.flatnonzero(train)), out)
+    timings["evaluate"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t0
+    header = (f"# SPLASH experiment, preset {preset} ({p.games} rollouts a training bin, {p.unseen_games} an "
+              f"unseen one, {p.max_time:g} s), seed {seed}, policy {policy}, red {','.join(reds)}, trainer {trainer}")
+    with open(os.path.join(out, "metrics.json"), "w") as f:
+        f.write(dump_json(metrics))
+    with open(os.path.join(out, "metrics.md"), "w") as f:
+        f.write(metrics_markdown(metrics, header))
+    with open(os.path.join(out, "timings.json"), "w") as f:
+        json.dump({k: round(v, 2) for k, v in timings.items()}, f, indent=1)
+    with open(os.path.join(out, "training.json"), "w") as f:
+        f.write(dump_json({m: {k: v for k, v in h.items() if k != "loss"} for m, h in hist.items()}))
+    return metrics

@@ -13,12 +13,12 @@ import re
 import shutil
 import time
 from dataclasses import asdict, dataclass, replace
-from typing import Callable, Dict, Iterable, Iterator, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from splash.executors import Executor
-from splash.reward.experiment import METHODS, REFERENCE, SPLITS, Preset, preset_with
+from splash.reward.experiment import METHODS, REFERENCE, SPLITS, Preset, preset_with, run_experiment
 
 SPLIT_METRICS = ("pearson", "spearman", "kendall", "pair_accuracy")
 EVENT_METRICS = ("event_sign_accuracy", "score_diff_correlation")
@@ -93,7 +93,6 @@ def run_one(spec: Dict[str, object], demos_dir: str, folder: str, shards: Option
     and Ray workers can import it."""
     import torch
 
-    from splash.reward.cli import run_experiment
 
     torch.set_num_threads(1)
     s = RunSpec(**dict(spec, methods=tuple(spec["methods"])))
