@@ -89,27 +89,11 @@ class Antler:
                 return pid
         return None
 
-    def stop(self, grace: float = 8.0) -> None:
+    def stop(self, grace: float = 5.0) -> None:
         """SIGINT to pAntler, then SIGTERM, then SIGKILL to every process of its session, until none is left."""
-        if self.proc is None:
-            return
-        sid = self.proc.pid
-        for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            self.proc.poll()
-            targets = session_members(sid) if sig != signal.SIGINT else [sid]
-            if self.proc.returncode is not None and not session_members(sid):
-                break
-            for pid in targets:
-                try:
-                    os.kill(pid, sig)
-                except ProcessLookupError:
-                    pass
-            deadline = time.monotonic() + wait
-            while time.monotonic() < deadline:
-                self.proc.poll()
-                if self.proc.returncode is not None and not session_members(sid):
-                    break
-                time.sleep(0.05)
+        stop_all([self], grace)
+
+    def _finish(self) -> None:
         try:
             self.proc.wait(1.0)
         except subprocess.TimeoutExpired:
@@ -117,3 +101,27 @@ class Antler:
         if self._log_file is not None:
             self._log_file.close()
             self._log_file = None
+
+
+def stop_all(antlers: List[Antler], grace: float = 5.0) -> None:
+    """Stop several communities at once (one escalation for all, not one after another):
+    SIGINT to each pAntler, ``grace`` s; SIGTERM to every process left in their sessions, 3 s;
+    SIGKILL, 3 s. At most about ``grace`` + 6 s, however many communities."""
+    live = [a for a in antlers if a.proc is not None]
+    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+        pending = [a for a in live if a.proc.poll() is None or session_members(a.proc.pid)]
+        if not pending:
+            break
+        for a in pending:
+            for pid in ([a.proc.pid] if sig == signal.SIGINT else session_members(a.proc.pid)):
+                try:
+                    os.kill(pid, sig)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline:
+            if all(a.proc.poll() is not None and not session_members(a.proc.pid) for a in pending):
+                break
+            time.sleep(0.05)
+    for a in live:
+        a._finish()

@@ -3,26 +3,56 @@
 The child brings loopback up, plays the game with ``netns`` off, and speaks one JSON object a line
 on stdout: ``{"progress": t}`` while it plays, then ``{"result": {...}}`` or ``{"error": "..."}``.
 It runs in a session of its own, so a Ctrl-C reaches only the parent, which passes one SIGINT on
-and waits for the child to stop every community (then kills what is left of its group). A child
-whose parent is gone stops its game.
+and waits for the child to stop every community (then kills what is left of its group, and of every
+pAntler session the child registered in the file ``SPLASH_ANTLER_SESSIONS`` names). A child whose
+parent is gone stops its game.
 """
 import json
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
-from typing import Any, Callable, Dict, Optional
+from typing import Any, Callable, Dict, List, Optional
 
 from moos_missions.launch import netns
+from moos_missions.missions.real_game import SESSIONS_VAR
 
 STOP_GRACE = 60.0   # wall s the child gets to stop every community after a Ctrl-C
 
 
 def run_in_netns(kwargs: Dict[str, Any], progress: Optional[Callable[[float], None]] = None) -> Dict[str, Any]:
     argv = netns.wrap([sys.executable, "-m", "moos_missions.missions.netns_child", json.dumps(kwargs)])
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=netns.environment(),
+    registry = tempfile.NamedTemporaryFile("w", prefix="splash_sessions_", suffix=".txt", delete=False)
+    registry.close()
+    env = dict(netns.environment(), **{SESSIONS_VAR: registry.name})
+    try:
+        return _run_child(argv, env, progress)
+    finally:
+        _kill_sessions(registry.name)
+
+
+def _kill_sessions(registry: str) -> None:
+    """SIGKILL whatever is left of the child's pAntler sessions (a child killed before it stopped them)."""
+    from moos_missions.launch.antler import session_members
+    try:
+        with open(registry) as f:
+            sessions = [int(line) for line in f if line.strip().isdigit()]
+        os.unlink(registry)
+    except OSError:
+        return
+    for sid in sessions:
+        for pid in session_members(sid):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def _run_child(argv: List[str], env: Dict[str, str], progress: Optional[Callable[[float], None]]) -> Dict[str, Any]:
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                             start_new_session=True, text=True)
     errors = []
     drain = threading.Thread(target=lambda: errors.extend(proc.stderr), daemon=True)
@@ -86,6 +116,8 @@ def main(argv: Any = None) -> int:
     args = json.loads((argv or sys.argv[1:])[0])
     netns.loopback_up()
     threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
+    # the parent's SIGINT is how it stops us, even where we were started with SIGINT ignored
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     from moos_missions.missions.game import run_game
     last = [0.0]

@@ -21,7 +21,7 @@ import socket
 import time
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
-from moos_missions.launch.antler import Antler, session_members
+from moos_missions.launch.antler import Antler, session_members, stop_all
 from moos_missions.launch.control import shore_posts
 from moos_missions.launch.launch import ROLES, SHORE_MOOS_PORT, render_shoreside, render_vehicle
 from moos_missions.launch.realmoos import ALL_APPS, RealMOOS, locate, require
@@ -31,6 +31,7 @@ from .field import FIELDS, team_of
 from .field import start_poses as field_start_poses
 
 WATCHER = "uSplashGame"
+SESSIONS_VAR = "SPLASH_ANTLER_SESSIONS"   # a file: one pAntler session id a line
 DEPLOY_AT = 5.0            # MOOS s after every vehicle is brokered
 HANDSHAKE_LIMIT = 120.0    # wall s for start-up and the broker handshake on a loaded machine
 ORIGINS = {"popolopen": (41.3548, -74.0540)}   # LatOrigin/LongOrigin of a game on that field
@@ -224,7 +225,11 @@ class RealStack:
 
     def _launch(self, name: str, path: str, env: Dict[str, str]) -> None:
         log = os.path.join(os.path.dirname(path), "antler_%s.log" % name)
-        self.antlers[name] = Antler(path, env=env, log=log).start()
+        antler = self.antlers[name] = Antler(path, env=env, log=log).start()
+        registry = os.environ.get(SESSIONS_VAR)
+        if registry:   # the parent of a --netns game kills what is left of these if this process dies
+            with open(registry, "a") as f:
+                f.write("%d\n" % antler.pid)
 
     def check(self) -> None:
         """Raise if a community's pAntler has ended; sample CPU."""
@@ -265,11 +270,8 @@ class RealStack:
             self.watcher.close()
         except Exception:  # noqa: BLE001 - stopping must go on
             pass
-        for name, antler in self.antlers.items():
-            if name != "shoreside":
-                antler.stop()
-        if "shoreside" in self.antlers:
-            self.antlers["shoreside"].stop()
+        stop_all([a for name, a in self.antlers.items() if name != "shoreside"])
+        stop_all([a for name, a in self.antlers.items() if name == "shoreside"])
 
 
 def log_dirs(logdir: str, boats: Dict[str, str], since: float) -> Dict[str, str]:

@@ -7,8 +7,10 @@ IVP_BEHAVIOR_DIRS) and ``unshare``; without them they skip and say which is miss
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
+import time
 from collections import defaultdict
 from pathlib import Path
 
@@ -191,3 +193,47 @@ def test_real_stack_game_matches_the_managers(tmp_path):
             assert any(r.var == "NAV_SPEED" and float(r.value) > 0.5 for _, r in recs), "%s never moved" % name
     assert sum(score[t]["tags"] + score[t]["grabs"] for t in ("blue", "red")) > 0, score
     assert os.path.isfile(os.path.join(str(tmp_path), "targ_blue_one.bhv"))
+
+
+def _comm(pid: int) -> str:
+    try:
+        with open("/proc/%d/comm" % pid) as f:
+            return f.read().strip()
+    except OSError:
+        return "?"
+
+
+def _processes_with(text: str):
+    found = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open("/proc/%s/cmdline" % pid, "rb") as f:
+                if text.encode() in f.read():
+                    found.append(int(pid))
+        except OSError:
+            continue
+    return found
+
+
+@needs_real
+@pytest.mark.slow
+def test_ctrl_c_stops_every_real_process(tmp_path):
+    logdir = str(tmp_path / "game")
+    proc = subprocess.Popen([sys.executable, "-m", "splash.cli", "mission", "game", "--stack", "real", "--netns",
+                             "--warp", "4", "--duration", "600", "--logdir", logdir, "--json"],
+                            cwd=str(ROOT), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len([p for p in _processes_with(logdir)
+                                                   if _comm(p) == "pHelmIvP"]) < 4:
+            time.sleep(0.5)
+        assert len(_processes_with(logdir)) > 20, "the game never came up"
+        proc.send_signal(signal.SIGINT)
+        started = time.monotonic()
+        proc.wait(90)
+        took = time.monotonic() - started
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert not _processes_with(logdir), "left running: %s" % [_comm(p) for p in _processes_with(logdir)]
+    assert took < 30, took
