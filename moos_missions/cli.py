@@ -363,10 +363,12 @@ for _action, _summary in (
 @click.option("--cache", type=click.Path(file_okay=False),
               help="Wheel cache (default: $SPLASH_WHEEL_CACHE or ~/.cache/splash-moos/wheels).")
 @click.option("--refresh", is_flag=True, help="Ask the registry again instead of reusing cached wheels.")
+@click.option("--behavior-dirs", help="The boat's folder(s) holding libBHV_RLAgent.so, for the helm's ivp_behavior_dirs "
+                                      "(default: this machine's MOOS-IvP stack's if found, else IVP_BEHAVIOR_DIRS on the boat).")
 @click.option("--force", is_flag=True, help="Replace an existing OUT.")
 @click.option("--json", "as_json", is_flag=True, help="Print the manifest as JSON.")
 def package_cmd(boat, role, shore, policy_file, reward_file, out, pythons, platform_name, host, field_name, players,
-                wheel, cache, refresh, force, as_json) -> None:
+                wheel, cache, refresh, behavior_dirs, force, as_json) -> None:
     """Make an offline bundle for one boat: copy OUT to the boat, run OUT/install.sh there.
 
     The bundle holds our wheel and the core requirements' wheels for the boat's platform and
@@ -384,7 +386,7 @@ def package_cmd(boat, role, shore, policy_file, reward_file, out, pythons, platf
     try:
         doc = package(out, boat, role, shore, policy_file, reward_file,
                       [p.strip() for p in pythons.split(",") if p.strip()], platform_name, host, field_name,
-                      players, wheel, cache, refresh, force, progress=say)
+                      players, wheel, cache, refresh, force, behavior_dirs, progress=say)
     except BundleError as exc:
         raise click.ClickException(str(exc))
     if as_json:
@@ -394,6 +396,9 @@ def package_cmd(boat, role, shore, policy_file, reward_file, out, pythons, platf
     click.echo("%s: %d files, %.1f MB, for %s; %s.tar.gz" % (
         out, len(doc["files"]), total / 1e6,
         ", ".join("Python %s on %s" % (t["python"], t["machine"]) for t in doc["targets"]), out))
+    if doc.get("behavior_dirs") and not behavior_dirs:
+        click.echo("note: the helm's ivp_behavior_dirs = %s is this machine's; give --behavior-dirs if the boat's "
+                   "differs" % doc["behavior_dirs"])
     click.echo("on the boat: %s/install.sh" % os.path.basename(os.path.abspath(out)))
 
 

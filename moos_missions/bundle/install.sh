@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Offline install of a SPLASH boat bundle (made by `splash mission package`); needs no network.
-#   ./install.sh [--python PYTHON] [--venv DIR] [--no-preflight]
+#   ./install.sh [--python PYTHON] [--venv DIR] [--keep-pip] [--no-preflight]
 # 1. checks every file against manifest.json (with this Python, before anything is installed);
-# 2. makes a venv (default: ./venv) and installs our wheel and the core wheels from ./wheels only;
+# 2. makes a venv (default: ./venv) and installs our wheel and the core wheels from ./wheels only,
+#    with the bundled pip run from its wheel and not installed (--keep-pip installs it too);
 # 3. checks the bundle and the installed packages again (`splash mission verify`);
 # 4. runs `splash mission preflight` on the rendered mission (it fails until the boat's MOOS runs).
 # Exit status: 0 installed and verified, 1 refused (a file named on stderr), 2 usage.
@@ -11,12 +12,14 @@ HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 PY=python3
 VENV="$HERE/venv"
 PREFLIGHT=1
+KEEP_PIP=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --python) PY="$2"; shift 2 ;;
     --venv) VENV="$2"; shift 2 ;;
     --no-preflight) PREFLIGHT=0; shift ;;
-    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
+    --keep-pip) KEEP_PIP=1; shift ;;
+    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
     *) echo "install.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -39,12 +42,13 @@ export PIP_CONFIG_FILE=/dev/null PIP_NO_INDEX=1 PIP_DISABLE_PIP_VERSION_CHECK=1 
 
 echo "== making $VENV"
 "$PY" -m venv --clear --without-pip "$VENV"
-PIPWHEEL="$(ls "$HERE"/wheels/pip-*.whl | head -n 1)"
-"$VENV/bin/python" "$PIPWHEEL/pip" install -q --no-index "$PIPWHEEL"
 
 echo "== installing from $HERE/wheels (offline)"
+# pip runs from its bundled wheel (Debian's python3 may lack ensurepip) and stays out of the venv
+PIPWHEEL="$(ls "$HERE"/wheels/pip-*.whl | head -n 1)"
 OURS="$(ls "$HERE"/wheels/splash_moos-*.whl | head -n 1)"
-"$VENV/bin/python" -m pip install -q --no-index --find-links "$HERE/wheels" "$OURS"
+[ "$KEEP_PIP" = 0 ] || PIPWHEEL_ARG="$PIPWHEEL"
+"$VENV/bin/python" "$PIPWHEEL/pip" install -q --no-index --find-links "$HERE/wheels" "$OURS" ${PIPWHEEL_ARG:-}
 
 echo "== verifying the install"
 "$VENV/bin/splash" mission verify "$HERE" --venv "$VENV"

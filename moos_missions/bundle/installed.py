@@ -26,7 +26,8 @@ def _record_digest(path: str) -> str:
 
 
 def installed_differences(venv: str, doc: Dict[str, object]) -> List[str]:
-    """What differs between the venv and the wheels the manifest's targets list for it (empty: none)."""
+    """What differs between the venv and the wheels the manifest's targets list for it (empty: none);
+    pip may be absent (install.sh runs it from its wheel)."""
     sites = _site_packages(venv)
     if not sites:
         return ["%s: not a venv (no lib/python3.*/site-packages)" % venv]
@@ -42,6 +43,8 @@ def installed_differences(venv: str, doc: Dict[str, object]) -> List[str]:
     for wheel in wheels:
         name, ver = os.path.basename(wheel).split("-")[:2]
         have = dists.get(_norm(name))
+        if have is None and _norm(name) == "pip":
+            continue  # install.sh installs pip only with --keep-pip
         if have is None:
             out.append("%s: %s is not installed in %s" % (wheel, name, venv))
         elif have[0] != ver:

@@ -76,7 +76,7 @@ def package(out: str, boat: str, role: str, shore: str, policy: str, reward: Opt
             pythons: Sequence[str] = DEFAULT_PYTHONS, platform_name: str = "aarch64", host: bool = False,
             field_name: str = "charles-2025", players: str = "blue_one,blue_two,red_one,red_two",
             wheel: Optional[str] = None, cache: Optional[str] = None, refresh: bool = False,
-            force: bool = False, progress: Callable[[str], None] = lambda msg: None) -> Dict[str, object]:
+            force: bool = False, behavior_dirs: Optional[str] = None, progress: Callable[[str], None] = lambda msg: None) -> Dict[str, object]:
     """Write the bundle folder ``out`` and ``out.tar.gz``; the manifest written."""
     out = os.path.abspath(out)
     targets = targets_for(pythons, platform_name, host)
@@ -93,11 +93,15 @@ def package(out: str, boat: str, role: str, shore: str, policy: str, reward: Opt
     work = tempfile.mkdtemp(prefix=".%s.partial-" % os.path.basename(out), dir=parent)
     try:
         progress("rendering the mission of %s as %s" % (boat, role))
+        spec = "bc:../" + runtime["policy"]["file"]   # pAntler runs in mission/, the policy in runtime/
         try:
-            rendered = render_vehicle(os.path.join(work, "mission"), boat, role, shore,
-                                      "bc:../" + runtime["policy"]["file"], field_name=field_name, players=players)
+            rendered = render_vehicle(os.path.join(work, "mission"), boat, role, shore, spec, field_name=field_name,
+                                      players=players, behavior_dirs=behavior_dirs)
         except LaunchError as exc:
             raise BundleError(str(exc)) from None
+        if rendered.macros["POLICY"] != spec:   # the launcher resolved it against this directory
+            raise BundleError("%s exists here, so the launcher made the mission's policy path absolute; run "
+                              "`splash mission package` from another directory" % spec[3:])
         os.makedirs(os.path.join(work, "runtime"))
         for src in (policy, reward):
             if src:
@@ -130,6 +134,7 @@ def package(out: str, boat: str, role: str, shore: str, policy: str, reward: Opt
                 "package": {"name": meta["name"], "version": meta["version"], "wheel": os.path.basename(ours),
                             "requires": meta["requires"]},
                 "mission": sorted(os.path.relpath(p, work).replace(os.sep, "/") for p in rendered.files),
+                "behavior_dirs": rendered.macros.get("BEHAVIOR_DIRS"),
                 "targets": target_docs,
                 "created": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"), **runtime}
         doc = manifest.write_manifest(work, info)

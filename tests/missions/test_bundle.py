@@ -133,8 +133,9 @@ def test_installs_offline_in_py39_and_runs_pSplashAgent_and_its_tests(bundle, tm
     assert "holds the bundled packages as installed" in proc.stdout
     assert "== splash mission preflight targ_blue_one.moos" in proc.stdout and "vehicle MOOSDB" in proc.stdout
     py = boat / "venv" / "bin" / "python"
-    dists = _in_netns("%s -m pip list --format json" % py, env=_env())
-    assert {d["name"].lower() for d in json.loads(dists.stdout)} == {"splash-moos", "numpy", "click", "tqdm", "pip"}
+    dists = _in_netns("cd / && %s -c 'import importlib.metadata as m; print(sorted(d.metadata[\"Name\"].lower() "
+                      "for d in m.distributions()))'" % py, env=_env())
+    assert dists.stdout.strip() == "['click', 'numpy', 'splash-moos', 'tqdm']", dists.stdout + dists.stderr
     example = _in_netns("%s --example" % (boat / "venv" / "bin" / "pSplashAgent"), env=_env())
     assert example.returncode == 0 and "ProcessConfig = pSplashAgent" in example.stdout, example.stderr
     # every boat module imports with only the core wheels installed
@@ -151,8 +152,9 @@ def test_installs_offline_in_py39_and_runs_pSplashAgent_and_its_tests(bundle, tm
                 "tests/moos/__init__.py", "tests/moos/db_helpers.py"):
         (copy / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(ROOT / rel, copy / rel)
-    run = _in_netns("%s -m pip install -q --no-index --find-links %s pytest && %s -m pytest -q -p no:cacheprovider "
-                    "tests/apps/test_psplashagent.py tests/apps/test_psplashagent_moosdb.py" % (py, pytest_wheels, py),
+    pip = next((boat / "wheels").glob("pip-*.whl"))   # the venv has no pip: run the bundled one from its wheel
+    run = _in_netns("%s %s/pip install -q --no-index --find-links %s pytest && %s -m pytest -q -p no:cacheprovider "
+                    "tests/apps/test_psplashagent.py tests/apps/test_psplashagent_moosdb.py" % (py, pip, pytest_wheels, py),
                     cwd=copy, env=_env())
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
     assert " passed" in run.stdout and "failed" not in run.stdout
