@@ -31,6 +31,7 @@ sys.path.insert(0, os.path.join(HERE, ".."))
 sys.path.insert(0, HERE)
 
 from moos_missions.bundle.package import DEFAULT_PYTHONS, default_cache, package  # noqa: E402
+from moos_missions.launch import netns  # noqa: E402
 from moos_missions.missions.field import FIELDS  # noqa: E402
 from moos_missions.moos import pymoos  # noqa: E402
 from moos_missions.moos.db import MOOSDB  # noqa: E402
@@ -185,14 +186,14 @@ def main() -> None:
     parser.add_argument("--offline-phase", metavar="WORK", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.offline_phase:
+        netns.loopback_up()
         print(json.dumps(phase_offline(args.offline_phase, args.runs)))
         return
     work = tempfile.mkdtemp(prefix="boat_bundle_")
     try:
         online = phase_online(work, args.before)
-        proc = subprocess.run(["unshare", "-n", "bash", "-c", 'ip link set lo up && exec "$@"', "-",
-                               sys.executable, os.path.abspath(__file__), "--offline-phase", work,
-                               "--runs", str(args.runs)], capture_output=True, text=True)
+        proc = subprocess.run(netns.wrap([sys.executable, os.path.abspath(__file__), "--offline-phase", work,
+                                          "--runs", str(args.runs)]), capture_output=True, text=True)
         if proc.returncode != 0:
             raise SystemExit(proc.stderr[-3000:])
         offline = json.loads(proc.stdout.strip().splitlines()[-1])

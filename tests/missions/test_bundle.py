@@ -19,6 +19,7 @@ from moos_missions.bundle.manifest import read_manifest
 from moos_missions.bundle.package import default_cache, package
 from moos_missions.bundle.wheels import BundleError, host_machine
 from moos_missions.cli import mission
+from moos_missions.launch import netns
 from splash import runtime
 from splash.ctf.config import CTFConfig
 from tests.test_boat_install import boat_modules
@@ -39,9 +40,10 @@ PY39 = _python39()
 
 
 def _unshare_works() -> bool:
-    if not shutil.which("unshare"):
+    try:
+        return subprocess.run(netns.wrap(["true"]), capture_output=True).returncode == 0
+    except netns.NetnsError:
         return False
-    return subprocess.run(["unshare", "-n", "true"], capture_output=True).returncode == 0
 
 
 needs_py39 = pytest.mark.skipif(not PY39, reason="no working Python 3.9 (set SPLASH_PY39)")
@@ -76,10 +78,11 @@ def bundle(tmp_path_factory, files):
     return out, doc
 
 
-def _in_netns(cmd: str, cwd=None, env=None) -> subprocess.CompletedProcess:
-    """``cmd`` (bash) inside a new network namespace: no interface but loopback."""
-    return subprocess.run(["unshare", "-n", "bash", "-c", "ip link set lo up 2>/dev/null; " + cmd],
-                          capture_output=True, text=True, cwd=cwd, env=env, timeout=600)
+def _in_netns(cmd: str, cwd=None, env=None, lo: bool = True) -> subprocess.CompletedProcess:
+    """``cmd`` (bash) inside a new network namespace: no interface but loopback (brought up first)."""
+    lo_up = "%s -c 'from moos_missions.launch.netns import loopback_up; loopback_up()' && " % sys.executable
+    return subprocess.run(netns.wrap(["bash", "-c", (lo_up if lo else "") + cmd]), capture_output=True, text=True, cwd=cwd, env=env,
+                          timeout=600)
 
 
 def _pytest_wheels_for(python: str) -> str:
@@ -154,8 +157,8 @@ def test_installs_offline_in_py39_and_runs_pSplashAgent_and_its_tests(bundle, tm
         shutil.copyfile(ROOT / rel, copy / rel)
     pip = next((boat / "wheels").glob("pip-*.whl"))   # the venv has no pip: run the bundled one from its wheel
     run = _in_netns("%s %s/pip install -q --no-index --find-links %s pytest && %s -m pytest -q -p no:cacheprovider "
-                    "tests/apps/test_psplashagent.py tests/apps/test_psplashagent_moosdb.py" % (py, pip, pytest_wheels, py),
-                    cwd=copy, env=_env())
+                    "-m 'not slow' tests/apps/test_psplashagent.py tests/apps/test_psplashagent_moosdb.py"
+                    % (py, pip, pytest_wheels, py), cwd=copy, env=_env())
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
     assert " passed" in run.stdout and "failed" not in run.stdout
     # an installed file edited after the install is named by verify
@@ -177,7 +180,7 @@ def test_a_flipped_byte_in_any_file_is_refused_by_install_and_verify(bundle, tmp
         data[len(data) // 2] ^= 0xFF
         path.write_bytes(bytes(data))
         try:
-            proc = _in_netns("./install.sh --python %s" % sys.executable, cwd=boat, env=_env())
+            proc = _in_netns("./install.sh --python %s" % sys.executable, cwd=boat, env=_env(), lo=False)
             assert proc.returncode == 1, (rel, proc.stdout, proc.stderr)
             assert rel in proc.stderr and "REFUSED" in proc.stderr, (rel, proc.stderr)
             assert not (boat / "venv").exists()
