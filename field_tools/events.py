@@ -25,6 +25,10 @@ _MATCH_S = 1.0
 _EXPLAIN_S = 1.5
 # a helm speed this far (m/s) below a commanded RLA_SPEED no older than CAP_FRESH_S, for CAP_MIN_S
 CAP_MARGIN, CAP_FRESH_S, CAP_MIN_S = 0.3, 2.0, 1.0
+# what a live policy app posts (POLICY_STATUS at least every MOOS second; the first one logged is used),
+# and the gap that means it is not alive
+POLICY_ALIVE_VARS = ("POLICY_STATUS", "POLICY_HEARTBEAT")
+POLICY_SILENT_S = 3.0
 
 
 @dataclass
@@ -201,19 +205,45 @@ class EventBuilder:
         return events
 
     def _boundary_tags(self, tagged: StateSeries, tags: List[Event]) -> List[Event]:
-        """A tag with no tag result naming the target: the tag manager's own (out of bounds).
+        """A TAGGED_<V> rise that no logged tag result explains: a tag whose TAG_RESULT line pLogger
+        missed, or the tag manager's own boundary tag.
 
-        Without a shoreside log there are no tag results: such tags are listed as tags by an
-        unknown tagger, counted for the other team."""
+        pLogger's wildcard logging subscribes to a new variable up to a MOOS second after its first
+        post and then gets only its latest value, so the first TAG_RESULT_<TAGGER> of a game (soon
+        overwritten by ``rejected=freq``) can be missing. The same tick's TAG_RESULT_VERBOSE (the
+        target nearest the requester) or VIEW_COMMS_PULSE (``<tagger>2<target>``) names the tagger;
+        a boundary tag has neither and posts ONFIELD_<V>=false. Without a shoreside log there are
+        no tag results: such tags are listed as tags by an unknown tagger, for the other team."""
         out = []
         by_target: Dict[str, List[float]] = {}
         for e in tags:
             by_target.setdefault(e.detail.split(" tagged ")[-1], []).append(e.time)
+        witnesses = self._tag_witnesses() if self.shore is not None else []
         for t, r in tagged.rises():
             if self.shore is None:
                 out.append(Event(t, "tag", "", opponent(team_of(r)), f"(unknown) tagged {r}"))
-            elif not any(abs(t - s) <= _MATCH_S for s in by_target.get(r, [])):
+                continue
+            if any(abs(t - s) <= _MATCH_S for s in by_target.get(r, [])):
+                continue
+            near = [w for w in witnesses if w[2] == r and abs(w[0] - t) <= _MATCH_S]
+            if near:
+                _, tagger, _, what, where = min(near, key=lambda w: (w[3] != "TAG_RESULT_VERBOSE", abs(w[0] - t)))
+                out.append(Event(t, "tag", tagger, team_of(tagger),
+                                 f"{tagger} tagged {r} (its TAG_RESULT is not in the log; from {what})", where))
+            else:
                 out.append(Event(t, "boundary_tag", r, team_of(r), f"tag_manager tagged {r} (out of bounds)"))
+        return out
+
+    def _tag_witnesses(self) -> List[Tuple[float, str, str, str, str]]:
+        """(time, tagger, target, variable, where) from the posts a successful request tag makes
+        beside its TAG_RESULT: TAG_RESULT_VERBOSE's nearest target and VIEW_COMMS_PULSE's label."""
+        assert self.shore is not None
+        out = []
+        for t, parsed, where, _ in self._parsed(self.shore, "TAG_RESULT_VERBOSE", _verbose_or_none):
+            if parsed is not None and parsed[2]:
+                out.append((t, parsed[1], parsed[2][0][0], "TAG_RESULT_VERBOSE", where))
+        for t, pairs, where, _ in self._parsed(self.shore, "VIEW_COMMS_PULSE", _pulse_pairs):
+            out += [(t, a, b, "VIEW_COMMS_PULSE", where) for a, b in pairs if a in self.roles and b in self.roles]
         return out
 
     def _denied_grabs(self) -> List[Event]:
@@ -297,6 +327,43 @@ class EventBuilder:
             for t, text, where, _ in self._parsed(rows, "POLICY_EVENT", str):
                 out.append(Event(t, "intervention", role, team_of(role), f"{role}: {text.strip()}", where))
             out += _speed_caps(role, rows, tagged)
+            out += self._silences(role, rows)
+        return out
+
+    def _silences(self, role: str, rows: LogRows) -> List[Event]:
+        """The policy app stopped posting while the boat was deployed: killed, hung or starved.
+
+        A live pSplashAgent posts POLICY_STATUS at least every MOOS second, stale or not (where the
+        log omits it, POLICY_HEARTBEAT, posted while it acts); one that dies without a word (SIGKILL,
+        a hang) leaves only the gap, and uProcessWatch's ``Process [pSplashAgent] is missing.``, which
+        names the app when its log has it. A gap of POLICY_SILENT_S or more is an intervention
+        (BHV_RLAgent's nostarve stops the boat), up to the end of the log if it never came back."""
+        alive = next((rows.rows(v) for v in POLICY_ALIVE_VARS if len(rows.rows(v))), None)
+        if alive is None:
+            return []
+        t = rows.time[alive]
+        apps = sorted(set(rows.sources(alive)))
+        missing = [(when, text, where) for when, text, where, _ in self._parsed(rows, "PROC_WATCH_EVENT", str)
+                   if "missing" in text and any(f"[{a}]" in text for a in apps)]
+        said_why = [when for when, *_ in self._parsed(rows, "POLICY_EVENT", str)]
+        end = float(rows.time[-1])
+        last = t[-1:] if end - t[-1] >= POLICY_SILENT_S else t[:0]
+        starts = np.concatenate([t[:-1][np.diff(t) >= POLICY_SILENT_S], last])
+        out = []
+        for start in starts.tolist():
+            k = int(np.searchsorted(t, start, side="right"))
+            back = float(t[k]) if k < len(t) else None
+            if not _deployed(rows, np.array([start]))[0] or \
+                    any(-1.0 <= when - start <= POLICY_SILENT_S for when in said_why):
+                continue  # not playing, or it said why (a stop, or stale inputs: that POLICY_EVENT is listed)
+            said = [m for m in missing if start <= m[0] <= (back if back is not None else end)]
+            length = (back if back is not None else end) - start
+            detail = (f"{role}: the policy ({'/'.join(apps)}) went silent for {length:.1f} s"
+                      if back is not None else f"{role}: the policy ({'/'.join(apps)}) went silent for the "
+                                               f"last {length:.1f} s of the log")
+            if said:
+                detail += f"; uProcessWatch: {said[0][1].strip()}"
+            out.append(Event(start, "intervention", role, team_of(role), detail, said[0][2] if said else ""))
         return out
 
 
@@ -333,6 +400,19 @@ def _deployed(rows: LogRows, times: np.ndarray) -> np.ndarray:
             on = np.where(k >= 0, state[np.maximum(k, 0)], False)
             out &= on if wanted else ~on
     return out
+
+
+def _verbose_or_none(text: str):  # noqa: ANN202 - Optional[(event, src, ranges)]
+    """A TAG_RESULT_VERBOSE, or None for its other kind of line (``Failed VTag Post: ...``)."""
+    if "src=" not in text:
+        return None
+    return gamevars.parse_tag_verbose(text)
+
+
+def _pulse_pairs(text: str) -> List[Tuple[str, str]]:
+    """VIEW_COMMS_PULSE ``label=<tagger>2<target>``: every (tagger, target) split of the label."""
+    label = gamevars.parse_pairs(text, "VIEW_COMMS_PULSE").get("label", "").lower()
+    return [(label[:i], label[i + 1:]) for i, ch in enumerate(label) if ch == "2" and 0 < i < len(label) - 1]
 
 
 def _reset_target(text: str) -> str:

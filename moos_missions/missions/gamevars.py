@@ -378,6 +378,19 @@ def format_tag_verbose(event: int, src: str, ranges: Sequence[Tuple[str, float]]
     return "event=%d,src=%s,ranges=%s" % (event, src.lower(), "#".join("%s:%.1f" % (n, r) for n, r in ranges))
 
 
+def parse_tag_verbose(text: str, var: str = "TAG_RESULT_VERBOSE") -> Tuple[int, str, List[Tuple[str, float]]]:
+    """``event=N,src=..,ranges=name:12.4#name:8.1`` -> (event, src, [(name, range)]), nearest first."""
+    pairs = {k.lower(): v for k, v in parse_pairs(text, var).items()}
+    event = pairs.get("event", "")
+    if not pairs.get("src") or not event.lstrip("-").isdigit():
+        raise GameVarError(var, "needs event=N and src=", text)
+    ranges = []
+    for item in filter(None, pairs.get("ranges", "").split("#")):
+        name, _, dist = item.partition(":")
+        ranges.append((name.strip().lower(), _float(var, "ranges", dist)))
+    return int(event), pairs["src"].lower(), sorted(ranges, key=lambda r: r[1])
+
+
 def format_tag_release(name: str, since_start: float) -> str:
     """TAG_RELEASE_<V> / TAG_RELEASE_VERBOSE: ``vname=..,time=<s since the tag manager started>``."""
     return "vname=%s,time=%.5f" % (name.lower(), since_start)

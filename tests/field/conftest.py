@@ -48,8 +48,9 @@ def reference_events():
 # what the small copy of the real game keeps (every game input; not the helm's chatter)
 KEEP = ("NAV_X", "NAV_Y", "NAV_HEADING", "NAV_SPEED", "DESIRED_SPEED", "MISSION_HASH", "DEPLOY", "DEPLOY_ALL",
         "TAGGED", "HAS_FLAG", "FLAG_SUMMARY", "TAGGED_VEHICLES", "CTF_GOAL", "FLAG_RESET", "FLAG_GRAB_REQUEST",
-        "FLAG_GRAB_REPORT", "UNTAG_REQUEST", "NODE_REPORT", "NODE_REPORT_LOCAL")
-KEEP_PREFIX = ("TAGGED_", "HAS_FLAG_", "TAG_RESULT_", "NODE_REPORT_")
+        "FLAG_GRAB_REPORT", "UNTAG_REQUEST", "NODE_REPORT", "NODE_REPORT_LOCAL", "VIEW_COMMS_PULSE",
+        "PROC_WATCH_EVENT")
+KEEP_PREFIX = ("TAGGED_", "HAS_FLAG_", "TAG_RESULT_", "NODE_REPORT_", "ONFIELD_")
 
 
 def _kept(line: bytes) -> bool:

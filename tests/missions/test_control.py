@@ -19,8 +19,8 @@ def test_the_posts_are_the_charles_2025_viewer_ones():
                                      ("RETURN_ALL", "false"), ("STATION_KEEP_ALL", "false")]
     assert shore_posts("stop") == [("DEPLOY_ALL", "false"), ("MOOS_MANUAL_OVERRIDE_ALL", "true"),
                                    ("AQUATICUS_GAME_STATE", "pause")]
-    assert shore_posts("return") == [("DEPLOY_ALL", "true"), ("MOOS_MANUAL_OVERRIDE_ALL", "false"),
-                                     ("RETURN_ALL", "true"), ("STATION_KEEP_ALL", "false"), ("OZONE_TAGS", "false")]
+    assert shore_posts("return") == [("DEPLOY_ALL", "true"), ("MOOS_MANUAL_OVERRIDE_ALL", "false"), ("RETURN_ALL", "true"),
+                                     ("STATION_KEEP_ALL", "false"), ("OZONE_TAGS", "false")]
     # one boat: uFldShoreBroker's qbridge FOO_$V upper-cases the community name
     assert shore_posts("deploy", "blue_one") == [("DEPLOY_BLUE_ONE", "true"), ("MOOS_MANUAL_OVERRIDE_BLUE_ONE", "false"),
                                                  ("RETURN_BLUE_ONE", "false"), ("STATION_KEEP_BLUE_ONE", "false")]

@@ -137,3 +137,13 @@ def test_geometry_strings():
     with pytest.raises(gv.GameVarError, match="not closed"):
         gv.parse_pts("pts={80,0")
     assert gv.format_number(140.0) == "140" and gv.format_number(-0.0) == "0" and gv.format_number(2.05) == "2.05"
+
+
+def test_tag_verbose_round_trips_nearest_first():
+    assert gv.parse_tag_verbose("event=34,src=red_two,ranges=blue_one:14.7#blue_two:9.1") == \
+        (34, "red_two", [("blue_two", 9.1), ("blue_one", 14.7)])
+    assert gv.parse_tag_verbose("event=7,src=red_two,ranges=") == (7, "red_two", [])
+    text = gv.format_tag_verbose(3, "blue_one", [("red_one", 4.25)])
+    assert gv.parse_tag_verbose(text) == (3, "blue_one", [("red_one", 4.2)])
+    with pytest.raises(gv.GameVarError, match="ranges"):
+        gv.parse_tag_verbose("event=7,src=red_two,ranges=blue_one:far")
