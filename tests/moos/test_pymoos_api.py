@@ -1,6 +1,12 @@
 """The pymoos 2021.1 surface against a real MOOSDB (ours). Every test runs against our drop-in and,
-where the real ``pymoos`` is importable, against it too (skipped here: it cannot be installed)."""
+where the real ``pymoos`` is importable or built beside the checkout (tests/real_stack.py), against it
+too. The real binding keeps the GIL inside its C++ calls (wait_until_connected blocks every Python
+thread), so for it the MOOSDB runs in a process of its own."""
+import contextlib
+import importlib.util
 import itertools
+import subprocess
+import sys
 import threading
 import time
 
@@ -9,17 +15,67 @@ import pytest
 
 from moos_missions.moos import pymoos as ours
 from moos_missions.moos.db import MOOSDB
-from tests.moos.test_client import clean_clock, db  # noqa: F401 - fixtures
+from tests import real_stack
+from tests.moos.test_client import clean_clock  # noqa: F401 - fixture
 
 TIMEOUT = 3.0
 
 
+def _real_pymoos():
+    """The real pymoos module: importable as is, or the extension in the real stack's venv."""
+    try:
+        import pymoos
+        return pymoos
+    except ImportError:
+        pass
+    site = real_stack.real_pymoos_site()
+    if site is None:
+        pytest.skip("real pymoos: not importable and no real-stack venv with one for Python %d.%d "
+                    "(build_real_moos.sh with core-moos)" % sys.version_info[:2])
+    path = next(site.glob("pymoos*.so"))
+    spec = importlib.util.spec_from_file_location("pymoos", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    sys.modules["pymoos"] = module
+    return module
+
+
 @pytest.fixture(params=["python", "real"])
 def pm(request):
-    """The module under test: ours, or the real pymoos where installed."""
+    """The module under test: ours, or the real pymoos where installed or built."""
     if request.param == "real":
-        return pytest.importorskip("pymoos", reason="real pymoos is not installable on this machine")
-    return ours
+        module = _real_pymoos()
+        yield module
+        module.set_moos_timewarp(1.0)  # process-wide in the binding, as in ours
+        return
+    yield ours
+
+
+@contextlib.contextmanager
+def db_process(community: str, port: int = 0):
+    """Our MOOSDB in a process of its own on 127.0.0.1; yields its port. Stopped on the way out."""
+    proc = subprocess.Popen([sys.executable, "-m", "splash.cli", "moos", "db", "--port", str(port),
+                             "--community", community], stderr=subprocess.PIPE, text=True,
+                            env=real_stack.env())
+    try:
+        line = proc.stderr.readline()  # "MOOSDB_<community> listening on 127.0.0.1:<port> (...)"
+        assert "listening on" in line, line + proc.stderr.read()
+        yield int(line.split("127.0.0.1:")[1].split()[0])
+    finally:
+        proc.terminate()
+        proc.wait(10)
+        proc.stderr.close()
+
+
+@pytest.fixture
+def db(pm):
+    """A MOOSDB (ours) on a free loopback port, in this process for ours, in its own for the real one."""
+    if pm is ours:
+        with MOOSDB(port=0, community="probe").running_in_thread() as port:
+            yield port
+    else:
+        with db_process("probe") as port:
+            yield port
 
 
 def ours_only(pm) -> None:
@@ -287,8 +343,17 @@ def test_timewarp_stamps_mail(pm, connect):
     assert m.time() == pytest.approx(10 * time.time(), abs=10.0)
 
 
+@contextlib.contextmanager
+def _db_for(pm, community: str, port: int = 0):
+    if pm is ours:
+        with MOOSDB(port=port, community=community).running_in_thread() as bound:
+            yield bound
+    else:
+        with db_process(community, port) as bound:
+            yield bound
+
+
 def test_reconnects_after_the_db_restarts(pm):
-    first = MOOSDB(port=0, community="cprobe")
     connects = []
     comms = pm.comms()
 
@@ -298,14 +363,14 @@ def test_reconnects_after_the_db_restarts(pm):
 
     comms.set_on_connect_callback(on_connect)
     try:
-        with first.running_in_thread() as port:
+        with _db_for(pm, "cprobe") as port:
             comms.run("127.0.0.1", port, "phoenix")
             assert comms.wait_until_connected(2000)
         deadline = time.monotonic() + TIMEOUT
         while comms.is_connected() and time.monotonic() < deadline:
             time.sleep(0.01)
         assert not comms.is_connected() and comms.get_registered() == set()
-        with MOOSDB(port=port, community="cprobe2").running_in_thread():
+        with _db_for(pm, "cprobe2", port):
             assert comms.wait_until_connected(3000)
             assert comms.get_community_name() == "cprobe2"
             assert connects == ["cprobe", "cprobe2"] and comms.is_registered_for("AFTER")
