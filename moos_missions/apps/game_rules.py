@@ -333,7 +333,7 @@ class FlagRules:
             held = self.held_by(node.name)
             if held is not None and d_home < own.range:
                 posts += self._capture(node, held, now)
-            home = node.name in self.tagged and d_home <= own.range
+            home = node.name in self.tagged and d_home < own.range  # strictly inside, as the real manager
             if home and not self.at_home.get(node.name):
                 posts += [("UNTAG_REQUEST", "vname=" + node.name)] * 2
                 posts.append(("FLAG_RESET", "vname=" + node.name))

@@ -1,0 +1,49 @@
+"""Our game-manager stand-ins against the real uFldTagManager / uFldFlagManager: the same scripted
+node reports and requests (tests/apps/manager_probe.py), the same answers at the 10 m boundaries,
+and replies within a tick of each manager's AppTick."""
+import json
+import subprocess
+
+import pytest
+
+from tests import real_stack
+
+APPS = ("MOOSDB", "pAntler", "uFldTagManager", "uFldFlagManager")
+
+
+def _probe(which: str, folder) -> dict:
+    script = "%s -m tests.apps.manager_probe %s %s" % (real_stack.PYTHON, which, folder)
+    cmd = real_stack.netns_prefix() + ["ip link set lo up && exec " + script] if which == "real" \
+        else ["bash", "-c", "exec " + script]
+    proc = subprocess.run(cmd, cwd=real_stack.ROOT, env=real_stack.env(), capture_output=True, text=True,
+                          timeout=180, start_new_session=True)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def python_answers(tmp_path_factory):
+    return _probe("python", tmp_path_factory.mktemp("probe_python"))
+
+
+@pytest.mark.slow
+def test_stand_ins_answer_at_the_documented_boundaries(python_answers):
+    got = python_answers
+    assert got["grab"]["10.0"] == "grabbed=red" and got["grab"]["10.01"].startswith("Nothing grabbed")
+    assert got["capture"] == {"10.5": False, "10.01": False, "10.0": False, "9.99": True}
+    assert got["tag"]["10.0"] == "tagged=red_one" and got["tag"]["10.01"] == "tagged=none"
+    assert got["tag_again_at_once"] == "rejected=freq"
+    assert got["untag_home"] == {"10.5": False, "10.01": False, "10.0": False, "9.99": True}
+    assert got["untagged_after_home"]
+    assert got["tag_reply_s"]["max"] <= 0.25 + 0.15 and got["grab_reply_s"]["max"] <= 0.5 + 0.15
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(bool(real_stack.missing(*APPS)), reason=real_stack.missing(*APPS) or "-")
+@pytest.mark.skipif(not real_stack.netns_ok(), reason="cannot make a private network namespace")
+def test_stand_ins_answer_as_the_real_managers(python_answers, tmp_path):
+    real = _probe("real", tmp_path)
+    for rule in ("grab", "capture", "tag", "tag_again_at_once", "untag_home", "untagged_after_home"):
+        assert python_answers[rule] == real[rule], (rule, python_answers[rule], real[rule])
+    for what, tick in (("tag_reply_s", 0.25), ("grab_reply_s", 0.5)):
+        assert real[what]["max"] <= tick + 0.15 and python_answers[what]["max"] <= tick + 0.15, (what, real, python_answers)
