@@ -25,6 +25,11 @@ PRESET ?= small
 demo: $(STAMP)
 	$(BIN)/splash demo --out out/demo --preset $(PRESET) $(if $(DEMOS),--demos $(DEMOS))
 
+# the real MOOS-IvP stack (build_real_moos.sh) beside the checkout, if any: the tests against it run
+# (REAL_MOOS=DIR given wins; without either they skip and say why)
+REAL_MOOS ?= $(firstword $(wildcard $(abspath ../real_moos/bin/MOOSDB ../../real_moos/bin/MOOSDB)))
+export REAL_MOOS := $(patsubst %/bin/MOOSDB,%,$(REAL_MOOS))
+
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 

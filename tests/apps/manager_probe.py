@@ -10,14 +10,15 @@ manager (its AppTick: the tag manager 4 Hz, the flag manager 2 Hz in our mission
 """
 import json
 import pathlib
-import signal
 import statistics
-import subprocess
 import sys
 import threading
 import time
 from typing import Dict, List, Tuple
 
+from moos_missions.launch import netns
+from moos_missions.launch.antler import Antler
+from moos_missions.launch.realmoos import locate
 from moos_missions.missions.gamevars import format_node_report
 from moos_missions.moos import codec, moostime
 from moos_missions.moos.client import AsyncClient
@@ -197,18 +198,12 @@ def measure(port: int) -> Dict[str, object]:
 def run_real(folder: pathlib.Path) -> Dict[str, object]:
     mission = folder / "probe_real.moos"
     mission.write_text(HEAD.format(port=9000) + ANTLER + MANAGERS)
-    antler = subprocess.Popen(["pAntler", str(mission)], cwd=folder, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)
+    antler = Antler(str(mission), env=locate().environment(), log=str(folder / "antler.log")).start()
     try:
         time.sleep(1.5)
         return measure(9000)
     finally:
-        antler.send_signal(signal.SIGINT)
-        try:
-            antler.wait(15)
-        except subprocess.TimeoutExpired:
-            antler.kill()
-            antler.wait(5)
+        antler.stop()
 
 
 def run_python(folder: pathlib.Path) -> Dict[str, object]:
@@ -233,6 +228,8 @@ def run_python(folder: pathlib.Path) -> Dict[str, object]:
 
 
 if __name__ == "__main__":
+    if netns.inside():
+        netns.loopback_up()
     which, folder = sys.argv[1], pathlib.Path(sys.argv[2])
     folder.mkdir(parents=True, exist_ok=True)
     print(json.dumps({"stack": which, **(run_real(folder) if which == "real" else run_python(folder))}))

@@ -1,7 +1,6 @@
 """Our game-manager stand-ins against the real uFldTagManager / uFldFlagManager: the same scripted
 node reports and requests (tests/apps/manager_probe.py), the same answers at the 10 m boundaries,
 and replies within a tick of each manager's AppTick."""
-import json
 import subprocess
 
 import pytest
@@ -9,16 +8,15 @@ import pytest
 from tests import real_stack
 
 APPS = ("MOOSDB", "pAntler", "uFldTagManager", "uFldFlagManager")
+WHY_NOT = real_stack.missing(*APPS) or real_stack.netns_missing()
 
 
 def _probe(which: str, folder) -> dict:
-    script = "%s -m tests.apps.manager_probe %s %s" % (real_stack.PYTHON, which, folder)
-    cmd = real_stack.netns_prefix() + ["ip link set lo up && exec " + script] if which == "real" \
-        else ["bash", "-c", "exec " + script]
-    proc = subprocess.run(cmd, cwd=real_stack.ROOT, env=real_stack.env(), capture_output=True, text=True,
-                          timeout=180, start_new_session=True)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    argv = real_stack.driver("tests.apps.manager_probe", which, str(folder))
+    if which == "real":
+        return real_stack.last_json(real_stack.run_in_netns(argv, timeout=180))
+    return real_stack.last_json(subprocess.run(argv, cwd=str(real_stack.ROOT), capture_output=True, text=True,
+                                               timeout=180))
 
 
 @pytest.fixture(scope="module")
@@ -39,8 +37,7 @@ def test_stand_ins_answer_at_the_documented_boundaries(python_answers):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(bool(real_stack.missing(*APPS)), reason=real_stack.missing(*APPS) or "-")
-@pytest.mark.skipif(not real_stack.netns_ok(), reason="cannot make a private network namespace")
+@pytest.mark.skipif(bool(WHY_NOT), reason=WHY_NOT or "-")
 def test_stand_ins_answer_as_the_real_managers(python_answers, tmp_path):
     real = _probe("real", tmp_path)
     for rule in ("grab", "capture", "tag", "tag_again_at_once", "untag_home", "untagged_after_home"):

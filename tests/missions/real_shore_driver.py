@@ -6,12 +6,14 @@ Run by tests/missions/test_control_real.py as ``unshare -n ... python -m tests.m
 """
 import json
 import pathlib
-import signal
 import subprocess
 import sys
 import time
 
+from moos_missions.launch import netns
+from moos_missions.launch.antler import Antler
 from moos_missions.launch.control import send, shore_posts
+from moos_missions.launch.realmoos import locate
 from moos_missions.moos import codec
 from moos_missions.moos.client import AsyncClient
 from moos_missions.moos.codec import MOOSMsg
@@ -121,8 +123,9 @@ def main(out: pathlib.Path) -> dict:
     logs.mkdir(parents=True, exist_ok=True)
     (out / "shore.moos").write_text(SHORE.format(warp=WARP, logs=logs))
     (out / "blue_one.moos").write_text(VEHICLE.format(warp=WARP))
-    antlers = [subprocess.Popen(["pAntler", str(out / name)], cwd=out, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL) for name in ("shore.moos", "blue_one.moos")]
+    env = locate().environment()
+    antlers = [Antler(str(out / name), env=env, log=str(out / (name + ".log"))).start()
+               for name in ("shore.moos", "blue_one.moos")]
     result: dict = {}
     shore = boat = None
     try:
@@ -146,14 +149,8 @@ def main(out: pathlib.Path) -> dict:
         for watcher in (shore, boat):
             if watcher is not None:
                 watcher.client.close()
-        for proc in antlers:
-            proc.send_signal(signal.SIGINT)
-        for proc in antlers:
-            try:
-                proc.wait(15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(5)
+        for antler in antlers:
+            antler.stop()
     alogs = sorted(logs.glob("*/*.alog"))
     lines = []
     for alog in alogs:
@@ -166,4 +163,6 @@ def main(out: pathlib.Path) -> dict:
 
 
 if __name__ == "__main__":
+    if netns.inside():
+        netns.loopback_up()
     print(json.dumps(main(pathlib.Path(sys.argv[1]))))

@@ -56,7 +56,7 @@ def db_process(community: str, port: int = 0):
     """Our MOOSDB in a process of its own on 127.0.0.1; yields its port. Stopped on the way out."""
     proc = subprocess.Popen([sys.executable, "-m", "splash.cli", "moos", "db", "--port", str(port),
                              "--community", community], stderr=subprocess.PIPE, text=True,
-                            env=real_stack.env())
+                            cwd=str(real_stack.ROOT))
     try:
         line = proc.stderr.readline()  # "MOOSDB_<community> listening on 127.0.0.1:<port> (...)"
         assert "listening on" in line, line + proc.stderr.read()
