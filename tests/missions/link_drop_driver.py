@@ -5,20 +5,24 @@ its pShare output sockets (found in /proc: that process's UDP sockets) for ``dro
 blue_one plays; then the filter goes. Recorded by our client in blue_one's MOOSDB: pSplashAgent's
 POLICY_EVENT/POLICY_STATUS, NAV_*, DEPLOY. If pDeadManPost stopped the boat (no shore HEARTBEAT for
 15 s: DEPLOY=false, as designed), the operator's `splash mission deploy --boat blue_one` is pressed
-once the link is back, as on the water. One JSON line for tests/missions/test_link_drop.py.
+once the link is back, as on the water. Then red_one's pSplashAgent is SIGKILLed (a silent policy),
+and PAUSE ends the game. One JSON line for tests/missions/test_link_drop.py, with the managers' posts
+as the game's watcher counted them.
 
 ``python -m tests.missions.link_drop_driver JSON_ARGS``
 """
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 from typing import Any, Dict, List
 
 from moos_missions.launch import netns
 from moos_missions.launch.control import send, shore_posts
 from moos_missions.missions.field import FIELDS
-from moos_missions.missions.real_game import DEPLOY_POSTS
+from moos_missions.missions.real_game import DEPLOY_POSTS, PAUSE_POSTS
 from moos_missions.moos import pymoos
 from tests.missions.real_scenarios import Probe, _game_stack, wait_for
 
@@ -52,8 +56,10 @@ def nft(script: str) -> None:
 
 
 def block(input_port: int, output_ports: List[int]) -> None:
+    """Drop at the receiving end (the input hook): the sender's sendto still succeeds, as over a dead
+    radio link; dropped at output, sendto fails with EPERM, which a link outage never causes."""
     rules = ["udp dport %d drop" % input_port] + ["udp sport %d drop" % p for p in output_ports]
-    nft("table inet %s {\n chain out {\n  type filter hook output priority 0; policy accept;\n  %s\n }\n}\n"
+    nft("table inet %s {\n chain link_in {\n  type filter hook input priority 0; policy accept;\n  %s\n }\n}\n"
         % (TABLE, "\n  ".join(rules)))
 
 
@@ -98,6 +104,13 @@ def link_drop(args: Dict[str, Any]) -> Dict[str, Any]:
             t_resumed = pymoos.time() if resumed else None
             stack.sleep_moos(10.0)
             alive = all(a.running() for a in stack.antlers.values())
+            # then red_one's policy dies without a word (SIGKILL), as a hung or crashed backseat would
+            t_kill = pymoos.time()
+            os.kill(stack.antlers["red_one"].find("pSplashAgent"), signal.SIGKILL)
+            stack.sleep_moos(12.0)
+            stack.watcher.post(PAUSE_POSTS)
+            stack.watcher.counting = False
+            time.sleep(1.0 / warp + 0.5)
             events = [(t, str(v)) for t, v in probe.values("POLICY_EVENT") if t >= t_drop - 1]
             xy = [(t, x) for t, x in probe.values("NAV_X") if t >= t_drop]
             ys = dict(probe.values("NAV_Y"))
@@ -109,7 +122,9 @@ def link_drop(args: Dict[str, Any]) -> Dict[str, Any]:
                 "deadman_stopped": deadman, "operator_redeployed": redeployed, "all_alive": alive,
                 "policy_events": events, "min_inside_m": min(inside) if inside else None,
                 "heartbeat_gap": max((b - a for a, b in zip(heartbeats, heartbeats[1:])), default=None),
-                "missing_apps": [str(v) for t, v in probe.values("PROC_WATCH_EVENT") if "missing" in str(v)],
+                "missing_apps": [str(v) for t, v in probe.values("PROC_WATCH_EVENT")
+                                 if "missing" in str(v) and t < t_kill],
+                "t_kill": t_kill, "score": stack.watcher.score,
                 "logdir": os.path.dirname(missions["blue_one"][0])}
         finally:
             probe.close()

@@ -69,3 +69,18 @@ def test_no_log_line_is_lost(dropped):
     assert status and max(b - a for a, b in zip(status, status[1:])) <= 1.5   # every MOOS second
     beats = sorted(t for t, var, _ in rows if var == "HEARTBEAT")
     assert any(t > r["t_back"] for t in beats), "the shore's HEARTBEAT never came back into blue_one's log"
+
+
+def test_field_tools_count_the_managers_posts_and_show_both_interventions(dropped):
+    from field_tools.cli import field
+    from tests.moos.test_alogscan import _runner
+    r = dropped
+    dirs = sorted(str(d) for d in Path(r["logdir"]).glob("LOG_*") if d.is_dir())
+    result = _runner().invoke(field, ["events", "--json"] + dirs)
+    assert result.exit_code == 0, result.output
+    out = json.loads(result.stdout)
+    for team in ("blue", "red"):
+        assert {k: out[k][team] for k in ("tags", "grabs", "captures")} == r["score"][team], (team, out, r["score"])
+    notes = [(e["role"], e["detail"]) for e in out["events"] if e["kind"] == "intervention"]
+    assert any(role == "blue_one" and "stale inputs" in d for role, d in notes), notes
+    assert any(role == "red_one" and "went silent" in d for role, d in notes), notes
