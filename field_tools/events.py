@@ -320,12 +320,16 @@ class EventBuilder:
 
 
     def _interventions(self, tagged: StateSeries) -> List[Event]:
-        """Safety interventions on the vehicles: the policy app's POLICY_EVENT posts, and the helm
-        holding the boat below the commanded speed (BHV_MaxSpeed near contacts, field.md A.2.1)."""
+        """Safety interventions on the vehicles while deployed: the policy app's POLICY_EVENT posts, the
+        helm holding the boat below the commanded speed (BHV_MaxSpeed near contacts, field.md A.2.1),
+        and a policy app gone silent."""
         out = []
         for role, rows in self.vehicles.items():
-            for t, text, where, _ in self._parsed(rows, "POLICY_EVENT", str):
-                out.append(Event(t, "intervention", role, team_of(role), f"{role}: {text.strip()}", where))
+            said = self._parsed(rows, "POLICY_EVENT", str)
+            playing = _deployed(rows, np.array([t for t, *_ in said]))
+            for (t, text, where, _), on in zip(said, playing.tolist()):
+                if on:  # the safe command at shutdown, after PAUSE, is no intervention in the game
+                    out.append(Event(t, "intervention", role, team_of(role), f"{role}: {text.strip()}", where))
             out += _speed_caps(role, rows, tagged)
             out += self._silences(role, rows)
         return out

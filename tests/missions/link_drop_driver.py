@@ -29,6 +29,7 @@ from tests.missions.real_scenarios import Probe, _game_stack, wait_for
 WATCH = ["NAV_X", "NAV_Y", "NAV_SPEED", "POLICY_STATUS", "POLICY_EVENT", "DEPLOY", "ACTION", "RLA_SPEED",
          "HEARTBEAT", "PROC_WATCH_EVENT", "NODE_REPORT_RED_ONE"]
 TABLE = "splash_link_drop"
+SUICIDE_PORT = 4000  # every MOOS app listens on the multicast "suicide" channel 224.1.1.3:4000: not the link
 
 
 def udp_ports(pid: int) -> List[int]:
@@ -83,7 +84,7 @@ def link_drop(args: Dict[str, Any]) -> Dict[str, Any]:
             moving = wait_for(lambda: (probe.latest("NAV_SPEED") or 0) > 0.5, 60.0)
             stack.sleep_moos(20.0)
             share = stack.antlers["blue_one"].find("pShare")
-            ports = udp_ports(share)
+            ports = [p for p in udp_ports(share) if p != SUICIDE_PORT]
             input_port = missions["blue_one"][1] + 300
             t_drop = pymoos.time()
             block(input_port, [p for p in ports if p != input_port])
@@ -95,12 +96,14 @@ def link_drop(args: Dict[str, Any]) -> Dict[str, Any]:
                 status = probe.values("POLICY_STATUS", since=t_back)
                 return bool(status) and _state(status[-1][1]) == "acting" and probe.latest("DEPLOY") == "true" \
                     and (probe.latest("NAV_SPEED") or 0) > 0.3
-            resumed = wait_for(playing, 30.0 / warp + 5.0)
+            fresh = wait_for(lambda: any(str(v).startswith("inputs fresh") for _, v in
+                                         probe.values("POLICY_EVENT", since=t_back)), 10.0)
             deadman = any(v == "false" for _, v in probe.values("DEPLOY", since=t_drop))
-            redeployed = None
-            if not resumed and probe.latest("DEPLOY") == "false":
+            redeployed = t_redeploy = None
+            if probe.latest("DEPLOY") == "false":  # pDeadManPost stopped it: the operator deploys it again
+                t_redeploy = pymoos.time()
                 redeployed = send("127.0.0.1", 9000, shore_posts("deploy", "blue_one"), operator="link_test").ok
-                resumed = wait_for(playing, 30.0 / warp + 5.0)
+            resumed = wait_for(playing, 30.0 / warp + 5.0)
             t_resumed = pymoos.time() if resumed else None
             stack.sleep_moos(10.0)
             alive = all(a.running() for a in stack.antlers.values())
@@ -119,7 +122,8 @@ def link_drop(args: Dict[str, Any]) -> Dict[str, Any]:
             result = {
                 "warp": warp, "drop": drop, "moving_before": moving, "pshare_ports": ports,
                 "t_drop": t_drop, "t_back": t_back, "t_resumed": t_resumed, "resumed": resumed,
-                "deadman_stopped": deadman, "operator_redeployed": redeployed, "all_alive": alive,
+                "fresh": fresh, "deadman_stopped": deadman, "operator_redeployed": redeployed,
+                "t_redeploy": t_redeploy, "all_alive": alive,
                 "policy_events": events, "min_inside_m": min(inside) if inside else None,
                 "heartbeat_gap": max((b - a for a, b in zip(heartbeats, heartbeats[1:])), default=None),
                 "missing_apps": [str(v) for t, v in probe.values("PROC_WATCH_EVENT")
