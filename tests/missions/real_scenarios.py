@@ -174,7 +174,7 @@ def collision(args: Dict[str, Any]) -> Dict[str, Any]:
     # 2 a side: the red pair sits in its own half, out of the way
     with stack:
         probes = {r: Probe(missions[r][1], "uSplashProbe", ["NAV_X", "NAV_Y", "DESIRED_HEADING", "IVPHELM_LIFE_EVENT",
-                                                             "CONTACT_CLOSEST_RANGE", "IVPHELM_STATE"])
+                                                             "CONTACT_CLOSEST_RANGE", "IVPHELM_STATE", "DESIRED_SPEED"])
                   for r in ("blue_one", "blue_two")}
         try:
             stack.wait_nodes(120.0)
@@ -185,6 +185,7 @@ def collision(args: Dict[str, Any]) -> Dict[str, Any]:
             t0 = pymoos.time()
             track: List[Tuple[float, float]] = []
             deviation = 0.0
+            close_speeds: List[float] = []   # the helm's DESIRED_SPEED while the other is within 20 m
             # until they have passed each other and opened 20 m again (or 90 MOOS s)
             while pymoos.time() - t0 < 90.0 and not (track and track[-1][1] > 20.0
                                                      and track[-1][1] > min(d for _, d in track) + 10.0):
@@ -195,6 +196,9 @@ def collision(args: Dict[str, Any]) -> Dict[str, Any]:
                 if all(p.latest("NAV_X") is not None for p in (a, b)):
                     track.append((pymoos.time() - t0, math.hypot(a.latest("NAV_X") - b.latest("NAV_X"),
                                                                  a.latest("NAV_Y") - b.latest("NAV_Y"))))
+                if track and track[-1][1] < 20.0:
+                    close_speeds += [float(p.latest("DESIRED_SPEED")) for p in probes.values()
+                                     if p.latest("DESIRED_SPEED") is not None]
                 for r, p in probes.items():
                     h = p.latest("DESIRED_HEADING")
                     if h is not None and p.latest("NAV_X") is not None and 15 < p.latest("NAV_X") < 65:
@@ -213,6 +217,7 @@ def collision(args: Dict[str, Any]) -> Dict[str, Any]:
                     "start_distance": track[0][1] if track else None,
                     "final_distance": track[-1][1] if track else None,
                     "max_heading_deviation": deviation, "avoid_spawns": spawned, "took": pymoos.time() - t0,
+                    "close_speeds": sorted(set(round(v, 2) for v in close_speeds)),
                     "closest_range_seen": min((float(v) for p in probes.values()
                                                for _, v in p.values("CONTACT_CLOSEST_RANGE")), default=None)}
         finally:

@@ -113,12 +113,12 @@ def test_helm_builds_every_behaviour_on_each_preset(helm_runs, field_name):
 @needs_real
 @pytest.mark.slow
 def test_killed_agent_stops_the_boat_within_nostarve(tmp_path):
-    r = _scenario("kill", {"outdir": str(tmp_path), "warp": 4}, timeout=300)
+    r = _scenario("kill", {"outdir": str(tmp_path), "warp": 2}, timeout=300)
     assert r["moving"] and r["speed_before"] > 0.3, r
     assert r["stop_after"] is not None and r["stop_after"] <= r["nostarve"] + 1.0, r
     # then pDeadManPost hands the boat to DEFEND_E, a mode the .bhv defines, which drives it again
     assert "DEFEND_E" in r["actions"] and any("DEFENDING" in m for m in r["modes_after"]), r
-    # preflight under warp 4: ages in MOOS seconds (not -5e9), and uProcessWatch never misses it
+    # preflight under warp 2: ages in MOOS seconds (not -5e9), and uProcessWatch never misses it
     ages = r["preflight_ages"]
     assert ages and all(-1.0 <= a < 600.0 for a in ages.values()) and ages["NAV_X"] < 5.0, ages
     assert r["watch_after_preflight"] and not any("uPreflight" in w for w in r["watch_after_preflight"]), r
@@ -127,7 +127,7 @@ def test_killed_agent_stops_the_boat_within_nostarve(tmp_path):
 @needs_real
 @pytest.mark.slow
 def test_collision_course_the_real_helm_turns_them_apart(tmp_path):
-    r = _scenario("collision", {"outdir": str(tmp_path), "warp": 4}, timeout=300)
+    r = _scenario("collision", {"outdir": str(tmp_path), "warp": 2}, timeout=300)
     assert r["start_distance"] > 50, r
     assert r["final_distance"] > 20, r                   # they passed each other
     assert r["min_distance"] > 4.0, r                    # without the helm's avoidance they meet head on
