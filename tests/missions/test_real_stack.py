@@ -191,6 +191,10 @@ def test_real_stack_game_matches_the_managers(tmp_path):
             assert "MALCONFIG" not in states and "DRIVE" in states, (name, states)
             assert any(r.var == "POLICY_STATUS" for _, r in recs), "%s logged no POLICY_STATUS" % name
             assert any(r.var == "NAV_SPEED" and float(r.value) > 0.5 for _, r in recs), "%s never moved" % name
+    # the safety behaviours engaged in play: pContactMgrV20's CONTACT_CLOSEST_* and alerts reach the helm
+    active = [r.value for name in score["logdirs"] if name != "shoreside"
+              for _, r in _alog_records(score["logdirs"][name]) if r.var == "IVPHELM_BHV_ACTIVE"]
+    assert any("max_spd2" in a for a in active) and any("avdcol_" in a for a in active), sorted(set(active))[:10]
     assert sum(score[t]["tags"] + score[t]["grabs"] for t in ("blue", "red")) > 0, score
     assert os.path.isfile(os.path.join(str(tmp_path), "targ_blue_one.bhv"))
 
