@@ -156,16 +156,24 @@ def _start(rendered, engine: str, dry_run: bool, python_render) -> None:
     if dry_run:
         return
     if engine == "pantler":
+        import signal
+
         from moos_missions.launch.antler import Antler
+
+        def interrupt(signum, frame):
+            raise KeyboardInterrupt
+        previous = signal.signal(signal.SIGTERM, interrupt)   # a SIGTERM stops the community as Ctrl-C does
         antler = Antler(rendered.command[-1], env=real.environment())
+        code = 0
         try:
             antler.start()
-            sys.exit(antler.wait())
+            code = antler.wait()
         except KeyboardInterrupt:
-            pass
+            click.echo("stopping %s" % rendered.command[-1], err=True)
         finally:
             antler.stop()
-        return
+            signal.signal(signal.SIGTERM, previous)
+        sys.exit(code)
     from moos_missions.missions.game import run_community
     stop = threading.Event()
     try:
