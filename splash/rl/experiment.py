@@ -152,7 +152,7 @@ class Experiment:
                 raise ValueError(f"--rewards {self.rewards_dir}: no {', '.join(missing)}")
             return files
         if not all(os.path.exists(f) for f in files.values()):
-            from splash.reward.cli import run_experiment
+            from splash.reward.experiment import run_experiment
             from splash.reward.experiment import PRESETS as REWARD_PRESETS
 
             p = self.p
