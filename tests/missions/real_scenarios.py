@@ -225,7 +225,58 @@ def collision(args: Dict[str, Any]) -> Dict[str, Any]:
                 p.close()
 
 
-SCENARIOS = {"helm_presets": helm_presets, "kill": kill, "collision": collision}
+def launch_cli(args: Dict[str, Any]) -> Dict[str, Any]:
+    """The field day by hand on one machine: `splash mission launch shoreside --sim` and one
+    `launch vehicle --sim` per player (real pAntler), `splash mission deploy`, then SIGTERM to each
+    launcher: did the boats drive, and is anything left?"""
+    import signal
+    import subprocess
+    out, warp = args["outdir"], float(args.get("warp", 2.0))
+    splash = [sys.executable, "-m", "splash.cli", "mission"]
+    common = ["--sim", "--warp", "%g" % warp, "--field", "popolopen", "--outdir", out, "--logpath", out]
+    players = "blue_one,red_one"
+    launchers = [subprocess.Popen(splash + ["launch", "shoreside"] + common, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL)]
+    time.sleep(2.0)
+    for boat, role, policy in (("abe", "blue_one", "heuristic:hard"), ("cal", "red_one", "heuristic:easy")):
+        launchers.append(subprocess.Popen(splash + ["launch", "vehicle", "--boat", boat, "--role", role, "--players",
+                                                    players, "--policy", policy] + common,
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    probe = None
+    try:
+        probe = Probe(ROLES["blue_one"], "uSplashProbe", ["NAV_SPEED", "MODE", "NODE_BROKER_ACK", "IVPHELM_STATE"])
+        acked = wait_for(lambda: "status=ok" in str(probe.latest("NODE_BROKER_ACK") or ""), 90.0)
+        deploy = subprocess.run(splash + ["deploy", "--shore", "localhost", "--all", "--json"], capture_output=True,
+                                text=True, timeout=60)
+        moving = wait_for(lambda: (probe.latest("NAV_SPEED") or 0) > 0.5, 60.0)
+        result = {"acked": acked, "deploy_ok": deploy.returncode == 0, "moving": moving,
+                  "mode": probe.latest("MODE"), "helm": probe.latest("IVPHELM_STATE")}
+    finally:
+        if probe is not None:
+            probe.close()
+        started = time.monotonic()
+        for proc in launchers:
+            proc.send_signal(signal.SIGTERM)
+        codes = []
+        for proc in launchers:
+            try:
+                codes.append(proc.wait(60))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                codes.append(None)
+    left = []
+    for pid in filter(lambda p: p.isdigit() and int(p) != os.getpid(), os.listdir("/proc")):
+        try:
+            with open("/proc/%s/cmdline" % pid, "rb") as f:
+                if out.encode() in f.read():
+                    left.append(int(pid))
+        except OSError:
+            continue
+    result.update(stop_s=time.monotonic() - started, left=left, exit_codes=codes)
+    return result
+
+
+SCENARIOS = {"helm_presets": helm_presets, "kill": kill, "collision": collision, "launch_cli": launch_cli}
 
 
 def main() -> int:

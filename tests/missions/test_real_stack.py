@@ -135,6 +135,16 @@ def test_collision_course_the_real_helm_turns_them_apart(tmp_path):
     assert r["avoid_spawns"], r                          # pContactMgrV20's alert spawned BHV_AvdColregsV22
 
 
+# ---- the field day by hand: launch shoreside and boats with the CLI, deploy, stop ----------------------
+@needs_real
+@pytest.mark.slow
+def test_launch_commands_fly_a_single_host_game_and_stop_clean(tmp_path):
+    r = _scenario("launch_cli", {"outdir": str(tmp_path), "warp": 2}, timeout=300)
+    assert r["acked"] and r["deploy_ok"], r          # pHostInfo + brokers: the shore knows the boat
+    assert r["moving"] and r["helm"] == "DRIVE" and "CONTROLLED" in str(r["mode"]), r
+    assert not r["left"] and r["stop_s"] < 30, r      # SIGTERM to each launcher stops its whole community
+
+
 # ---- a whole 2v2 game on the real stack -----------------------------------------------------------------
 def _alog_records(logdir: str):
     """(absolute MOOS time, record) of a log, repeated lines once."""
