@@ -62,6 +62,19 @@ class Probe:
         self.comms.close(True)
 
 
+def processes_with(text: str) -> List[int]:
+    """PIDs whose command line contains ``text`` (a game's log directory: what it started)."""
+    found = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open("/proc/%s/cmdline" % pid, "rb") as f:
+                if text.encode() in f.read():
+                    found.append(int(pid))
+        except OSError:
+            continue
+    return found
+
+
 def wait_for(predicate, limit: float, step: float = 0.1) -> bool:
     deadline = time.monotonic() + limit
     while time.monotonic() < deadline:
@@ -264,14 +277,7 @@ def launch_cli(args: Dict[str, Any]) -> Dict[str, Any]:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 codes.append(None)
-    left = []
-    for pid in filter(lambda p: p.isdigit() and int(p) != os.getpid(), os.listdir("/proc")):
-        try:
-            with open("/proc/%s/cmdline" % pid, "rb") as f:
-                if out.encode() in f.read():
-                    left.append(int(pid))
-        except OSError:
-            continue
+    left = [pid for pid in processes_with(out) if pid != os.getpid()]
     result.update(stop_s=time.monotonic() - started, left=left, exit_codes=codes)
     return result
 

@@ -21,6 +21,7 @@ from moos_missions.launch.launch import render_shoreside, render_vehicle
 from moos_missions.launch.realmoos import locate
 from moos_missions.moos.alog import iter_records, read_header
 from moos_missions.moos.nsplug import render
+from tests.missions.real_scenarios import processes_with
 
 ROOT = Path(__file__).resolve().parents[2]
 TEMPLATES = ROOT / "moos_missions" / "missions" / "templates"
@@ -217,18 +218,6 @@ def _comm(pid: int) -> str:
         return "?"
 
 
-def _processes_with(text: str):
-    found = []
-    for pid in filter(str.isdigit, os.listdir("/proc")):
-        try:
-            with open("/proc/%s/cmdline" % pid, "rb") as f:
-                if text.encode() in f.read():
-                    found.append(int(pid))
-        except OSError:
-            continue
-    return found
-
-
 @needs_real
 @pytest.mark.slow
 def test_ctrl_c_stops_every_real_process(tmp_path):
@@ -238,10 +227,10 @@ def test_ctrl_c_stops_every_real_process(tmp_path):
                             cwd=str(ROOT), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and len([p for p in _processes_with(logdir)
+        while time.monotonic() < deadline and len([p for p in processes_with(logdir)
                                                    if _comm(p) == "pHelmIvP"]) < 4:
             time.sleep(0.5)
-        assert len(_processes_with(logdir)) > 20, "the game never came up"
+        assert len(processes_with(logdir)) > 20, "the game never came up"
         proc.send_signal(signal.SIGINT)
         started = time.monotonic()
         proc.wait(90)
@@ -249,5 +238,5 @@ def test_ctrl_c_stops_every_real_process(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert not _processes_with(logdir), "left running: %s" % [_comm(p) for p in _processes_with(logdir)]
+    assert not processes_with(logdir), "left running: %s" % [_comm(p) for p in processes_with(logdir)]
     assert took < 30, took
