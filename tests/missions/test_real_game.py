@@ -73,3 +73,15 @@ def test_antler_stop_reaches_children_in_their_own_process_groups(tmp_path):
             assert alive.strip().startswith("Z") or not alive.strip(), pid
         except ProcessLookupError:
             pass
+
+
+def test_stack_real_without_the_binaries_says_what_is_missing(tmp_path, monkeypatch):
+    from click.testing import CliRunner
+    from splash.cli import main as splash_main
+    monkeypatch.setenv("REAL_MOOS", str(tmp_path / "nowhere"))
+    monkeypatch.delenv("IVP_BEHAVIOR_DIRS", raising=False)
+    run = CliRunner().invoke(splash_main, ["mission", "game", "--stack", "real", "--netns", "--duration", "10",
+                                           "--logdir", str(tmp_path / "logs")])
+    assert run.exit_code == 1, run.output
+    assert "--stack real" in run.output and "pHelmIvP" in run.output and "libBHV_RLAgent.so" in run.output
+    assert "IVP_BEHAVIOR_DIRS" in run.output
