@@ -139,13 +139,33 @@ def _game_stack(args: Dict[str, Any], players: bool, start: Optional[Dict[str, s
     return RealStack(missions, list(boats), warp), missions, warp
 
 
+def options_policy_file(outdir: str, team_size: int, field_name: str = "popolopen") -> str:
+    """A runtime options-policy file (random weights) for the game's field and team size: blue's
+    policy, passed to pSplashAgent as a bare path as the README does."""
+    import numpy as np
+    from moos_missions.missions.field import FIELDS
+    from splash import runtime
+    from splash.options import OPTIONS
+    cfg = FIELDS[field_name]().sim_config(team_size=team_size, profile="heron")
+    rng = np.random.default_rng(0)
+    layers = [(rng.normal(0, 0.3, (cfg.obs_dim, 16)), rng.normal(0, 0.1, 16)),
+              (rng.normal(0, 0.3, (16, len(OPTIONS))), rng.normal(0, 0.1, len(OPTIONS)))]
+    path = os.path.join(outdir, "options_bc.npz")
+    runtime.save_model(path, "options_policy", layers, ["tanh"], runtime.obs_layout(cfg), {"test": True})
+    return path
+
+
 def kill(args: Dict[str, Any]) -> Dict[str, Any]:
-    """A 1v1 game; SIGKILL blue_one's pSplashAgent while it drives: when does its helm post
-    DESIRED_SPEED 0, and what drives the boat after the dead-man's ACTION?"""
+    """A 1v1 game, blue driven by an options-policy runtime file given as a bare path; SIGKILL its
+    pSplashAgent while it drives: when does its helm post DESIRED_SPEED 0, and what drives the boat
+    after the dead-man's ACTION?"""
+    os.makedirs(args["outdir"], exist_ok=True)
+    args = dict(args, blue=options_policy_file(args["outdir"], int(args.get("team_size", 1))))
     stack, missions, warp = _game_stack(args, players=True)
     with stack:
         probe = Probe(missions["blue_one"][1], "uSplashProbe", ["DESIRED_SPEED", "MODE", "ACTION", "RLA_SPEED",
-                                                                 "POLICY_HEARTBEAT", "PROC_WATCH_SUMMARY"])
+                                                                 "POLICY_HEARTBEAT", "PROC_WATCH_SUMMARY",
+                                                                 "POLICY_MODEL", "SPLASH_OPTION"])
         try:
             stack.wait_nodes(120.0)
             stack.watcher.post(DEPLOY_POSTS)
@@ -172,7 +192,9 @@ def kill(args: Dict[str, Any]) -> Dict[str, Any]:
                     "moved_again": any(float(v) > 0 for t, v in after if stopped and t > stopped[0]),
                     "actions": sorted({str(v) for _, v in probe.values("ACTION", since=t_kill)}),
                     "modes_after": sorted(set(modes)), "nostarve": 2.0,
-                    "preflight_ages": ages, "watch_after_preflight": sorted(set(watch))}
+                    "preflight_ages": ages, "watch_after_preflight": sorted(set(watch)),
+                    "policy_model": probe.latest("POLICY_MODEL"), "policy_file": args["blue"],
+                    "options": sorted({str(v) for _, v in probe.values("SPLASH_OPTION")})}
         finally:
             probe.close()
 

@@ -115,6 +115,8 @@ def test_helm_builds_every_behaviour_on_each_preset(helm_runs, field_name):
 @pytest.mark.slow
 def test_killed_agent_stops_the_boat_within_nostarve(tmp_path):
     r = _scenario("kill", {"outdir": str(tmp_path), "warp": 2}, timeout=300)
+    # blue's policy is a runtime file named by its bare path: pSplashAgent loaded it and drove with it
+    assert r["policy_model"] and "spec=%s" % r["policy_file"] in r["policy_model"] and r["options"], r
     assert r["moving"] and r["speed_before"] > 0.3, r
     assert r["stop_after"] is not None and r["stop_after"] <= r["nostarve"] + 1.0, r
     # then pDeadManPost hands the boat to DEFEND_E, a mode the .bhv defines, which drives it again
