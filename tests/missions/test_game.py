@@ -47,7 +47,7 @@ def test_short_game_logs_agree(tmp_path):
         "--duration", "120", "--logdir", str(tmp_path), "--seed", "1", "--json"])
     assert result.exit_code == 0, result.output
     score = json.loads(result.output)
-    assert score["warp"] == 10 and score["duration"] == 120
+    assert score["warp"] == 10 and score["duration"] == 120 and score["stack"] == "python"
     assert set(score["logdirs"]) == {"shoreside", "blue_one", "blue_two", "red_one", "red_two"}
     logs = {}
     for name, logdir in score["logdirs"].items():

@@ -174,6 +174,9 @@ def test_real_stack_game_matches_the_managers(tmp_path):
     score = json.loads(run.stdout)
     assert score["stack"] == "real" and set(score["logdirs"]) == {"shoreside", "blue_one", "blue_two", "red_one",
                                                                    "red_two"}
+    # the --stack python JSON, key for key
+    assert set(score) == {"blue", "red", "duration", "warp", "seed", "blue_policy", "red_policy", "player", "boats",
+                          "stack", "logdirs", "wall_s", "cpu_s"}, sorted(score)
     shore = [r for _, r in _alog_records(score["logdirs"]["shoreside"])]
     tags, grabs, captures = defaultdict(int), defaultdict(int), defaultdict(int)
     has_flag = {}
