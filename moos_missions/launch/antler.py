@@ -14,6 +14,26 @@ import time
 from typing import IO, Dict, List, Optional
 
 
+SESSIONS_VAR = "SPLASH_ANTLER_SESSIONS"   # a file: every Antler started appends its session id to it
+
+
+def kill_registered(registry: str) -> None:
+    """SIGKILL what is left of every pAntler session listed in ``registry`` (then remove it): the
+    last word of a parent whose child - a --netns game, a test driver - died before stopping them."""
+    try:
+        with open(registry) as f:
+            sessions = [int(line) for line in f if line.strip().isdigit()]
+        os.unlink(registry)
+    except OSError:
+        return
+    for sid in sessions:
+        for pid in session_members(sid):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
 def _own_session() -> None:  # runs in the child between fork and exec
     os.setsid()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -60,6 +80,10 @@ class Antler:
         self.proc = subprocess.Popen(["pAntler", self.mission], cwd=self.cwd, env=self.env, stdin=subprocess.DEVNULL,
                                      stdout=out, stderr=subprocess.STDOUT if out else None,
                                      preexec_fn=_own_session)
+        registry = os.environ.get(SESSIONS_VAR)
+        if registry:
+            with open(registry, "a") as f:
+                f.write("%d\n" % self.proc.pid)
         return self
 
     @property

@@ -18,7 +18,7 @@ import time
 from typing import Any, Callable, Dict, List, Optional
 
 from moos_missions.launch import netns
-from moos_missions.missions.real_game import SESSIONS_VAR
+from moos_missions.launch.antler import SESSIONS_VAR, kill_registered
 
 STOP_GRACE = 60.0   # wall s the child gets to stop every community after a Ctrl-C
 
@@ -31,24 +31,7 @@ def run_in_netns(kwargs: Dict[str, Any], progress: Optional[Callable[[float], No
     try:
         return _run_child(argv, env, progress)
     finally:
-        _kill_sessions(registry.name)
-
-
-def _kill_sessions(registry: str) -> None:
-    """SIGKILL whatever is left of the child's pAntler sessions (a child killed before it stopped them)."""
-    from moos_missions.launch.antler import session_members
-    try:
-        with open(registry) as f:
-            sessions = [int(line) for line in f if line.strip().isdigit()]
-        os.unlink(registry)
-    except OSError:
-        return
-    for sid in sessions:
-        for pid in session_members(sid):
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+        kill_registered(registry.name)
 
 
 def _run_child(argv: List[str], env: Dict[str, str], progress: Optional[Callable[[float], None]]) -> Dict[str, Any]:

@@ -31,7 +31,6 @@ from .field import FIELDS, team_of
 from .field import start_poses as field_start_poses
 
 WATCHER = "uSplashGame"
-SESSIONS_VAR = "SPLASH_ANTLER_SESSIONS"   # a file: one pAntler session id a line
 DEPLOY_AT = 5.0            # MOOS s after every vehicle is brokered
 HANDSHAKE_LIMIT = 120.0    # wall s for start-up and the broker handshake on a loaded machine
 ORIGINS = {"popolopen": (41.3548, -74.0540)}   # LatOrigin/LongOrigin of a game on that field
@@ -225,11 +224,7 @@ class RealStack:
 
     def _launch(self, name: str, path: str, env: Dict[str, str]) -> None:
         log = os.path.join(os.path.dirname(path), "antler_%s.log" % name)
-        antler = self.antlers[name] = Antler(path, env=env, log=log).start()
-        registry = os.environ.get(SESSIONS_VAR)
-        if registry:   # the parent of a --netns game kills what is left of these if this process dies
-            with open(registry, "a") as f:
-                f.write("%d\n" % antler.pid)
+        self.antlers[name] = Antler(path, env=env, log=log).start()
 
     def check(self) -> None:
         """Raise if a community's pAntler has ended; sample CPU."""

@@ -10,17 +10,19 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections import defaultdict
 from pathlib import Path
 
 import pytest
 
-from moos_missions.launch import netns
+from moos_missions.launch.antler import SESSIONS_VAR, kill_registered
 from moos_missions.launch.launch import render_shoreside, render_vehicle
-from moos_missions.launch.realmoos import locate
+from moos_missions.launch.realmoos import ALL_APPS, RLAGENT_LIBRARY, locate
 from moos_missions.moos.alog import iter_records, read_header
 from moos_missions.moos.nsplug import render
+from tests import real_stack
 from tests.missions.real_scenarios import processes_with
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,29 +30,25 @@ TEMPLATES = ROOT / "moos_missions" / "missions" / "templates"
 PRESETS = ["charles-2025", "wp-2025", "popolopen", "jervis-2023"]
 
 
-def _why_not() -> str:
-    real = locate()
-    missing = real.missing()
-    if missing:
-        return "the real MOOS-IvP stack is not here (%s missing; set REAL_MOOS=DIR or put it on PATH)" % (
-            ", ".join(missing[:6]) + (" ..." if len(missing) > 6 else ""))
-    try:
-        subprocess.run(netns.wrap(["true"]), check=True, capture_output=True, timeout=20)
-    except (netns.NetnsError, subprocess.SubprocessError, OSError) as exc:
-        return "no private network namespace here (unshare -n): %s" % exc
-    return ""
-
-
-WHY_NOT = _why_not()
+WHY_NOT = real_stack.missing(*ALL_APPS) or (
+    "" if locate().behavior_dirs else "%s not found (IVP_BEHAVIOR_DIRS, REAL_MOOS/behaviors)" % RLAGENT_LIBRARY) \
+    or real_stack.netns_missing()
 needs_real = pytest.mark.skipif(bool(WHY_NOT), reason=WHY_NOT or "-")
 
 
 def _scenario(name: str, args: dict, timeout: float) -> dict:
-    proc = subprocess.run(netns.wrap([sys.executable, "-m", "tests.missions.real_scenarios", name, json.dumps(args)]),
-                          cwd=str(ROOT), env=netns.environment(), capture_output=True, text=True, timeout=timeout)
-    lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
-    assert lines, "scenario %s printed nothing (exit %s): %s" % (name, proc.returncode, proc.stderr[-2000:])
-    out = json.loads(lines[-1])
+    """Run a scenario of real_scenarios.py in a namespace of its own; whatever pAntler sessions it
+    started are killed afterwards, even when it timed out or died."""
+    registry = tempfile.NamedTemporaryFile("w", prefix="splash_sessions_", delete=False)
+    registry.close()
+    os.environ[SESSIONS_VAR] = registry.name
+    try:
+        proc = real_stack.run_in_netns(real_stack.driver("tests.missions.real_scenarios", name, json.dumps(args)),
+                                       timeout=timeout)
+    finally:
+        del os.environ[SESSIONS_VAR]
+        kill_registered(registry.name)
+    out = real_stack.last_json(proc)
     assert "result" in out, "scenario %s failed: %s\n%s" % (name, out.get("error"), out.get("trace", ""))
     return out["result"]
 
