@@ -11,10 +11,12 @@ $(STAMP): setup.cfg pyproject.toml
 	$(BIN)/pip install --upgrade pip
 	$(BIN)/pip install torch==2.13.0
 	$(BIN)/pip install -e '.[train,env,test]'
-	@# headless Chromium renders the field report in tests/field (skipped where it cannot be installed)
-	@if ! command -v chromium >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
-		export DEBIAN_FRONTEND=noninteractive; apt-get install -y -q chromium || \
-		{ apt-get update -q && apt-get install -y -q chromium; } || echo "chromium not installed"; fi
+	@# headless Chromium renders the field report in tests/field, and chromium-driver lets selenium drive the
+	@# browser view in tests/view (both skipped where they cannot be installed)
+	@if { ! command -v chromium || ! command -v chromedriver; } >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1 \
+		&& [ "$$(id -u)" = 0 ]; then export DEBIAN_FRONTEND=noninteractive; \
+		apt-get install -y -q chromium chromium-driver || \
+		{ apt-get update -q && apt-get install -y -q chromium chromium-driver; } || echo "chromium not installed"; fi
 	touch $(STAMP)
 
 venv: $(STAMP)

@@ -264,3 +264,11 @@ def analyze(logdirs: List[str], game_hash: Optional[str], rate: float, reward: O
         click.echo(events_text(game).splitlines()[0])
         for name, path in files.items():
             click.echo(f"{name:<16} {path}")
+
+
+def _view_commands() -> None:
+    from .view.cli import replay
+    field.add_command(replay)
+
+
+_view_commands()

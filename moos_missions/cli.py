@@ -5,12 +5,15 @@ from typing import Optional
 
 import click
 
+from splash.cli import plugin_group
+
 from .apps.psplashagent import SplashAgent
 
 
-@click.group()
+@click.group(cls=plugin_group("splash.mission_commands"))
 def mission() -> None:
-    """Missions: a whole simulated MOOS game, launching real MOOS-IvP missions, preflight checks."""
+    """Missions: a whole simulated MOOS game, launching real MOOS-IvP missions, preflight checks,
+    and (from the field tools' view, entry points of splash.mission_commands) watching a game live."""
 
 
 mission.add_command(SplashAgent.command(), "agent")

@@ -12,20 +12,22 @@ import click
 if sys.version_info >= (3, 10):
     from importlib.metadata import entry_points as _entry_points
 
-    def _command_points() -> list:
-        return list(_entry_points(group="splash.commands"))
+    def _command_points(group: str = "splash.commands") -> list:
+        return list(_entry_points(group=group))
 else:  # Python 3.9: entry_points() returns a dict of lists
     from importlib.metadata import entry_points as _entry_points
 
-    def _command_points() -> list:
-        return list(_entry_points().get("splash.commands", []))
+    def _command_points(group: str = "splash.commands") -> list:
+        return list(_entry_points().get(group, []))
 
 
 class _PluginGroup(click.Group):
     """A click group whose subcommands are loaded lazily from entry points."""
 
+    entry_group = "splash.commands"
+
     def _points(self) -> Dict[str, object]:
-        return {ep.name: ep for ep in _command_points()}
+        return {ep.name: ep for ep in _command_points(self.entry_group)}
 
     def list_commands(self, ctx: click.Context) -> List[str]:
         return sorted(set(super().list_commands(ctx)) | set(self._points()))
@@ -41,6 +43,12 @@ class _PluginGroup(click.Group):
             return ep.load()
         except ImportError as exc:  # a broken install must not take the whole program down
             return _unavailable(cmd_name, ep.value, exc)
+
+
+def plugin_group(entry_group: str) -> type:
+    """A click.Group class that also takes subcommands from the entry points of ``entry_group``, so
+    a lower package's group (``splash mission``) can hold a command of a higher one (``watch``)."""
+    return type("PluginGroup", (_PluginGroup,), {"entry_group": entry_group})
 
 
 def _unavailable(name: str, target: str, exc: Exception) -> click.Command:

@@ -10,7 +10,8 @@ chunk until asked for (``StringColumn``). Lines this path cannot vouch for (dama
 very long tokens, a log written with MarkDataType) go through ``alog.line_regex`` one by one,
 so the result equals ``alog.iter_records`` record for record.
 """
-from typing import Dict, Iterator, List, Optional, Sequence, Tuple, Union
+import contextlib
+from typing import IO, Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -633,12 +634,14 @@ def _chunks(stream, size: int, tail: bytes, cut: List[BaseException], rest: List
             yield chunk
 
 
-def read_columns(path: PathLike, problems: Optional[List[ALogProblem]] = None,
+def read_columns(path: Union[PathLike, IO[bytes]], problems: Optional[List[ALogProblem]] = None,
                  chunk_bytes: int = CHUNK_BYTES) -> ALogColumns:
     """Read a whole ``.alog`` or ``.alog.gz`` into typed columns, in file order.
 
-    Damaged lines are skipped and listed in ``ALogColumns.problems`` (and appended to
-    ``problems`` if given; without a list they are summarised in one warning).
+    ``path`` may also be an open binary stream of alog text (the live view reads the mail it
+    has formatted as alog lines through this same reader). Damaged lines are skipped and listed
+    in ``ALogColumns.problems`` (and appended to ``problems`` if given; without a list they are
+    summarised in one warning).
     """
     found: List[ALogProblem] = []
     codes = _Coders()
@@ -646,7 +649,8 @@ def read_columns(path: PathLike, problems: Optional[List[ALogProblem]] = None,
     buffers: List[bytearray] = []
     cut: List[BaseException] = []
     rest: List[bytes] = []
-    with open_alog(path) as stream:
+    opened = contextlib.nullcontext(path) if hasattr(path, "read") else open_alog(path)  # type: ignore[arg-type]
+    with opened as stream:
         try:
             header, first, header_problems = read_header_lines(stream)
             found.extend(header_problems)
