@@ -12,7 +12,7 @@ $(STAMP): setup.cfg pyproject.toml
 	$(BIN)/pip install torch==2.13.0
 	$(BIN)/pip install -e '.[train,env,test]'
 	@# headless Chromium renders the field report in tests/field, and chromium-driver lets selenium drive the
-	@# browser view in tests/view (both skipped where they cannot be installed)
+	@# browser view in tests/field/view (both skipped where they cannot be installed)
 	@if { ! command -v chromium || ! command -v chromedriver; } >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1 \
 		&& [ "$$(id -u)" = 0 ]; then export DEBIAN_FRONTEND=noninteractive; \
 		apt-get install -y -q chromium chromium-driver || \
