@@ -31,9 +31,12 @@ mission.add_command(SplashAgent.command(), "agent")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="Start poses (the simulator's for this seed) and policy seeds.")
 @click.option("--team-size", type=click.IntRange(1, 3), default=2, show_default=True, help="Players a side.")
+@click.option("--operator-deploy", is_flag=True,
+              help="Do not press DEPLOY: wait for an operator's (`splash mission watch --control`, or a "
+                   "DEPLOY_ALL=true posted to the shoreside); DURATION counts from then.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
 def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: int, team_size: int,
-         as_json: bool) -> None:
+         operator_deploy: bool, as_json: bool) -> None:
     """Play one capture-the-flag game over MOOS on this machine and print the score.
 
     One MOOSDB per community (the shoreside and one per player), all on 127.0.0.1, each with its
@@ -61,8 +64,12 @@ def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: i
         raise click.ClickException("--logdir %s: %s" % (logdir, exc.strerror))
     bar = tqdm(total=duration, unit="s", desc="game", disable=as_json or not sys.stderr.isatty())
     try:
+        if operator_deploy:
+            click.echo("waiting for an operator's DEPLOY (the shoreside's mission: %s)"
+                       % os.path.join(logdir, "targ_shoreside.moos"), err=True)
         result = run_game(blue, red, warp=warp, duration=duration, logdir=logdir, seed=seed,
-                          team_size=team_size, progress=lambda t: bar.update(max(0.0, min(t, duration) - bar.n)))
+                          team_size=team_size, progress=lambda t: bar.update(max(0.0, min(t, duration) - bar.n)),
+                          operator_deploy=operator_deploy)
     except RuntimeError as exc:
         raise click.ClickException(str(exc))
     finally:

@@ -299,15 +299,20 @@ class MissionHash(MOOSApp):
 
 
 class GameClock(MOOSApp):
-    """uTimerScript stand-in: HEARTBEAT every second; the viewer's DEPLOY and PAUSE at set times."""
+    """uTimerScript stand-in: HEARTBEAT every second; the viewer's DEPLOY and PAUSE at set times.
+
+    An operator's DEPLOY_ALL=true (``splash mission deploy``, the browser view's button) starts the
+    game clock too; with ``deploy_at < 0`` only an operator deploys."""
 
     app_name = "uTimerScript"
     summary = "Shore heartbeat and the DEPLOY / PAUSE buttons at given MOOS seconds after start."
     default_app_tick = 4.0
-    settings = (Setting("deploy_at", "5", "MOOS s after every vehicle is brokered to press DEPLOY"),
+    settings = (Setting("deploy_at", "5", "MOOS s after every vehicle is brokered to press DEPLOY (< 0: never, "
+                                          "an operator's DEPLOY_ALL=true starts the game)"),
                 Setting("wait_nodes", "4", "press DEPLOY only once this many vehicles are brokered"),
                 Setting("game_time", "600", "MOOS s after DEPLOY to press PAUSE (<= 0: never)"))
-    subscribes = (Var("UFSB_NODE_COUNT", "vehicles the shore broker knows"),)
+    subscribes = (Var("UFSB_NODE_COUNT", "vehicles the shore broker knows"),
+                  Var("DEPLOY_ALL", "an operator's deploy starts the game clock"))
     publishes = (Var("HEARTBEAT", "true every second"), Var("DEPLOY_ALL", ""), Var("MOOS_MANUAL_OVERRIDE_ALL", ""),
                  Var("RETURN_ALL", ""), Var("AQUATICUS_GAME_ALL", "play / pause"))
 
@@ -326,6 +331,10 @@ class GameClock(MOOSApp):
         for msg in mail:
             if msg.key() == "UFSB_NODE_COUNT" and msg.is_double():
                 self.nodes = msg.double()
+            elif (msg.key() == "DEPLOY_ALL" and msg.is_string() and msg.source() != self.moos_name
+                  and msg.string().strip().lower() == "true" and not self.deployed):
+                self.deployed = True
+                self.deploy_time = msg.time()
         return True
 
     def iterate(self) -> bool:
@@ -338,7 +347,8 @@ class GameClock(MOOSApp):
             self.all_nodes_at = None
         elif self.all_nodes_at is None:
             self.all_nodes_at = now
-        if not self.deployed and self.all_nodes_at is not None and now - self.all_nodes_at >= self.deploy_at:
+        if (not self.deployed and self.deploy_at >= 0 and self.all_nodes_at is not None
+                and now - self.all_nodes_at >= self.deploy_at):
             self.deployed = True
             self.deploy_time = now
             for var, value in (("DEPLOY_ALL", "true"), ("MOOS_MANUAL_OVERRIDE_ALL", "false"),

@@ -115,8 +115,10 @@ def start_poses(fld: Field, team_size: int, seed: int) -> Dict[str, Tuple[float,
 
 def render_missions(logdir: str, blue: str, red: str, warp: float, duration: float, seed: int,
                     team_size: int = 2, field_name: str = "popolopen", tag_interval: float = 30.0,
-                    player: str = "pSplashAgent") -> Tuple[Dict[str, Tuple[str, int]], Dict[str, str]]:
-    """Render targ_shoreside.moos and targ_<role>.moos into ``logdir``.
+                    player: str = "pSplashAgent", operator_deploy: bool = False,
+                    ) -> Tuple[Dict[str, Tuple[str, int]], Dict[str, str]]:
+    """Render targ_shoreside.moos and targ_<role>.moos into ``logdir``; with ``operator_deploy``
+    the shore never presses DEPLOY itself (an operator's DEPLOY_ALL starts the game).
 
     Returns ({community: (mission path, port)}, {role: boat}).
     """
@@ -125,7 +127,7 @@ def render_missions(logdir: str, blue: str, red: str, warp: float, duration: flo
     ports = free_ports(len(roles) + 1)
     macros = dict(_macros(fld), HOST=HOST, WARP="%g" % warp, LOGDIR=os.path.abspath(logdir),
                   SHORE_IP=HOST, SHORE_PORT=str(ports[0]), TAG_INTERVAL="%g" % tag_interval,
-                  DEPLOY_AT="%g" % DEPLOY_AT, GAME_TIME="%g" % duration, NODES=str(len(roles)), SEED=str(seed),
+                  DEPLOY_AT="%g" % (-1 if operator_deploy else DEPLOY_AT), GAME_TIME="%g" % duration, NODES=str(len(roles)), SEED=str(seed),
                   FIELD=field_name, PLAYERS=",".join(roles), PLAYER=player)
     out = {"shoreside": (os.path.join(logdir, "targ_shoreside.moos"), ports[0])}
     with open(out["shoreside"][0], "w") as f:
@@ -224,15 +226,18 @@ def _terminate_as_interrupt() -> Any:
 
 
 def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, logdir: str = "logs",
-             seed: int = 0, team_size: int = 2, progress: Optional[Any] = None) -> Dict[str, Any]:
-    """Play one game, one process per community; returns what ``splash mission game --json`` prints."""
+             seed: int = 0, team_size: int = 2, progress: Optional[Any] = None,
+             operator_deploy: bool = False) -> Dict[str, Any]:
+    """Play one game, one process per community; returns what ``splash mission game --json`` prints.
+
+    With ``operator_deploy`` the game waits (as long as it takes) for an operator's DEPLOY_ALL."""
     import multiprocessing
     import queue as queue_mod
 
     os.makedirs(logdir, exist_ok=True)
     cls = SplashAgent
     missions, boats = render_missions(os.path.abspath(logdir), blue, red, warp, duration, seed, team_size,
-                                      player=cls.app_name)
+                                      player=cls.app_name, operator_deploy=operator_deploy)
     ctx = multiprocessing.get_context("spawn")
     status, stop = ctx.Queue(), ctx.Event()
     started = time.monotonic()
@@ -250,6 +255,8 @@ def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, l
         limit = started + (DEPLOY_AT + duration) / warp + HANDSHAKE_LIMIT
         clock: Dict[str, Any] = {}
         while not clock.get("paused"):
+            if operator_deploy and not clock.get("deployed"):   # the game's time starts at the operator's DEPLOY
+                limit = time.monotonic() + duration / warp + HANDSHAKE_LIMIT
             if time.monotonic() > limit:
                 raise RuntimeError("the game did not finish in %.0f s wall: deployed=%s, %d of %d vehicles "
                                    "brokered" % (limit - started, clock.get("deployed", False),
