@@ -10,7 +10,7 @@ $(STAMP): setup.cfg pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip
 	$(BIN)/pip install torch==2.13.0
-	$(BIN)/pip install -e '.[train,env,test]'
+	$(BIN)/pip install -e '.[field,train,env,test,view]'
 	@# headless Chromium renders the field report in tests/field, and chromium-driver lets selenium drive the
 	@# browser view in tests/field/view (both skipped where they cannot be installed)
 	@if { ! command -v chromium || ! command -v chromedriver; } >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1 \

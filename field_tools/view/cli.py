@@ -103,12 +103,15 @@ def replay(logdirs: List[str], game_hash: Optional[str], reward: Optional[str], 
 @click.option("--warp", type=click.FloatRange(min=0.01, max=400.0), default=None,
               help="MOOSTimeWarp of the game (default: the mission's, else 1).")
 @click.option("--control", is_flag=True,
-              help="Show the operator's buttons (DEPLOY / RETURN / STOP, all or per boat); each press is posted to "
-                   "the shoreside as `splash mission deploy|return|stop` does, and logged there with who pressed it.")
+              help="Show the operator's buttons (DEPLOY / RETURN / STOP, all or per boat); each press posts what "
+                   "`splash mission deploy|return|stop` posts, signed with the operator's name (in the shoreside's log).")
+@click.option("--operator", default=None, metavar="NAME",
+              help="Whom a press is signed by when the page's operator field is empty (default: $SPLASH_OPERATOR, "
+                   "else the login name).")
 @_BIND
 @_PORT
 def watch(shore: str, mission_path: Optional[str], field_name: Optional[str], warp: Optional[float], control: bool,
-          bind: str, port: int) -> None:
+          operator: Optional[str], bind: str, port: int) -> None:
     """Watch a game live in the browser: connect to the shoreside MOOSDB and serve a page with the
     field, every boat (trail, heading, team, tagged / has-flag), score and game clock, the events
     as they happen, each policy's option and backseat health, and each team's SPLASH_REWARD.
@@ -116,7 +119,9 @@ def watch(shore: str, mission_path: Optional[str], field_name: Optional[str], wa
     The page updates at the node reports' rate without reloading. An unreachable shore is said
     (why, on stderr and on the page) and retried until Ctrl-C.
     """
-    from .link import ShoreLink, parse_shore
+    from moos_missions.launch.control import parse_shore
+
+    from .link import ShoreLink
     from .live import LiveGame
     server = _server()
     try:
@@ -133,7 +138,7 @@ def watch(shore: str, mission_path: Optional[str], field_name: Optional[str], wa
     press = None
     if control:
         from .control import Operator
-        press = Operator(link, game, say=lambda text: click.echo(text, err=True)).press
+        press = Operator(host, shore_port, game, operator, say=lambda text: click.echo(text, err=True)).press
     view = server.View("live", "live %s:%d" % (host, shore_port), live=game, link=link, press=press)
     _loud_bind(bind, port, control)
     link.start()

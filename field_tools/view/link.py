@@ -18,22 +18,6 @@ from .live import LiveGame
 PROBE_PERIOD = 2.0   # s between the probes (and messages) while the DB cannot be reached
 
 
-def parse_shore(text: str, default_port: int = 9000) -> Tuple[str, int]:
-    """``HOST[:PORT]`` -> (host, port); ValueError naming what is wrong."""
-    host, sep, port = text.strip().rpartition(":")
-    if not sep:
-        host, port = text.strip(), str(default_port)
-    if not host:
-        raise ValueError("no host in %r (expected HOST[:PORT])" % text)
-    try:
-        number = int(port)
-    except ValueError:
-        raise ValueError("port %r of %r is not a number" % (port, text)) from None
-    if not 0 < number < 65536:
-        raise ValueError("port %d of %r is out of range" % (number, text))
-    return host, number
-
-
 def probe(host: str, port: int, timeout: float = 1.0) -> str:
     """'' if a TCP connection to host:port opens, else the reason it does not."""
     try:

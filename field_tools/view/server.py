@@ -166,10 +166,11 @@ class View:
             return _json({"error": "the body is not JSON"}, 400)
         if not isinstance(body, dict):
             return _json({"error": "the body must be a JSON object"}, 400)
-        operator = str(body.get("operator") or "").strip() or "anonymous"
+        operator = str(body.get("operator") or "").strip()
         try:
-            posted = self.press(str(body.get("action", "")), str(body.get("target", "all")), operator,
-                                request.remote or "?")
+            posted = await asyncio.get_running_loop().run_in_executor(
+                None, self.press, str(body.get("action", "")), str(body.get("target", "all")), operator,
+                request.remote or "?")
         except ValueError as exc:
             return _json({"error": str(exc)}, 400)
         except ConnectionError as exc:

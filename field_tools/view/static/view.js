@@ -467,7 +467,7 @@
       .then(function (r) { return r.json().then(function (j) { return [r.ok, j]; }); })
       .then(function (res) {
         out.className = res[0] ? 'ok' : 'warn';
-        out.textContent = res[0] ? action.toUpperCase() + ' ' + target + ': posted ' + res[1].posted.map(function (p) { return p[0] + '=' + p[1]; }).join(', ')
+        out.textContent = res[0] ? action.toUpperCase() + ' ' + target + ': posted ' + res[1].posted.map(function (p) { return p[0] + '=' + p[1] + (p[2] ? '' : ' (unconfirmed)'); }).join(', ')
                                  : action.toUpperCase() + ' ' + target + ' refused: ' + res[1].error;
         V.lastControl = res;
       })
