@@ -34,9 +34,11 @@ mission.add_command(SplashAgent.command(), "agent")
 @click.option("--operator-deploy", is_flag=True,
               help="Do not press DEPLOY: wait for an operator's (`splash mission watch --control`, or a "
                    "DEPLOY_ALL=true posted to the shoreside); DURATION counts from then.")
+@click.option("--reward", "reward", default=None, type=click.Path(exists=True, dir_okay=False), metavar="FILE",
+              help="A reward runtime file: every player posts SPLASH_REWARD, its team's learned reward (live view).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
 def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: int, team_size: int,
-         operator_deploy: bool, as_json: bool) -> None:
+         operator_deploy: bool, reward: Optional[str], as_json: bool) -> None:
     """Play one capture-the-flag game over MOOS on this machine and print the score.
 
     One MOOSDB per community (the shoreside and one per player), all on 127.0.0.1, each with its
@@ -69,7 +71,7 @@ def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: i
                        % os.path.join(logdir, "targ_shoreside.moos"), err=True)
         result = run_game(blue, red, warp=warp, duration=duration, logdir=logdir, seed=seed,
                           team_size=team_size, progress=lambda t: bar.update(max(0.0, min(t, duration) - bar.n)),
-                          operator_deploy=operator_deploy)
+                          operator_deploy=operator_deploy, reward=reward)
     except RuntimeError as exc:
         raise click.ClickException(str(exc))
     finally:

@@ -204,7 +204,8 @@ class LiveGame:
         with self._lock:
             if now is not None and self.origin is not None:
                 self.now = max(self.now, now)
-            payload = {"now": self.rel(self.now) if self.origin is not None else 0.0, "clock": self._clock(),
+            payload = {"now": self.rel(self.now) if self.origin is not None else 0.0, "origin": self.origin,
+                       "clock": self._clock(),
                        "health": {r: self._health(b) for r, b in sorted(self.boats.items())},
                        "link": dict(self.link), "bad_mail": self.bad_mail}
         return payload

@@ -115,10 +115,11 @@ def start_poses(fld: Field, team_size: int, seed: int) -> Dict[str, Tuple[float,
 
 def render_missions(logdir: str, blue: str, red: str, warp: float, duration: float, seed: int,
                     team_size: int = 2, field_name: str = "popolopen", tag_interval: float = 30.0,
-                    player: str = "pSplashAgent", operator_deploy: bool = False,
+                    player: str = "pSplashAgent", operator_deploy: bool = False, reward: Optional[str] = None,
                     ) -> Tuple[Dict[str, Tuple[str, int]], Dict[str, str]]:
     """Render targ_shoreside.moos and targ_<role>.moos into ``logdir``; with ``operator_deploy``
-    the shore never presses DEPLOY itself (an operator's DEPLOY_ALL starts the game).
+    the shore never presses DEPLOY itself (an operator's DEPLOY_ALL starts the game); with
+    ``reward`` (a reward runtime file) every player posts SPLASH_REWARD.
 
     Returns ({community: (mission path, port)}, {role: boat}).
     """
@@ -129,6 +130,8 @@ def render_missions(logdir: str, blue: str, red: str, warp: float, duration: flo
                   SHORE_IP=HOST, SHORE_PORT=str(ports[0]), TAG_INTERVAL="%g" % tag_interval,
                   DEPLOY_AT="%g" % (-1 if operator_deploy else DEPLOY_AT), GAME_TIME="%g" % duration, NODES=str(len(roles)), SEED=str(seed),
                   FIELD=field_name, PLAYERS=",".join(roles), PLAYER=player)
+    if reward:
+        macros["REWARD"] = os.path.abspath(reward)
     out = {"shoreside": (os.path.join(logdir, "targ_shoreside.moos"), ports[0])}
     with open(out["shoreside"][0], "w") as f:
         f.write(render(os.path.join(TEMPLATES, "sim_shoreside.moos"), macros, strict=True).text)
@@ -227,7 +230,7 @@ def _terminate_as_interrupt() -> Any:
 
 def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, logdir: str = "logs",
              seed: int = 0, team_size: int = 2, progress: Optional[Any] = None,
-             operator_deploy: bool = False) -> Dict[str, Any]:
+             operator_deploy: bool = False, reward: Optional[str] = None) -> Dict[str, Any]:
     """Play one game, one process per community; returns what ``splash mission game --json`` prints.
 
     With ``operator_deploy`` the game waits (as long as it takes) for an operator's DEPLOY_ALL."""
@@ -237,7 +240,7 @@ def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, l
     os.makedirs(logdir, exist_ok=True)
     cls = SplashAgent
     missions, boats = render_missions(os.path.abspath(logdir), blue, red, warp, duration, seed, team_size,
-                                      player=cls.app_name, operator_deploy=operator_deploy)
+                                      player=cls.app_name, operator_deploy=operator_deploy, reward=reward)
     ctx = multiprocessing.get_context("spawn")
     status, stop = ctx.Queue(), ctx.Event()
     started = time.monotonic()

@@ -10,7 +10,7 @@
   var TRAIL_S = 30;            // seconds of trail behind each boat
   var MAX_TRAIL_POINTS = 240;
   var V = window.splashView = { mode: '', t: 0, boats: {}, score: { blue: 0, red: 0 }, events: [], applied: [],
-                                seeks: [], firstFrameAt: null };
+                                seeks: [], seen: {}, firstFrameAt: null };
   var $ = function (id) { return document.getElementById(id); };
 
   function svg(tag, attrs, parent) {
@@ -125,6 +125,7 @@
     g.querySelector('.carried-flag').setAttribute('visibility', s.has_flag ? 'visible' : 'hidden');
     g.querySelector('.body').setAttribute('fill-opacity', s.tagged ? 0.35 : 1);
     g.setAttribute('data-x', s.x); g.setAttribute('data-y', s.y); g.setAttribute('data-h', h);
+    if (s.t !== undefined) g.setAttribute('data-t', s.t);
     g.setAttribute('data-tagged', s.tagged ? 'true' : 'false'); g.setAttribute('data-flag', s.has_flag ? 'true' : 'false');
     g.querySelector('title').textContent = role + ': ' + coordText(s.x, s.y) + ', heading ' + h.toFixed(0) +
       (s.speed !== undefined && s.speed !== null ? ', ' + s.speed.toFixed(2) + ' m/s' : '');
@@ -146,10 +147,18 @@
   }
 
   // ---- boats table --------------------------------------------------------------------------
+  var NUMBER = { one: 1, two: 2, three: 3, four: 4, five: 5, six: 6, seven: 7, eight: 8, nine: 9, ten: 10 };
+  function slotKey(role) {   // the simulator's slot order: blue first, then by role number
+    var team = role.indexOf('blue') >= 0 ? 0 : role.indexOf('red') >= 0 ? 1 : 2, last = role.split('_').pop();
+    return team * 1000 + (NUMBER[last] || parseInt(last, 10) || 999);
+  }
   function boatRow(role, team) {
     var row = $('row-' + role);
     if (row) return row;
-    row = html('tr', { id: 'row-' + role }, document.querySelector('#boats tbody'));
+    var body = document.querySelector('#boats tbody'), key = slotKey;
+    row = html('tr', { id: 'row-' + role }, null);
+    var after = Array.prototype.find.call(body.children, function (tr) { return key(tr.id.slice(4)) > key(role); });
+    body.insertBefore(row, after || null);
     var c0 = html('td', {}, row); html('span', { 'class': 'swatch', style: 'background:' + (COLOR[team] || COLOR['']) }, c0);
     html('td', { 'class': 'role' }, row, role);
     html('td', { 'class': 'option' }, row, '');
@@ -185,8 +194,15 @@
     html('div', { 'class': h.stale && h.stale.length ? '' : 'ok' }, cell, parts.join(', ') || '-');
     if (h.stale && h.stale.length) html('div', { 'class': 'warn' }, cell, h.stale.join('; '));
     var ages = h.ages || {}, keys = Object.keys(ages).sort();
-    if (keys.length) html('div', { 'class': 'small', title: 'age (MOOS s) of every input, as POLICY_STATUS says' }, cell,
-                          keys.map(function (k) { return k + ' ' + ages[k]; }).join(', '));
+    var worst = function (prefix) {   // the oldest of the policy's required inputs of one kind
+      var best = null;
+      keys.forEach(function (k) { if (k.indexOf(prefix) === 0) { var v = ages[k] === 'never' ? Infinity : parseFloat(ages[k]); if (best === null || v > best[1]) best = [k, v]; } });
+      return best;
+    };
+    var nav = worst('NAV_'), rep = worst('NODE_REPORT_');
+    if (keys.length) html('div', { 'class': 'small ages', title: 'age (MOOS s) of every input, as POLICY_STATUS says:\n' +
+                                   keys.map(function (k) { return k + ' ' + ages[k]; }).join('\n') }, cell,
+                          'inputs: ' + [nav, rep].filter(Boolean).map(function (w) { return w[0] + ' ' + (isFinite(w[1]) ? w[1].toFixed(2) + ' s' : 'never'); }).join(', '));
     row.setAttribute('data-stale', h.stale && h.stale.length ? 'true' : 'false');
   }
 
@@ -347,13 +363,13 @@
   V.play = play; V.pause = pause;
 
   // ---- live ---------------------------------------------------------------------------------
-  var live = { trails: {}, rewards: { blue: [], red: [] }, tickWall: 0, clock: null, warp: 1, now: 0, pending: false };
+  var live = V.live = { trails: {}, rewards: { blue: [], red: [] }, tickWall: 0, clock: null, warp: 1, now: 0, pending: false };
 
   function startLive(meta) {
     V.mode = 'live';
     $('title').textContent = meta.title;
-    $('controls').hidden = !V.control;
     if (V.control) {
+      $('controls').hidden = false;
       var name = $('operator'); name.value = localStorage.getItem('splash-operator') || '';
       name.addEventListener('change', function () { localStorage.setItem('splash-operator', name.value); });
       document.querySelectorAll('#controls button.ctl').forEach(function (b) { b.addEventListener('click', pressed); });
@@ -413,13 +429,14 @@
     });
     var origin = live.clock && live.clock.deploy_t !== null ? live.clock.deploy_t : 0;
     setEvents(d.events, origin); setScore(d.score);
-    V.eventsAt = performance.timeOrigin + performance.now();
+    var fresh = d.events.map(function (e) { return e.time + '|' + e.kind + '|' + e.role; }).filter(function (k) { return !(k in V.seen); });
+    requestAnimationFrame(function () { var now = performance.timeOrigin + performance.now(); fresh.forEach(function (k) { if (!(k in V.seen)) V.seen[k] = now; }); });
     var list = $('events'); list.scrollTop = list.scrollHeight;
     scheduleReward();
   }
 
   function liveTick(d) {
-    live.clock = d.clock; live.tickWall = performance.now(); live.now = Math.max(live.now, d.now);
+    V.origin = d.origin; live.clock = d.clock; live.tickWall = performance.now(); live.now = Math.max(live.now, d.now);
     V.clock = d.clock; V.health = d.health; V.link = d.link;
     setLink(d.link);
     Object.keys(d.health).forEach(function (role) { setHealth(role, d.health[role]); });
