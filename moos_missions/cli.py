@@ -1,5 +1,6 @@
 """`splash mission ...`: simulated MOOS games, mission launch and preflight, and the apps we ship."""
 import json
+import os
 import sys
 from typing import Optional
 
@@ -19,6 +20,16 @@ def mission() -> None:
 mission.add_command(SplashAgent.command(), "agent")
 
 
+def _check_policy(spec: str, hint: str = "--policy") -> None:
+    """A bad policy spec is a usage error, said before anything starts."""
+    from splash.ctf.config import CTFConfig
+    from splash.ctf.policy import make_policy
+    try:
+        make_policy(spec, CTFConfig(profile="heron"), 0, 1, 0)
+    except (ValueError, OSError) as exc:
+        raise click.BadParameter(str(exc), param_hint=hint)
+
+
 @mission.command("game")
 @click.option("--blue", default="heuristic:hard", show_default=True, help="Policy spec of the blue team.")
 @click.option("--red", default="heuristic:easy", show_default=True, help="Policy spec of the red team.")
@@ -31,35 +42,45 @@ mission.add_command(SplashAgent.command(), "agent")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="Start poses (the simulator's for this seed) and policy seeds.")
 @click.option("--team-size", type=click.IntRange(1, 3), default=2, show_default=True, help="Players a side.")
+@click.option("--stack", type=click.Choice(["python", "real"]), default="python", show_default=True,
+              help="python: our MOOSDB and app stand-ins; real: MOOS-IvP's apps under pAntler (on PATH "
+                   "or under REAL_MOOS), rendered from the boats' own templates.")
+@click.option("--netns", is_flag=True, help="Run the game in a private network namespace (unshare -n, "
+                                            "loopback only): no other game on the machine is met.")
 @click.option("--operator-deploy", is_flag=True,
-              help="Do not press DEPLOY: wait for an operator's (`splash mission watch --control`, or a "
-                   "DEPLOY_ALL=true posted to the shoreside); DURATION counts from then.")
+              help="Do not press DEPLOY: wait for an operator's (`splash mission watch --control`, or "
+                   "`splash mission deploy`); DURATION counts from then. Python stack, no --netns.")
 @click.option("--reward", "reward", default=None, type=click.Path(exists=True, dir_okay=False), metavar="FILE",
-              help="A reward runtime file: every player posts SPLASH_REWARD, its team's learned reward (live view).")
+              help="A reward runtime file: every player posts SPLASH_REWARD, its team's learned reward (the "
+                   "live view draws it). Python stack, no --netns.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
-def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: int, team_size: int,
-         operator_deploy: bool, reward: Optional[str], as_json: bool) -> None:
+def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: int, team_size: int, stack: str,
+         netns: bool, operator_deploy: bool, reward: Optional[str], as_json: bool) -> None:
     """Play one capture-the-flag game over MOOS on this machine and print the score.
 
-    One MOOSDB per community (the shoreside and one per player), all on 127.0.0.1, each with its
-    apps as threads of the community's own process: simulated Herons, helm stand-ins, pShare routes opened by the
-    broker handshake, the game managers and a pLogger per community. The players are pSplashAgent.
-    DEPLOY is pressed once every vehicle is
-    brokered, PAUSE after DURATION; everything is stopped on the way out, Ctrl-C included.
+    One MOOSDB per community (the shoreside and one per player), all on this host. --stack python:
+    each community's apps are threads of its own process (simulated Herons, helm stand-ins, pShare
+    routes opened by the broker handshake, the game managers, a pLogger per community). --stack
+    real: every community runs under the real pAntler with the real MOOS-IvP and Aquaticus apps
+    (helm + BHV_RLAgent, uSimMarineV22 + pMarinePIDV22, ...), rendered as `splash mission launch
+    --sim` renders a boat; use --netns (the conventional ports 9000, 9011... are fixed). The players
+    are pSplashAgent. DEPLOY is pressed once every vehicle is brokered, PAUSE after DURATION;
+    everything is stopped on the way out, Ctrl-C included.
     """
-    import os
-
     from tqdm import tqdm
 
     from moos_missions.missions.game import run_game
-    from splash.ctf.policy import make_policy
-    from splash.ctf.config import CTFConfig
 
-    for spec in (blue, red):  # a bad spec is a usage error, said before anything starts
+    for spec in (blue, red):
+        _check_policy(spec, "--blue/--red")
+    if (operator_deploy or reward) and (stack != "python" or netns):
+        raise click.UsageError("--operator-deploy and --reward are for --stack python without --netns")
+    if stack == "real":
+        from moos_missions.launch.realmoos import locate, require
         try:
-            make_policy(spec, CTFConfig(profile="heron"), 0, 1, 0)
-        except (ValueError, OSError) as exc:
-            raise click.BadParameter(str(exc), param_hint="--blue/--red")
+            require(locate())
+        except RuntimeError as exc:
+            raise click.ClickException("--stack real: %s" % exc)
     try:
         os.makedirs(logdir, exist_ok=True)
     except OSError as exc:
@@ -71,7 +92,7 @@ def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: i
                        % os.path.join(logdir, "targ_shoreside.moos"), err=True)
         result = run_game(blue, red, warp=warp, duration=duration, logdir=logdir, seed=seed,
                           team_size=team_size, progress=lambda t: bar.update(max(0.0, min(t, duration) - bar.n)),
-                          operator_deploy=operator_deploy, reward=reward)
+                          stack=stack, netns=netns, operator_deploy=operator_deploy, reward=reward)
     except RuntimeError as exc:
         raise click.ClickException(str(exc))
     finally:
@@ -79,7 +100,8 @@ def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: i
     if as_json:
         click.echo(json.dumps(result, indent=1))
         return
-    click.echo("%s (blue) vs %s (red), %g s at warp %g, seed %d" % (blue, red, duration, warp, seed))
+    click.echo("%s (blue) vs %s (red), %g s at warp %g, seed %d, %s stack"
+               % (blue, red, duration, warp, seed, result.get("stack", stack)))
     click.echo("%-5s %9s %6s %5s" % ("team", "captures", "grabs", "tags"))
     for team in ("blue", "red"):
         s = result[team]
@@ -125,7 +147,6 @@ def launch() -> None:
 
 
 def _start(rendered, engine: str, dry_run: bool, python_render) -> None:
-    import subprocess
     import threading
 
     for path, what in rendered.files.items():
@@ -135,16 +156,30 @@ def _start(rendered, engine: str, dry_run: bool, python_render) -> None:
         for path, what in rendered.files.items():
             click.echo("rendered %s (from %s, python engine)" % (path, what))
     click.echo("would start: " + " ".join(rendered.command) if dry_run else "starting: " + " ".join(rendered.command))
+    if engine == "pantler":
+        from moos_missions.launch.realmoos import locate, require
+        from moos_missions.moos.mission import MissionFile
+        real = locate()
+        apps = [program for program, _ in MissionFile.read(rendered.command[-1]).antler_apps()]
+        try:
+            require(real, [a for a in apps if a != "pSplashAgent"] + ["pAntler"])
+        except RuntimeError as exc:
+            if not dry_run:
+                raise click.ClickException(str(exc))
+            click.echo("warning: " + str(exc), err=True)
     if dry_run:
         return
     if engine == "pantler":
-        proc = subprocess.Popen(rendered.command)
+        from moos_missions.launch.antler import Antler
+        antler = Antler(rendered.command[-1], env=real.environment())
         try:
-            sys.exit(proc.wait())
+            antler.start()
+            sys.exit(antler.wait())
         except KeyboardInterrupt:
-            proc.terminate()
-            proc.wait(10)
-            return
+            pass
+        finally:
+            antler.stop()
+        return
     from moos_missions.missions.game import run_community
     stop = threading.Event()
     try:
@@ -155,13 +190,15 @@ def _start(rendered, engine: str, dry_run: bool, python_render) -> None:
 
 _COMMON = [
     click.option("--warp", type=float, default=1.0, show_default=True, help="Time warp (only with --sim)."),
-    click.option("--sim", is_flag=True, help="Simulated boat (uSimMarineV22 instead of iM300)."),
-    click.option("--field", "field_name", default="charles-2025", show_default=True, help="Field preset."),
+    click.option("--sim", is_flag=True, help="Simulated boat (uSimMarineV22 instead of iM300); every address "
+                                              "defaults to this host (localhost), so one machine hosts a game."),
+    click.option("--field", "field_name", default="charles-2025", show_default=True,
+                 help="Field preset (charles-2025, wp-2025, popolopen, jervis-2023, sim)."),
     click.option("--outdir", type=click.Path(file_okay=False), default=".", show_default=True,
                  help="Where targ_* files go."),
     click.option("--logpath", default="./logs", show_default=True, help="pLogger's Path."),
     click.option("--engine", type=click.Choice(["pantler", "python"]), default=None,
-                 help="pantler (MOOS-IvP) or python; default: pantler when pAntler is on PATH."),
+                 help="pantler (MOOS-IvP) or python; default: pantler when pAntler is on PATH or under REAL_MOOS."),
     click.option("--dry-run", is_flag=True, help="Render and print what would start, start nothing."),
 ]
 
@@ -174,28 +211,42 @@ def _common(func):
 
 @launch.command("vehicle")
 @click.option("--boat", required=True, help="Boat name (abe, ben, ... pip): sets the IPs.")
-@click.option("--role", required=True, help="Role (red_one ... blue_three): community, port, team.")
-@click.option("--shore", required=True, help="The shoreside's IP (always given).")
-@click.option("--policy", required=True, help="Policy spec or runtime file for pSplashAgent.")
+@click.option("--role", required=True, help="Role (red_one ... blue_three): community, port, team, start pose.")
+@click.option("--shore", default=None, help="The shoreside's IP (required on a boat; --sim: localhost).")
+@click.option("--ip", "ip", default=None, help="This boat's own IP (default 192.168.N.100; --sim: localhost).")
+@click.option("--policy", required=True, help="Policy spec or runtime file for pSplashAgent (heuristic:hard, "
+                                              "bc:policy.npz, policy.npz, ...).")
 @click.option("--players", default="blue_one,blue_two,red_one,red_two", show_default=True, help="Roles in the game.")
+@click.option("--start", default=None, help="uSimMarineV22 start_pos x=..,y=..,heading=.. (default: the "
+                                            "simulator's start of the role on the field).")
+@click.option("--safe-action", default="DEFEND_E", show_default=True,
+              help="ACTION pDeadManPost posts when the policy's heartbeat stops (a mode of the .bhv: "
+                   "DEFEND_E, STATION or CONTROL).")
+@click.option("--policy-timeout", type=click.FloatRange(min=0.5), default=3.0, show_default=True,
+              help="MOOS s without POLICY_HEARTBEAT before the safe action.")
+@click.option("--behavior-dirs", default=None, help="Folder(s) with libBHV_RLAgent.so (default: IVP_BEHAVIOR_DIRS, "
+                                                    "REAL_MOOS/behaviors).")
 @_common
-def launch_vehicle(boat, role, shore, policy, players, warp, sim, field_name, outdir, logpath, engine, dry_run) -> None:
+def launch_vehicle(boat, role, shore, ip, policy, players, start, safe_action, policy_timeout, behavior_dirs,
+                   warp, sim, field_name, outdir, logpath, engine, dry_run) -> None:
     """Render targ_<ROLE>.moos/.bhv for BOAT and start it (field.md A.3.2)."""
     from moos_missions.launch.launch import LaunchError, check_warp, engine_for, render_python, render_vehicle
+    _check_policy(policy)
     try:
         check_warp(warp, sim)
         eng = engine_for(engine)
         if eng == "python" and not sim:
             raise LaunchError("--engine python simulates the boat: add --sim (no iM300 in Python), or install MOOS-IvP")
         rendered = render_vehicle(outdir, boat, role, shore, policy, sim=sim, warp=warp, field_name=field_name,
-                                  logpath=logpath, players=players)
+                                  logpath=logpath, players=players, start=start, safe_action=safe_action,
+                                  policy_timeout=policy_timeout, ip=ip, behavior_dirs=behavior_dirs)
     except LaunchError as exc:
         raise click.UsageError(str(exc))
     _start(rendered, eng, dry_run, lambda: render_python(outdir, role.lower(), rendered.macros, players, policy))
 
 
 @launch.command("shoreside")
-@click.option("--ip", "ip", required=True, help="The shoreside's own IP (pShare listens there).")
+@click.option("--ip", "ip", default=None, help="The shoreside's own IP, where pShare listens (--sim: localhost).")
 @click.option("--players", default="blue_one,blue_two,red_one,red_two", show_default=True, help="Roles in the game.")
 @_common
 def launch_shoreside(ip, players, warp, sim, field_name, outdir, logpath, engine, dry_run) -> None:
@@ -230,7 +281,7 @@ def preflight(mission_file, fseat_ip, shore_ip, field_name, wait, as_json) -> No
                                  param_hint="--field")
     try:
         values = read_vars(mission.value("ServerHost") or "localhost", int(mission.value("ServerPort") or 9000),
-                           wait=wait)
+                           wait=wait, warp=float(mission.value("MOOSTimeWarp") or 1.0))
     except (ConnectionError, OSError, ValueError):
         values = None
     checks = run_checks(mission, values, fseat_ip, shore_ip, origins.get(field_name) if field_name else None)
@@ -304,3 +355,92 @@ for _action, _summary in (
         ("stop", "STOP: the boats all-stop and drift (DEPLOY=false, manual override on), as PAUSE.\n\n"
                  "The helm parks, pMarinePID zeroes thrust; `deploy` starts them again.")):
     mission.add_command(_control_command(_action, _summary))
+
+
+@mission.command("package")
+@click.option("--boat", required=True, help="Boat name (abe, ben, ... pip): sets the IPs.")
+@click.option("--role", required=True, help="Role (red_one ... blue_three) the boat plays.")
+@click.option("--shore", required=True, help="The shoreside's IP.")
+@click.option("--policy", "policy_file", required=True, type=click.Path(dir_okay=False),
+              help="Policy runtime file (checked: hash, layout, kind) that pSplashAgent will run.")
+@click.option("--reward", "reward_file", type=click.Path(dir_okay=False), help="Reward runtime file to carry along.")
+@click.option("--out", required=True, type=click.Path(file_okay=False), help="Bundle folder to write (and OUT.tar.gz).")
+@click.option("--python", "pythons", default="3.9,3.10,3.11,3.12", show_default=True,
+              help="The boat's Python versions (comma-separated): core wheels for each.")
+@click.option("--platform", "platform_name", default="aarch64", show_default=True,
+              help="The boat's platform: aarch64 (64-bit Raspberry Pi OS).")
+@click.option("--host", is_flag=True, help="Also this machine's wheels (rehearse the install here).")
+@click.option("--field", "field_name", default="charles-2025", show_default=True, help="Field preset.")
+@click.option("--players", default="blue_one,blue_two,red_one,red_two", show_default=True, help="Roles in the game.")
+@click.option("--wheel", type=click.Path(exists=True, dir_okay=False),
+              help="Our wheel to bundle (default: built from this checkout).")
+@click.option("--cache", type=click.Path(file_okay=False),
+              help="Wheel cache (default: $SPLASH_WHEEL_CACHE or ~/.cache/splash-moos/wheels).")
+@click.option("--refresh", is_flag=True, help="Ask the registry again instead of reusing cached wheels.")
+@click.option("--force", is_flag=True, help="Replace an existing OUT.")
+@click.option("--json", "as_json", is_flag=True, help="Print the manifest as JSON.")
+def package_cmd(boat, role, shore, policy_file, reward_file, out, pythons, platform_name, host, field_name, players,
+                wheel, cache, refresh, force, as_json) -> None:
+    """Make an offline bundle for one boat: copy OUT to the boat, run OUT/install.sh there.
+
+    The bundle holds our wheel and the core requirements' wheels for the boat's platform and
+    Pythons (fetched from the package registries, so run this with internet), the policy (and
+    reward) runtime files, targ_ROLE.moos/.bhv rendered for BOAT and ROLE, and a manifest with the
+    SHA-256 of every file. install.sh installs with no network, verifies, and runs the preflight.
+    """
+    from moos_missions.bundle.package import package
+    from moos_missions.bundle.wheels import BundleError
+
+    def say(msg: str) -> None:
+        if not as_json:
+            click.echo(msg, err=True)
+
+    try:
+        doc = package(out, boat, role, shore, policy_file, reward_file,
+                      [p.strip() for p in pythons.split(",") if p.strip()], platform_name, host, field_name,
+                      players, wheel, cache, refresh, force, progress=say)
+    except BundleError as exc:
+        raise click.ClickException(str(exc))
+    if as_json:
+        click.echo(json.dumps(doc, indent=1, sort_keys=True))
+        return
+    total = sum(f["size"] for f in doc["files"].values())
+    click.echo("%s: %d files, %.1f MB, for %s; %s.tar.gz" % (
+        out, len(doc["files"]), total / 1e6,
+        ", ".join("Python %s on %s" % (t["python"], t["machine"]) for t in doc["targets"]), out))
+    click.echo("on the boat: %s/install.sh" % os.path.basename(os.path.abspath(out)))
+
+
+@mission.command("verify")
+@click.argument("bundle", type=click.Path(exists=True, file_okay=False))
+@click.option("--venv", type=click.Path(file_okay=False),
+              help="Installed venv to check too (default: BUNDLE/venv when there).")
+@click.option("--json", "as_json", is_flag=True, help="One JSON object: ok and what differs.")
+def verify_cmd(bundle, venv, as_json) -> None:
+    """Check a bundle (or an installed boat) against its manifest and print what differs.
+
+    Every bundled file must have its manifest SHA-256; with an installed venv, every bundled wheel's
+    package must be installed at that version with the files pip recorded. Exit status 1 if not.
+    """
+    from moos_missions.bundle.installed import installed_differences
+    from moos_missions.bundle.manifest import ManifestError, differences, read_manifest
+
+    try:
+        doc = read_manifest(bundle)
+    except ManifestError as exc:
+        diff, doc = [str(exc)], None
+    else:
+        diff = differences(bundle, doc)
+        venv = venv or (os.path.join(bundle, "venv") if os.path.isdir(os.path.join(bundle, "venv")) else None)
+        if venv:
+            diff += installed_differences(venv, doc)
+    if as_json:
+        click.echo(json.dumps({"ok": not diff, "bundle": bundle, "venv": venv if doc else None,
+                               "differences": diff}, indent=1))
+    else:
+        for line in diff:
+            click.echo("DIFFERS  %s" % line)
+        if not diff:
+            click.echo("%s: all %d files match the manifest%s" % (
+                bundle, len(doc["files"]), "; %s holds the bundled packages as installed" % venv if venv else ""))
+    sys.exit(1 if diff else 0)
