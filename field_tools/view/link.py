@@ -5,6 +5,8 @@ hands each message to the ``LiveGame`` and keeps reconnecting. pymoos says only 
 so while it is not, a TCP probe of the DB's port says why (refused, timed out, no route), to
 stderr and to the page, and the retrying goes on until the view is stopped.
 """
+import os
+import re
 import socket
 import sys
 import threading
@@ -32,10 +34,12 @@ def probe(host: str, port: int, timeout: float = 1.0) -> str:
 class ShoreLink:
     """One client of the shoreside MOOSDB feeding ``game``; ``post`` sends a variable."""
 
-    def __init__(self, game: LiveGame, host: str, port: int, name: str = "uSplashView", warp: float = 1.0,
+    def __init__(self, game: LiveGame, host: str, port: int, name: Optional[str] = None, warp: float = 1.0,
                  say: Callable[[str], None] = lambda text: print(text, file=sys.stderr, flush=True),
                  pymoos: Any = None) -> None:
-        self.game, self.host, self.port, self.name = game, host, port, name
+        # a MOOSDB refuses a second client of a name: every laptop on the dock may watch
+        self.game, self.host, self.port = game, host, port
+        self.name = name or "uSplashView_%s_%d" % (re.sub(r"[^A-Za-z0-9]", "_", socket.gethostname()), os.getpid())
         self.say = say
         self.pymoos = pymoos or load_pymoos()
         self.pymoos.set_moos_timewarp(max(warp, 1e-3))
@@ -90,7 +94,8 @@ class ShoreLink:
             elif not up:
                 reason = probe(self.host, self.port)
                 text = ("cannot reach the shoreside MOOSDB at %s: %s; retrying every %g s"
-                        % (self.where, reason or "it accepts TCP but does not answer as a MOOSDB", PROBE_PERIOD)
+                        % (self.where, reason or "it takes the TCP connection but the MOOS handshake does not "
+                           "complete (see the client's message above)", PROBE_PERIOD)
                         if was is not None or reason else "connecting to the shoreside MOOSDB at %s" % self.where)
                 self.game.set_link("down" if reason or was else "connecting", text)
                 if reason or was:
