@@ -67,6 +67,7 @@ class LiveGame:
         self.source = source
         self.warnings = list(warnings or [])
         self.publish: Callable[[str, Dict[str, object]], None] = lambda kind, payload: None
+        self.on_dirty: Callable[[], None] = lambda: None      # game variables changed: rebuild soon
         self.origin: Optional[float] = None
         self.now = -math.inf                  # newest MOOS time seen (or told by ``tick``)
         self.boats: Dict[str, Boat] = {}
@@ -116,6 +117,7 @@ class LiveGame:
             self.records.append((when, key, source or "?", value if isinstance(value, float)
                                  else str(value).replace("\n", " ")))
             self.dirty = True
+            self.on_dirty()
         elif key.startswith(OPTION):
             boat = self._boat(key[len(OPTION):].lower())
             boat.option = str(value).strip()

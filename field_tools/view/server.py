@@ -18,7 +18,7 @@ from aiohttp import web
 
 STATIC = os.path.join(os.path.dirname(__file__), "static")
 QUEUE_LIMIT = 2000        # updates a slow page may fall behind before it is dropped (it reconnects)
-REBUILD_PERIOD = 0.2      # s between looks at whether the events need re-deriving
+REBUILD_IDLE = 1.0        # s: the longest wait between looks at the game variables (a change wakes it at once)
 TICK_PERIOD = 1.0         # s between clock / health updates
 log = logging.getLogger(__name__)
 
@@ -66,6 +66,7 @@ class View:
         self.replay_body = json.dumps(replay, separators=(",", ":")) if replay is not None else None
         self.live, self.link, self.press = live, link, press
         self.hub: Optional[Hub] = None
+        self._dirty: Optional[asyncio.Event] = None
         self._tasks: List["asyncio.Task[None]"] = []
 
     def app(self) -> web.Application:
@@ -85,8 +86,11 @@ class View:
     async def _startup(self, app: web.Application) -> None:
         if self.live is None:
             return
-        self.hub = Hub(asyncio.get_running_loop())
+        loop = asyncio.get_running_loop()
+        self.hub = Hub(loop)
         self.live.publish = self.hub.publish
+        self._dirty = asyncio.Event()
+        self.live.on_dirty = lambda: loop.call_soon_threadsafe(self._dirty.set)
         self._tasks = [asyncio.ensure_future(self._rebuilder()), asyncio.ensure_future(self._ticker())]
 
     async def _shutdown(self, app: web.Application) -> None:
@@ -100,8 +104,13 @@ class View:
                 queue.put_nowait(None)
 
     async def _rebuilder(self) -> None:
+        """Re-derive the events as soon as a game variable changed (one rebuild at a time: what
+        arrives meanwhile is taken by the next)."""
         while True:
-            await asyncio.sleep(REBUILD_PERIOD)
+            with contextlib.suppress(asyncio.TimeoutError):
+                await asyncio.wait_for(self._dirty.wait(), REBUILD_IDLE)
+            assert self._dirty is not None
+            self._dirty.clear()
             try:
                 await asyncio.get_running_loop().run_in_executor(None, self.live.rebuild)
             except Exception:  # noqa: BLE001 - one bad rebuild must not end the view

@@ -55,6 +55,12 @@ class Monitor:
             hits = [w for k, v, t, w in self.mail if abs(t - moos_time) < 2e-3 and k.startswith(EVENT_VARS)]
         return min(hits) if hits else None
 
+    def near(self, times):  # noqa: ANN001, ANN201
+        """The game variables posted within 0.5 s of each time (for a failure's message)."""
+        with self.lock:
+            return [[(k, round(t - x, 4)) for k, v, t, w in self.mail if abs(t - x) < 0.5 and k.startswith(EVENT_VARS)]
+                    for x in times]
+
     def close(self) -> None:
         self.comms.close(True)
 
@@ -140,7 +146,15 @@ def test_live_view_of_a_simulated_game(tmp_path, serve, browser):
             assert math.hypot(dom[1] - r.x, dom[2] - r.y) < 1.0
             newer = [ww for tt, rr, ww in reports if tt > t + 1e-6]
             assert not newer or min(newer) > read_at - 1.0, (role, read_at - min(newer))
-        assert browser.execute_script("return Object.values(splashView.health).every(h => h.state === 'acting')")
+        # each backseat's health is what its POLICY_STATUS says (acting, or stale on a loaded machine)
+        health = browser.execute_script("return splashView.health")
+        for role in ROLES:
+            with monitor.lock:
+                states = [dict(kv.split("=", 1) for kv in v.split(","))["state"] for k, v, t, w in monitor.mail
+                          if k == "POLICY_STATUS_" + role.upper()]
+            assert states and health[role]["state"] in states[-3:], (role, health[role], states[-3:])
+            assert health[role]["report_age"] is not None and health[role]["heartbeat_age"] is not None
+            assert any(k.startswith("NAV_") for k in health[role]["ages"])
         wait_for(browser, "splashView.live.rewards.blue.length > 3 && splashView.live.rewards.red.length > 3", 20)
         assert browser.find_elements("css selector", "#reward polyline.reward-blue")
 
@@ -163,7 +177,10 @@ def test_live_view_of_a_simulated_game(tmp_path, serve, browser):
             arrived = monitor.arrival(e["time"] + events["origin"])
             if arrived is not None and key in events["seen"]:
                 lags.append(events["seen"][key] / 1000.0 - arrived)
-        assert lags and max(lags) < 1.0, lags                    # each event on the page within a second of its post
+        with monitor.lock:
+            posted = [(k, round(t - events["origin"], 3)) for k, v, t, w in monitor.mail if k.startswith(EVENT_VARS)]
+        near = [(e["kind"], e["time"], [p for p in posted if abs(p[1] - e["time"]) < 1.0]) for e in events["events"]]
+        assert lags and max(lags) < 1.0, "lags %s; events and the posts near them: %s" % (lags, near)
         assert browser.execute_script("return splashView.score") == {t: result[t]["captures"] for t in ("blue", "red")}
         wait_for(browser, "splashView.link && splashView.link.state !== 'connected'", 15)   # the shore is gone: said
     finally:
