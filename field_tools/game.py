@@ -252,7 +252,7 @@ def grid(game: RebuiltGame, rate: float = 10.0) -> pd.DataFrame:
         rows = game.vehicles.get(role)
         for column, var, is_heading in VEHICLE_SERIES:
             data[column] = _held(times, *(rows.doubles(var) if rows is not None else (np.zeros(0), np.zeros(0))))
-        data["option"] = _held_text(times, rows, OPTION_VAR)
+        data["option"] = _option(times, game, role)
         frames.append(pd.DataFrame(data))
     if not frames:
         return pd.DataFrame(columns=["time", "role"])
@@ -276,6 +276,14 @@ def _held_text(times: np.ndarray, rows: Optional[LogRows], var: str) -> np.ndarr
         arr = np.array([v.strip() for v in values], dtype=object)
         out = np.where(idx >= 0, arr[np.maximum(idx, 0)], "")
     return out
+
+
+def _option(times: np.ndarray, game: RebuiltGame, role: str) -> np.ndarray:
+    """SPLASH_OPTION from the vehicle's own log, else the shore's bridged SPLASH_OPTION_<ROLE>."""
+    rows = game.vehicles.get(role)
+    if (rows is None or not len(rows.rows(OPTION_VAR))) and game.shore is not None:
+        return _held_text(times, game.shore, "%s_%s" % (OPTION_VAR, role.upper()))
+    return _held_text(times, rows, OPTION_VAR)
 
 
 def _cooldown(times: np.ndarray, tags: List[float], interval: float) -> np.ndarray:

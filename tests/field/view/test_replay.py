@@ -134,3 +134,21 @@ def test_replay_without_the_shoreside_log(small_game, tmp_path, serve, browser):
         "blue_one", "blue_two", "red_one", "red_two"]
     browser.execute_script("splashView.seek(splashView.bundle.start + 100)")
     assert all(math.isfinite(v) for r in ("blue_one", "red_two") for v in boat_xy(browser, r))
+
+
+def test_option_from_the_shores_bridged_copy(small_game, tmp_path):
+    """A game whose vehicle logs are missing still shows each policy's option (SPLASH_OPTION_<ROLE>
+    as the vehicles' uFldNodeBroker bridges it to the shore, which logs it)."""
+    from field_tools.game import grid
+    from tests.field.conftest import rebuilt
+    folder = tmp_path / "game"
+    shutil.copytree(small_game, folder, ignore=shutil.ignore_patterns("*BLUE_ONE*"))
+    shore = next(folder.glob("*SHORESIDE*/*.alog"))
+    with open(shore, "a") as fh:
+        fh.write("100.00000       SPLASH_OPTION_BLUE_ONE uFldShoreBroker attack \n"
+                 "300.00000       SPLASH_OPTION_BLUE_ONE uFldShoreBroker guard \n")
+    game, _ = rebuilt(folder)
+    frame = grid(game, 1.0)
+    option = frame[frame["role"] == "blue_one"].set_index("time")["option"]
+    assert option.loc[option.index > 100.0].iloc[0] == "attack" and option.loc[option.index < 100.0].iloc[-1] == ""
+    assert option.loc[option.index > 300.0].iloc[0] == "guard"
