@@ -11,6 +11,8 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 import pandas as pd
 
+from moos_missions.missions import gamevars
+
 from ..game import RebuiltGame
 from ..scores import Scores
 from .scene import scene
@@ -31,6 +33,24 @@ def _changes(times: np.ndarray, values: Sequence[object]) -> List[List[object]]:
     return out
 
 
+def _policy_states(game: RebuiltGame, role: str) -> List[List[object]]:
+    """[[t, state], ...] of the role's POLICY_STATUS (its own log, else the shore's bridged copy):
+    waiting, acting, stale, stopped."""
+    rows, var = game.vehicles.get(role), "POLICY_STATUS"
+    if (rows is None or not len(rows.rows(var))) and game.shore is not None:
+        rows, var = game.shore, "POLICY_STATUS_" + role.upper()
+    if rows is None:
+        return []
+    t, values, _ = rows.strings(var)
+    states = []
+    for text in values:
+        try:
+            states.append(gamevars.parse_pairs(text, var).get("state", "?"))
+        except ValueError:
+            states.append("?")
+    return _changes(t, states)
+
+
 def bundle(game: RebuiltGame, frame: pd.DataFrame, rate: float, scores: Optional[Scores] = None,
            missing: Sequence[str] = ()) -> Dict[str, object]:
     """The replay bundle of a rebuilt game and its grid (``grid(game, rate)``)."""
@@ -43,7 +63,8 @@ def bundle(game: RebuiltGame, frame: pd.DataFrame, rate: float, scores: Optional
                         "h": _list(rows["heading"].to_numpy(), 1), "speed": _list(rows["speed"].to_numpy(), 2),
                         "option": _changes(rows["time"].to_numpy(), [str(v) for v in rows["option"]]),
                         "tagged": [[round(t, 3), v] for t, v in game.tagged.changes.get(role, [])],
-                        "has_flag": [[round(t, 3), v] for t, v in game.has_flag.changes.get(role, [])]}
+                        "has_flag": [[round(t, 3), v] for t, v in game.has_flag.changes.get(role, [])],
+                        "policy": _policy_states(game, role)}
     reward = None
     if scores is not None:
         reward = {"time": _list(scores.time, 2),

@@ -316,7 +316,7 @@
     if (h0 !== null && h1 !== null) { var d = ((h1 - h0 + 540) % 360) - 180; h = (h0 + d * f + 360) % 360; }
     return { team: b.roles[role] ? b.roles[role].team : '', x: pick(tr.x), y: pick(tr.y), h: h, speed: pick(tr.speed),
              tagged: lastChange(tr.tagged, t, false), has_flag: lastChange(tr.has_flag, t, false),
-             option: lastChange(tr.option, t, ''), index: i };
+             option: lastChange(tr.option, t, ''), policy: lastChange(tr.policy || [], t, ''), index: i };
   }
 
   function render(t) {
@@ -326,6 +326,8 @@
     Object.keys(b.tracks).forEach(function (role) {
       var s = stateAt(role, t);
       drawBoat(role, s); setRow(role, s);
+      if (b.tracks[role].policy && b.tracks[role].policy.length)
+        setHealth(role, { state: s.policy, stale: s.policy && s.policy !== 'acting' ? ['policy ' + s.policy] : [] });
       var tr = b.tracks[role], lo = Math.max(0, s.index - Math.round(TRAIL_S * b.grid.rate)), pts = [];
       for (var k = lo; k <= s.index; k++) pts.push([tr.x[k], tr.y[k]]);
       if (s.x !== null) pts.push([s.x, s.y]);

@@ -182,6 +182,24 @@ def test_live_view_of_a_simulated_game(tmp_path, serve, browser):
         near = [(e["kind"], e["time"], [p for p in posted if abs(p[1] - e["time"]) < 1.0]) for e in events["events"]]
         assert lags and max(lags) < 1.0, "lags %s; events and the posts near them: %s" % (lags, near)
         assert browser.execute_script("return splashView.score") == {t: result[t]["captures"] for t in ("blue", "red")}
+        # the press is in the shoreside's log, signed by the operator typed on the page
+        from moos_missions.moos.alog import iter_records
+        shore_log = next(p for p in (logdir / os.path.basename(result["logdirs"]["shoreside"])).iterdir()
+                         if p.name.endswith(".alog"))
+        pressed_rows = [r for r in iter_records(str(shore_log)) if r.var in ("DEPLOY_ALL", "SPLASH_VIEW_PRESS")]
+        assert any(r.var == "DEPLOY_ALL" and r.value.strip() == "true" and r.src == "uSplashCtl_alice"
+                   and "operator=alice" in r.src_aux for r in pressed_rows), pressed_rows
+        assert any(r.var == "SPLASH_VIEW_PRESS" and "action=deploy,target=all" in r.value for r in pressed_rows)
+        # and the same game replayed from its logs: the same score, each backseat's states
+        from field_tools.cli import load_game
+        from field_tools.game import grid
+        from field_tools.view.replay import bundle
+        rebuilt = load_game([str(logdir)], quiet=True)
+        replayed = bundle(rebuilt, grid(rebuilt, 2.0), 2.0)
+        assert {t: len(replayed["captures"][t]) for t in ("blue", "red")} == {t: result[t]["captures"] for t in ("blue", "red")}
+        for role in ROLES:
+            states = {s for _, s in replayed["tracks"][role]["policy"]}
+            assert states and states <= {"waiting", "acting", "stale", "stopped"}, (role, states)
         wait_for(browser, "splashView.link && splashView.link.state !== 'connected'", 15)   # the shore is gone: said
     finally:
         monitor.close()

@@ -46,6 +46,7 @@ def test_bundle_from_the_game_model(small_rebuilt, tmp_path):
     n = b["grid"]["n"]
     assert n == len(np.unique(frame["time"])) and all(len(tr["x"]) == n for tr in b["tracks"].values())
     assert b["captures"] == {"blue": [477.795, 579.461], "red": []}
+    assert all(tr["policy"] == [] for tr in b["tracks"].values())   # the real game ran no pSplashAgent
     assert len(b["events"]) == len(small_rebuilt.events)
     assert len(b["reward"]["time"]) == len(scores.time) and set(b["reward"]["teams"]) == {"blue", "red"}
     # the has-flag reward is +1 per carrier: blue's mean over 2 agents reaches 0 while one carries
