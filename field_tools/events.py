@@ -18,6 +18,7 @@ from moos_missions.missions import field, gamevars
 from .rows import LogRows
 
 TEAMS = ("blue", "red")
+TAG_MANAGER = "uFldTagManager"
 KINDS = ("grab", "denied_grab", "tag", "boundary_tag", "untag", "capture", "flag_reset", "intervention")
 # a tag result and the TAGGED_<V>=true it causes carry the same time; allow for clock jitter
 _MATCH_S = 1.0
@@ -211,14 +212,20 @@ class EventBuilder:
         pLogger's wildcard logging subscribes to a new variable up to a MOOS second after its first
         post and then gets only its latest value, so the first TAG_RESULT_<TAGGER> of a game (soon
         overwritten by ``rejected=freq``) can be missing. The same tick's TAG_RESULT_VERBOSE (the
-        target nearest the requester) or VIEW_COMMS_PULSE (``<tagger>2<target>``) names the tagger;
-        a boundary tag has neither and posts ONFIELD_<V>=false. Without a shoreside log there are
-        no tag results: such tags are listed as tags by an unknown tagger, for the other team."""
+        target nearest the requester) or the tag manager's VIEW_COMMS_PULSE (``<tagger>2<target>``)
+        names the tagger; a boundary tag posts ONFIELD_<V>=false in that tick instead (and
+        uFldNodeComms' relay pulses look like the tag manager's: only its own count). Without a
+        shoreside log there are no tag results: such tags are listed as tags by an unknown tagger,
+        for the other team."""
         out = []
         by_target: Dict[str, List[float]] = {}
         for e in tags:
             by_target.setdefault(e.detail.split(" tagged ")[-1], []).append(e.time)
         witnesses = self._tag_witnesses() if self.shore is not None else []
+        off_field: Dict[str, List[float]] = {}  # ONFIELD_<V>=false: the boundary tag's own mark
+        for r in self.roles if self.shore is not None else []:
+            off_field[r] = [t for t, on, *_ in self._bool_var(self.shore, f"ONFIELD_{r.upper()}", [TAG_MANAGER])
+                            if not on]
         for t, r in tagged.rises():
             if self.shore is None:
                 out.append(Event(t, "tag", "", opponent(team_of(r)), f"(unknown) tagged {r}"))
@@ -226,7 +233,7 @@ class EventBuilder:
             if any(abs(t - s) <= _MATCH_S for s in by_target.get(r, [])):
                 continue
             near = [w for w in witnesses if w[2] == r and abs(w[0] - t) <= _MATCH_S]
-            if near:
+            if near and not any(abs(t - s) <= _MATCH_S for s in off_field.get(r, [])):
                 _, tagger, _, what, where = min(near, key=lambda w: (w[3] != "TAG_RESULT_VERBOSE", abs(w[0] - t)))
                 out.append(Event(t, "tag", tagger, team_of(tagger),
                                  f"{tagger} tagged {r} (its TAG_RESULT is not in the log; from {what})", where))
@@ -239,12 +246,13 @@ class EventBuilder:
         beside its TAG_RESULT: TAG_RESULT_VERBOSE's nearest target and VIEW_COMMS_PULSE's label."""
         assert self.shore is not None
         out = []
-        for t, parsed, where, _ in self._parsed(self.shore, "TAG_RESULT_VERBOSE", _verbose_or_none):
+        for t, parsed, where, _ in self._parsed(self.shore, "TAG_RESULT_VERBOSE", _verbose_or_none, [TAG_MANAGER]):
             if parsed is not None and parsed[2]:
                 out.append((t, parsed[1], parsed[2][0][0], "TAG_RESULT_VERBOSE", where))
-        for t, pairs, where, _ in self._parsed(self.shore, "VIEW_COMMS_PULSE", _pulse_pairs):
+        # uFldNodeComms draws its relays as VIEW_COMMS_PULSEs too (label <from>2<to>): only the tag manager's
+        for t, pairs, where, _ in self._parsed(self.shore, "VIEW_COMMS_PULSE", _pulse_pairs, [TAG_MANAGER]):
             out += [(t, a, b, "VIEW_COMMS_PULSE", where) for a, b in pairs if a in self.roles and b in self.roles]
-        return out
+        return [w for w in out if team_of(w[1]) and team_of(w[1]) == opponent(team_of(w[2]))]
 
     def _denied_grabs(self) -> List[Event]:
         if self.shore is None:

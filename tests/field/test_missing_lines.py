@@ -84,3 +84,25 @@ def test_a_killed_or_silent_policy_is_an_intervention(small_game, tmp_path):
     assert "silent for 21.0 s" in first["detail"] and "Process [pSplashAgent] is missing." in first["detail"]
     assert "the last" in last["detail"]
     assert out["interventions"] == {"blue": 2, "red": 0}
+
+
+def test_relay_pulses_and_off_field_tags_are_not_request_tags(small_game, tmp_path):
+    """uFldNodeComms draws its node-report relays as VIEW_COMMS_PULSE <from>2<to> too (a real-stack
+    game showed it), and a boundary tag posts ONFIELD_<V>=false in its tick: neither is a tag by a player."""
+    root = _copy(small_game, tmp_path)
+    shore = _alog(root, "shoreside")
+    _drop(shore, FIRST_TAG, b"event=7,src=blue_two,ranges=red_two",
+          b"label=blue_two2red_two,fill_color=white,time=17971659880.69")
+    with open(shore, "ab") as f:
+        f.write(b"75.72700        VIEW_COMMS_PULSE     uFldNodeComms   sx=1,sy=2,tx=3,ty=4,beam_width=5,ptype=nrep,"
+                b"label=blue_two2red_two,fill_color=orange \n")
+    out, _ = _events(root)
+    assert out["tags"] == {"blue": 7, "red": 10} and out["boundary_tags"] == {"blue": 0, "red": 1}
+    # a verbose line naming the target, but the tag manager also says it went off the field: boundary
+    root2 = _copy(small_game, tmp_path / "b")
+    shore2 = _alog(root2, "shoreside")
+    _drop(shore2, FIRST_TAG)
+    with open(shore2, "ab") as f:
+        f.write(b"75.72633        ONFIELD_RED_TWO      uFldTagManager  false \n")
+    out, _ = _events(root2)
+    assert out["tags"] == {"blue": 7, "red": 10} and out["boundary_tags"] == {"blue": 0, "red": 1}
