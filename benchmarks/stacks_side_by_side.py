@@ -78,6 +78,8 @@ def main() -> None:
                 seed, stack, json.dumps({t: g[t] for t in TEAMS}), json.dumps({t: g["field"][t] for t in TEAMS}),
                 g["wall_s"], g["cpu_s"], cpu_per_moos_s(g), load), flush=True)
         rows.append((seed, games))
+        with open(os.path.join(args.logdir, "results.json"), "w") as f:  # the raw results, for a later look
+            json.dump([{"seed": k, **g} for k, g in rows], f, indent=1)
     print()
     print("| seed | team | grabs real / python | tags real / python | captures real / python | field tools = managers "
           "(real, python) |")
