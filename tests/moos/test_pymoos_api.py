@@ -7,6 +7,7 @@ import importlib.util
 import itertools
 import subprocess
 import sys
+import sysconfig
 import threading
 import time
 
@@ -21,8 +22,13 @@ from tests.moos.test_client import clean_clock  # noqa: F401 - fixture
 TIMEOUT = 3.0
 
 
+_LOADED = {}
+
+
 def _real_pymoos():
-    """The real pymoos module: importable as is, or the extension in the real stack's venv."""
+    """The real pymoos module: importable as is, or the extension in the real stack's venv (loaded once)."""
+    if "real" in _LOADED:
+        return _LOADED["real"]
     try:
         import pymoos
         return pymoos
@@ -32,11 +38,11 @@ def _real_pymoos():
     if site is None:
         pytest.skip("real pymoos: not importable and no real-stack venv with one for Python %d.%d "
                     "(build_real_moos.sh with core-moos)" % sys.version_info[:2])
-    path = next(site.glob("pymoos*.so"))
+    path = next(site.glob("pymoos*" + (sysconfig.get_config_var("EXT_SUFFIX") or ".so")))
     spec = importlib.util.spec_from_file_location("pymoos", path)
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    sys.modules["pymoos"] = module
+    spec.loader.exec_module(module)  # not put in sys.modules: load_pymoos() elsewhere must not find it
+    _LOADED["real"] = module
     return module
 
 
@@ -371,7 +377,9 @@ def test_reconnects_after_the_db_restarts(pm):
             time.sleep(0.01)
         assert not comms.is_connected() and comms.get_registered() == set()
         with _db_for(pm, "cprobe2", port):
-            assert comms.wait_until_connected(3000)
+            # ours retries every second; the real client's retry period is its own (up to a few s
+            # on a loaded machine): the test is that it comes back, not how fast
+            assert comms.wait_until_connected(3000 if pm is ours else 10000)
             assert comms.get_community_name() == "cprobe2"
             assert connects == ["cprobe", "cprobe2"] and comms.is_registered_for("AFTER")
     finally:
