@@ -10,7 +10,7 @@ import re
 import socket
 import sys
 import threading
-from typing import Any, Callable, Optional, Tuple
+from typing import Any, Callable, Optional
 
 from moos_missions.moos import load_pymoos
 from moos_missions.moos.app import mail_value

@@ -110,7 +110,7 @@ class LiveGame:
         if key == "NODE_REPORT":
             self._report(gamevars.parse_node_report(str(value), key), when)
         elif key in EVENT_VARS or key in STATE_VARS or key.startswith(EVENT_PREFIXES):
-            if key in STATE_VARS or (key.startswith(("TAGGED_", "HAS_FLAG_")) and not key.startswith("TAG_RESULT_")):
+            if key in STATE_VARS or key.startswith(("TAGGED_", "HAS_FLAG_")):
                 if self._last_state.get(key) == value:
                     return
                 self._last_state[key] = value
