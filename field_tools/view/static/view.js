@@ -228,6 +228,11 @@
       items[i].classList.remove('current');
     }
     if (current >= 0) items[current].classList.add('current');
+    if (current !== V.currentEvent) {   // keep the latest event in sight while playing or seeking
+      V.currentEvent = current;
+      var item = items[Math.max(current, 0)], list = $('events');
+      if (item) list.scrollTop = Math.max(0, item.offsetTop - list.offsetTop - list.clientHeight / 2);
+    }
   }
 
   // ---- reward curve -------------------------------------------------------------------------
