@@ -120,8 +120,10 @@ class LiveGame:
             self.on_dirty()
         elif key.startswith(OPTION):
             boat = self._boat(key[len(OPTION):].lower())
-            boat.option = str(value).strip()
-            self.publish("option", {"role": boat.role, "option": boat.option})
+            option = str(value).strip()
+            if option != boat.option:   # the policy posts it every tick
+                boat.option = option
+                self.publish("option", {"role": boat.role, "option": option})
         elif key.startswith(STATUS):
             boat = self._boat(key[len(STATUS):].lower())
             boat.status, boat.status_time = gamevars.parse_pairs(str(value), key), when

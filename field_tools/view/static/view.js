@@ -42,31 +42,42 @@
   function countUpTo(times, t) { var n = 0; for (var i = 0; i < times.length; i++) if (times[i] <= t) n++; return n; }
 
   // ---- the map ------------------------------------------------------------------------------
-  var map = { X: null, Y: null, scale: 1, origin: null, boatLen: 4 };
+  var map = { P: null, rot: 0, origin: null, boatLen: 4, scene: null };
+  var fmt = function (q) { return q[0].toFixed(2) + ',' + q[1].toFixed(2); };
 
   function drawScene(scene) {
     var m = $('map'); m.innerHTML = '';
-    var pts = scene.field.region.concat(scene.field.zones.red, scene.field.zones.blue);
+    map.scene = scene;
+    // north up (MOOS local x east, y north), or the field's own frame (its long side across)
+    var aligned = $('orient').value === 'field' && scene.field.frame, A = aligned ? scene.field.frame.affine : null;
+    var toView = aligned ? function (x, y) { return [A[0][0] * x + A[0][1] * y + A[0][2], A[1][0] * x + A[1][1] * y + A[1][2]]; }
+                         : function (x, y) { return [x, y]; };
+    map.rot = aligned ? scene.field.frame.rotation : 0;
+    var pts = scene.field.region.concat(scene.field.zones.red, scene.field.zones.blue).map(function (p) { return toView(p[0], p[1]); });
     var xs = pts.map(function (p) { return p[0]; }), ys = pts.map(function (p) { return p[1]; });
     var minx = Math.min.apply(null, xs), maxx = Math.max.apply(null, xs);
     var miny = Math.min.apply(null, ys), maxy = Math.max.apply(null, ys);
     var pad = 0.08 * Math.max(maxx - minx, maxy - miny);
     minx -= pad; maxx += pad; miny -= pad; maxy += pad;
-    map.X = function (x) { return x - minx; };
-    map.Y = function (y) { return maxy - y; };
-    map.inv = function (sx, sy) { return [sx + minx, maxy - sy]; };
+    map.P = function (x, y) { var v = toView(x, y); return [v[0] - minx, maxy - v[1]]; };
+    map.inv = function (sx, sy) {   // screen -> MOOS local (the frame is rigid: its inverse is its transpose)
+      var u = sx + minx, v = maxy - sy;
+      if (!aligned) return [u, v];
+      u -= A[0][2]; v -= A[1][2];
+      return [A[0][0] * u + A[1][0] * v, A[0][1] * u + A[1][1] * v];
+    };
     map.origin = scene.origin;
     map.boatLen = Math.max(3, (maxx - minx) / 45);
     m.setAttribute('viewBox', '0 0 ' + (maxx - minx).toFixed(2) + ' ' + (maxy - miny).toFixed(2));
     m.setAttribute('preserveAspectRatio', 'xMidYMid meet');
-    var poly = function (p) { return p.map(function (q) { return map.X(q[0]).toFixed(2) + ',' + map.Y(q[1]).toFixed(2); }).join(' '); };
+    var poly = function (p) { return p.map(function (q) { return fmt(map.P(q[0], q[1])); }).join(' '); };
     ['blue', 'red'].forEach(function (team) {
       svg('polygon', { points: poly(scene.field.zones[team]), fill: LIGHT[team], stroke: 'none', 'class': 'zone', 'data-team': team }, m);
     });
     svg('polygon', { points: poly(scene.field.region), fill: 'none', stroke: '#345', 'stroke-width': map.boatLen / 8, id: 'boundary' }, m);
     var fr = scene.field.flag_range || 10;
     ['blue', 'red'].forEach(function (team) {
-      var f = scene.field.flags[team], fx = map.X(f[0]), fy = map.Y(f[1]);
+      var f = scene.field.flags[team], fp = map.P(f[0], f[1]), fx = fp[0], fy = fp[1];
       svg('circle', { cx: fx, cy: fy, r: fr, fill: 'none', stroke: COLOR[team], 'stroke-dasharray': '1.5 1.5', 'stroke-width': 0.4 }, m);
       var g = svg('g', { id: 'flag-' + team, 'class': 'flag', 'data-x': f[0], 'data-y': f[1] }, m);
       var L = map.boatLen;
@@ -117,8 +128,8 @@
     V.boats[role] = s;
     if (s.x === null || s.x === undefined || s.y === null) { g.setAttribute('visibility', 'hidden'); return; }
     g.setAttribute('visibility', 'visible');
-    var X = map.X(s.x), Y = map.Y(s.y), h = s.h || 0;
-    g.firstChild.setAttribute('transform', 'translate(' + X.toFixed(2) + ',' + Y.toFixed(2) + ') rotate(' + h.toFixed(1) + ')');
+    var q = map.P(s.x, s.y), X = q[0], Y = q[1], h = s.h || 0;
+    g.firstChild.setAttribute('transform', 'translate(' + X.toFixed(2) + ',' + Y.toFixed(2) + ') rotate(' + (h - map.rot).toFixed(1) + ')');
     var label = g.querySelector('.label');
     label.setAttribute('x', (X + 0.8 * map.boatLen).toFixed(2)); label.setAttribute('y', (Y - 0.6 * map.boatLen).toFixed(2));
     g.querySelector('.tag-ring').setAttribute('visibility', s.tagged ? 'visible' : 'hidden');
@@ -135,9 +146,9 @@
     var line = $('trail-' + role);
     if (!line) return;
     var step = Math.max(1, Math.ceil(points.length / MAX_TRAIL_POINTS)), out = [];
-    for (var i = 0; i < points.length; i += step) if (points[i][0] !== null) out.push(map.X(points[i][0]).toFixed(2) + ',' + map.Y(points[i][1]).toFixed(2));
+    for (var i = 0; i < points.length; i += step) if (points[i][0] !== null) out.push(fmt(map.P(points[i][0], points[i][1])));
     var last = points[points.length - 1];
-    if (last && last[0] !== null && (points.length - 1) % step) out.push(map.X(last[0]).toFixed(2) + ',' + map.Y(last[1]).toFixed(2));
+    if (last && last[0] !== null && (points.length - 1) % step) out.push(fmt(map.P(last[0], last[1])));
     line.setAttribute('points', out.join(' '));
   }
 
@@ -505,6 +516,17 @@
 
   $('coords').addEventListener('change', function () {
     Object.keys(V.boats).forEach(function (role) { drawBoat(role, V.boats[role]); });
+  });
+  $('orient').addEventListener('change', function () {   // redraw the field and everything on it
+    if (!map.scene) return;
+    drawScene(map.scene);
+    var roles = V.mode === 'replay' ? Object.keys(V.bundle.tracks) : Object.keys(V.boats);
+    roles.forEach(function (role) { boatShape(role, (V.boats[role] || {}).team || (map.scene.roles[role] || {}).team || ''); });
+    if (V.mode === 'replay') render(V.t);
+    else roles.forEach(function (role) {
+      drawBoat(role, V.boats[role]);
+      drawTrail(role, (live.trails[role] || []).map(function (p) { return [p[1], p[2]]; }));
+    });
   });
 
   fetch('/api/meta').then(function (r) { return r.json(); }).then(function (meta) {

@@ -90,7 +90,8 @@ def _post(url: str, body: dict, header: bool = True):
 def test_live_view_of_a_simulated_game(tmp_path, serve, browser):
     logdir = tmp_path / "game"
     reward = has_flag_reward(tmp_path / "reward.npz")
-    game = serve(["mission", "game", "--warp", "4", "--duration", "120", "--seed", "3", "--logdir", str(logdir),
+    game = serve(["mission", "game", "--blue", "option:attack", "--warp", "4", "--duration", "120", "--seed", "3",
+                  "--logdir", str(logdir),
                   "--operator-deploy", "--reward", str(reward), "--json"])
     mission = str(logdir / "targ_shoreside.moos")
     port = _port_of(mission)
@@ -146,6 +147,10 @@ def test_live_view_of_a_simulated_game(tmp_path, serve, browser):
             assert math.hypot(dom[1] - r.x, dom[2] - r.y) < 1.0
             newer = [ww for tt, rr, ww in reports if tt > t + 1e-6]
             assert not newer or min(newer) > read_at - 1.0, (role, read_at - min(newer))
+        # each policy's option: blue's options policy says attack (or auto_return carrying a flag home)
+        for role in ("blue_one", "blue_two"):
+            cell = browser.find_element("css selector", "#row-%s .option" % role).text
+            assert cell in ("attack", "auto_return"), (role, cell)
         # each backseat's health is what its POLICY_STATUS says (acting, or stale on a loaded machine)
         health = browser.execute_script("return splashView.health")
         for role in ROLES:
