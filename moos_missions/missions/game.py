@@ -186,11 +186,15 @@ def _community_process(name: str, path: str, port: int, status: Any, stop: Any, 
     """One community in its own process (``spawn``): run until ``stop`` or until the parent is gone.
 
     The shoreside reports the game clock (deployed, paused, brokered vehicles) and, at the end, the
-    managers' counts; every community reports its log directory. SIGINT is the parent's to handle:
-    a Ctrl-C reaches the whole process group, and the parent stops the children in order.
+    managers' counts; every community reports its log directory. SIGINT and SIGTERM are the
+    parent's to handle: a Ctrl-C (or `timeout`'s SIGTERM) reaches the whole process group, and the
+    parent stops the children in order. A child killed by the signal while it waits on ``stop``
+    would leave the Event's count of sleepers behind, and the parent's ``stop.set()`` would wait
+    for it forever.
     """
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     os.chdir(os.path.dirname(path))  # pLogger's .LastOpenedMOOSLogDirectory lands in the log dir
     try:
         with communities({name: (path, port)}, SplashAgent) as built:
@@ -338,7 +342,7 @@ def _run_python_game(blue: str, red: str, warp: float, duration: float, logdir: 
             signal.signal(signal.SIGTERM, previous)
         late = [proc for proc in procs.values() if proc.is_alive()]
         for proc in late:
-            proc.terminate()
+            proc.kill()   # they ignore SIGTERM (above)
         for proc in late:
             proc.join(5.0)
     if "shoreside" not in reports:

@@ -119,7 +119,10 @@ def test_rules_count_tags_grabs_and_captures_per_team():
 
 @pytest.mark.slow
 @pytest.mark.timeout(90)
-def test_ctrl_c_leaves_nothing_running(tmp_path):
+@pytest.mark.parametrize("how", ["ctrl-c", "sigterm-to-the-group"])
+def test_ctrl_c_leaves_nothing_running(tmp_path, how):
+    """Ctrl-C, or SIGTERM to the whole process group as `timeout` sends it (the communities got it
+    too and had hung the game in its clean-up), stop the game and every community."""
     import os
     import signal
     import subprocess
@@ -130,14 +133,17 @@ def test_ctrl_c_leaves_nothing_running(tmp_path):
     # process (an ignored SIGINT is inherited through exec and Python then never raises Ctrl-C)
     proc = subprocess.Popen([sys.executable, "-m", "splash.cli", "mission", "game", "--duration", "300",
                              "--logdir", str(tmp_path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL), start_new_session=True)
     try:
         deadline = time.monotonic() + 30
         while not list(tmp_path.glob("LOG_SHORESIDE_*")) and time.monotonic() < deadline:
             time.sleep(0.2)  # every community has started once the shoreside logs
         kids = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
         assert len(kids) >= 5
-        proc.send_signal(signal.SIGINT)
+        if how == "ctrl-c":
+            proc.send_signal(signal.SIGINT)
+        else:
+            os.killpg(proc.pid, signal.SIGTERM)
         proc.wait(30)
     finally:
         if proc.poll() is None:
