@@ -9,8 +9,9 @@ requirements made (numpy, pandas, matplotlib, scipy, pyarrow, click, tqdm). Phas
 again inside ``unshare -n`` (no network at all): installs the bundle into a fresh Python 3.9 venv RUNS
 times (install.sh, preflight included), measures the venv, and RUNS times starts the installed
 ``pSplashAgent`` (a bc: runtime policy) against our MOOSDB fed a 2v2 game at 10 Hz, timing spawn ->
-first RLA_SPEED at a watcher. The boat's own venv size is estimated from this one by swapping the
-x86_64 wheels' unpacked size for the aarch64 ones'.
+first RLA_SPEED at a watcher. The boat's own (aarch64) venv is laid out here by Python 3.9 with the
+bundled pip's ``--target --platform`` from the bundle's aarch64 wheels, byte code included, and
+measured; as a cross-check, this venv with the x86_64 wheels' unpacked size swapped for aarch64's.
 """
 import argparse
 import json
@@ -31,6 +32,7 @@ sys.path.insert(0, os.path.join(HERE, ".."))
 sys.path.insert(0, HERE)
 
 from moos_missions.bundle.package import DEFAULT_PYTHONS, default_cache, package  # noqa: E402
+from moos_missions.bundle.wheels import AARCH64_PLATFORMS  # noqa: E402
 from moos_missions.launch import netns  # noqa: E402
 from moos_missions.missions.field import FIELDS  # noqa: E402
 from moos_missions.moos import pymoos  # noqa: E402
@@ -95,6 +97,7 @@ def phase_online(work: str, before: bool) -> dict:
     out["bundle_bytes"] = sum(f["size"] for f in doc["files"].values())
     out["tar_gz_bytes"] = os.path.getsize(os.path.join(work, "abe-blue_one.tar.gz"))
     out["wheels"] = sorted(os.listdir(wheels_dir))
+    out["aarch64_venv_bytes"] = aarch64_venv(work, wheels_dir, doc["package"]["wheel"])
     if before:
         venv = os.path.join(work, "before-venv")
         subprocess.run([PY39, "-m", "venv", venv], check=True)
@@ -104,6 +107,23 @@ def phase_online(work: str, before: bool) -> dict:
         out["before_venv_bytes"] = du(venv)
         shutil.rmtree(venv)
     return out
+
+
+def aarch64_venv(work: str, wheels_dir: str, ours: str) -> int:
+    """Bytes of the boat's venv as Python 3.9 lays it out: a bare venv plus site-packages installed from the
+    bundle's aarch64 wheels by the bundled pip (``--target --platform``; byte code compiled by 3.9 too)."""
+    venv, site = os.path.join(work, "aarch64-venv"), os.path.join(work, "aarch64-site")
+    subprocess.run([PY39, "-m", "venv", "--without-pip", venv], check=True)
+    pip = next(os.path.join(wheels_dir, w) for w in os.listdir(wheels_dir) if w.startswith("pip-"))
+    tags = [a for tag in AARCH64_PLATFORMS for a in ("--platform", tag)]
+    subprocess.run([PY39, os.path.join(pip, "pip"), "install", "-q", "--root-user-action=ignore", "--no-index",
+                    "--find-links", wheels_dir, "--target", site, "--only-binary=:all:", "--python-version", "3.9",
+                    *tags,
+                    os.path.join(wheels_dir, ours)], check=True, env=clean_env())
+    size = du(venv) + du(site)
+    shutil.rmtree(venv)
+    shutil.rmtree(site)
+    return size
 
 
 def first_command(agent: str, policy: str, port_holder: dict) -> float:
@@ -218,8 +238,9 @@ def main() -> None:
                                                                        t["unpacked_bytes"] / mb))
     print("offline install (Python 3.9, unshare -n, install.sh incl. verify + preflight): median %.1f s of %s"
           % (statistics.median(res["install_s"]), ", ".join("%.1f" % t for t in res["install_s"])))
-    print("boat venv: %.1f MB here (x86_64), %.1f MB estimated on aarch64 (goal < %.0f MB)%s"
-          % (res["venv_bytes"] / mb, res["boat_venv_estimate_bytes"] / mb, GOAL_VENV_MB,
+    print("boat venv: %.1f MB here (x86_64); aarch64: %.1f MB laid out by Python 3.9 from the bundle's wheels, "
+          "%.1f MB by swapping wheel sizes (goal < %.0f MB)%s"
+          % (res["venv_bytes"] / mb, res["aarch64_venv_bytes"] / mb, res["boat_venv_estimate_bytes"] / mb, GOAL_VENV_MB,
              "; before: %.1f MB" % (res["before_venv_bytes"] / mb) if "before_venv_bytes" in res else ""))
     print("  largest: " + ", ".join("%s %.1f MB" % (k, v / mb) for k, v in
                                     sorted(res["site_packages"].items(), key=lambda kv: -kv[1])[:5]))

@@ -363,8 +363,9 @@ for _action, _summary in (
 @click.option("--cache", type=click.Path(file_okay=False),
               help="Wheel cache (default: $SPLASH_WHEEL_CACHE or ~/.cache/splash-moos/wheels).")
 @click.option("--refresh", is_flag=True, help="Ask the registry again instead of reusing cached wheels.")
-@click.option("--behavior-dirs", help="The boat's folder(s) holding libBHV_RLAgent.so, for the helm's ivp_behavior_dirs "
-                                      "(default: this machine's MOOS-IvP stack's if found, else IVP_BEHAVIOR_DIRS on the boat).")
+@click.option("--behavior-dirs", help="The boat's folder(s) holding libBHV_RLAgent.so, for the helm's "
+              "ivp_behavior_dirs (default: this machine's MOOS-IvP stack's if found, else IVP_BEHAVIOR_DIRS "
+              "on the boat).")
 @click.option("--force", is_flag=True, help="Replace an existing OUT.")
 @click.option("--json", "as_json", is_flag=True, help="Print the manifest as JSON.")
 def package_cmd(boat, role, shore, policy_file, reward_file, out, pythons, platform_name, host, field_name, players,

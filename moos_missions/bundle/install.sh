@@ -48,7 +48,7 @@ echo "== installing from $HERE/wheels (offline)"
 PIPWHEEL="$(ls "$HERE"/wheels/pip-*.whl | head -n 1)"
 OURS="$(ls "$HERE"/wheels/splash_moos-*.whl | head -n 1)"
 [ "$KEEP_PIP" = 0 ] || PIPWHEEL_ARG="$PIPWHEEL"
-"$VENV/bin/python" "$PIPWHEEL/pip" install -q --no-index --find-links "$HERE/wheels" "$OURS" ${PIPWHEEL_ARG:-}
+"$VENV/bin/python" "$PIPWHEEL/pip" install -q --root-user-action=ignore --no-index --find-links "$HERE/wheels" "$OURS" ${PIPWHEEL_ARG:-}
 
 echo "== verifying the install"
 "$VENV/bin/splash" mission verify "$HERE" --venv "$VENV"

@@ -76,7 +76,8 @@ def package(out: str, boat: str, role: str, shore: str, policy: str, reward: Opt
             pythons: Sequence[str] = DEFAULT_PYTHONS, platform_name: str = "aarch64", host: bool = False,
             field_name: str = "charles-2025", players: str = "blue_one,blue_two,red_one,red_two",
             wheel: Optional[str] = None, cache: Optional[str] = None, refresh: bool = False,
-            force: bool = False, behavior_dirs: Optional[str] = None, progress: Callable[[str], None] = lambda msg: None) -> Dict[str, object]:
+            force: bool = False, behavior_dirs: Optional[str] = None,
+            progress: Callable[[str], None] = lambda msg: None) -> Dict[str, object]:
     """Write the bundle folder ``out`` and ``out.tar.gz``; the manifest written."""
     out = os.path.abspath(out)
     targets = targets_for(pythons, platform_name, host)

@@ -140,8 +140,9 @@ def fetch_target(target: Target, requirements: List[str], cache: str, refresh: b
 
 
 def describe(target: Target) -> str:
-    where = "/".join(target.platforms) if target.platforms else "this machine (%s)" % sysconfig.get_platform()
-    return "Python %s on %s" % (target.python, where)
+    if target.platforms:
+        return "Python %s on %s (%s)" % (target.python, target.machine, ", ".join(target.platforms))
+    return "Python %s on this machine (%s)" % (target.python, sysconfig.get_platform())
 
 
 def _download_error(target: Target, output: str) -> str:

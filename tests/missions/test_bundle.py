@@ -29,9 +29,10 @@ from tests.test_layers import ROOT
 
 def _python39() -> str:
     """A working Python 3.9 ($SPLASH_PY39, pyenv's, or on PATH; a pyenv shim may not run), or ''."""
-    for cand in (os.environ.get("SPLASH_PY39"), "/root/.pyenv/versions/3.9.18/bin/python3.9", shutil.which("python3.9")):
-        if cand and os.path.exists(cand) and subprocess.run(
-                [cand, "-c", "import sys, venv; assert sys.version_info[:2] == (3, 9)"], capture_output=True).returncode == 0:
+    check = "import sys, venv; assert sys.version_info[:2] == (3, 9)"
+    pyenv = "/root/.pyenv/versions/3.9.18/bin/python3.9"
+    for cand in (os.environ.get("SPLASH_PY39"), pyenv, shutil.which("python3.9")):
+        if cand and os.path.exists(cand) and subprocess.run([cand, "-c", check], capture_output=True).returncode == 0:
             return cand
     return ""
 
@@ -81,8 +82,8 @@ def bundle(tmp_path_factory, files):
 def _in_netns(cmd: str, cwd=None, env=None, lo: bool = True) -> subprocess.CompletedProcess:
     """``cmd`` (bash) inside a new network namespace: no interface but loopback (brought up first)."""
     lo_up = "%s -c 'from moos_missions.launch.netns import loopback_up; loopback_up()' && " % sys.executable
-    return subprocess.run(netns.wrap(["bash", "-c", (lo_up if lo else "") + cmd]), capture_output=True, text=True, cwd=cwd, env=env,
-                          timeout=600)
+    return subprocess.run(netns.wrap(["bash", "-c", (lo_up if lo else "") + cmd]), capture_output=True, text=True,
+                          cwd=cwd, env=env, timeout=600)
 
 
 def _pytest_wheels_for(python: str) -> str:
@@ -197,7 +198,7 @@ def test_a_python_without_wheels_is_named_and_leaves_nothing(bundle, files, tmp_
     _, doc = bundle
     wheel = str(next((bundle[0] / "wheels").glob("splash_moos-*.whl")))
     out = tmp_path / "b"
-    with pytest.raises(BundleError, match=r"no wheel of numpy\S* for Python 3\.99 on manylinux2014_aarch64"):
+    with pytest.raises(BundleError, match=r"no wheel of numpy\S* for Python 3\.99 on aarch64 \(manylinux2014_aarch64"):
         package(str(out), "abe", "blue_one", "10.0.0.1", files[0], pythons=["3.99"], wheel=wheel,
                 cache=str(tmp_path / "cache"))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]
