@@ -6,12 +6,15 @@ from typing import Optional
 
 import click
 
+from splash.cli import plugin_group
+
 from .apps.psplashagent import SplashAgent
 
 
-@click.group()
+@click.group(cls=plugin_group("splash.mission_commands"))
 def mission() -> None:
-    """Missions: a whole simulated MOOS game, launching real MOOS-IvP missions, preflight checks."""
+    """Missions: a whole simulated MOOS game, launching real MOOS-IvP missions, preflight checks,
+    and (from the field tools' view, entry points of splash.mission_commands) watching a game live."""
 
 
 mission.add_command(SplashAgent.command(), "agent")
@@ -44,9 +47,15 @@ def _check_policy(spec: str, hint: str = "--policy") -> None:
                    "or under REAL_MOOS), rendered from the boats' own templates.")
 @click.option("--netns", is_flag=True, help="Run the game in a private network namespace (unshare -n, "
                                             "loopback only): no other game on the machine is met.")
+@click.option("--operator-deploy", is_flag=True,
+              help="Do not press DEPLOY: wait for an operator's (`splash mission watch --control`, or "
+                   "`splash mission deploy`); DURATION counts from then. Python stack, no --netns.")
+@click.option("--reward", "reward", default=None, type=click.Path(exists=True, dir_okay=False), metavar="FILE",
+              help="A reward runtime file: every player posts SPLASH_REWARD, its team's learned reward (the "
+                   "live view draws it). Python stack, no --netns.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
 def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: int, team_size: int, stack: str,
-         netns: bool, as_json: bool) -> None:
+         netns: bool, operator_deploy: bool, reward: Optional[str], as_json: bool) -> None:
     """Play one capture-the-flag game over MOOS on this machine and print the score.
 
     One MOOSDB per community (the shoreside and one per player), all on this host. --stack python:
@@ -64,6 +73,8 @@ def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: i
 
     for spec in (blue, red):
         _check_policy(spec, "--blue/--red")
+    if (operator_deploy or reward) and (stack != "python" or netns):
+        raise click.UsageError("--operator-deploy and --reward are for --stack python without --netns")
     if stack == "real":
         from moos_missions.launch.realmoos import locate, require
         try:
@@ -76,9 +87,12 @@ def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: i
         raise click.ClickException("--logdir %s: %s" % (logdir, exc.strerror))
     bar = tqdm(total=duration, unit="s", desc="game", disable=as_json or not sys.stderr.isatty())
     try:
+        if operator_deploy:
+            click.echo("waiting for an operator's DEPLOY (the shoreside's mission: %s)"
+                       % os.path.join(logdir, "targ_shoreside.moos"), err=True)
         result = run_game(blue, red, warp=warp, duration=duration, logdir=logdir, seed=seed,
                           team_size=team_size, progress=lambda t: bar.update(max(0.0, min(t, duration) - bar.n)),
-                          stack=stack, netns=netns)
+                          stack=stack, netns=netns, operator_deploy=operator_deploy, reward=reward)
     except RuntimeError as exc:
         raise click.ClickException(str(exc))
     finally:
@@ -156,16 +170,24 @@ def _start(rendered, engine: str, dry_run: bool, python_render) -> None:
     if dry_run:
         return
     if engine == "pantler":
+        import signal
+
         from moos_missions.launch.antler import Antler
+
+        def interrupt(signum, frame):
+            raise KeyboardInterrupt
+        previous = signal.signal(signal.SIGTERM, interrupt)   # a SIGTERM stops the community as Ctrl-C does
         antler = Antler(rendered.command[-1], env=real.environment())
+        code = 0
         try:
             antler.start()
-            sys.exit(antler.wait())
+            code = antler.wait()
         except KeyboardInterrupt:
-            pass
+            click.echo("stopping %s" % rendered.command[-1], err=True)
         finally:
             antler.stop()
-        return
+            signal.signal(signal.SIGTERM, previous)
+        sys.exit(code)
     from moos_missions.missions.game import run_community
     stop = threading.Event()
     try:

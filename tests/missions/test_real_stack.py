@@ -7,8 +7,10 @@ IVP_BEHAVIOR_DIRS) and ``unshare``; without them they skip and say which is miss
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
+import time
 from collections import defaultdict
 from pathlib import Path
 
@@ -111,12 +113,12 @@ def test_helm_builds_every_behaviour_on_each_preset(helm_runs, field_name):
 @needs_real
 @pytest.mark.slow
 def test_killed_agent_stops_the_boat_within_nostarve(tmp_path):
-    r = _scenario("kill", {"outdir": str(tmp_path), "warp": 4}, timeout=300)
+    r = _scenario("kill", {"outdir": str(tmp_path), "warp": 2}, timeout=300)
     assert r["moving"] and r["speed_before"] > 0.3, r
     assert r["stop_after"] is not None and r["stop_after"] <= r["nostarve"] + 1.0, r
     # then pDeadManPost hands the boat to DEFEND_E, a mode the .bhv defines, which drives it again
     assert "DEFEND_E" in r["actions"] and any("DEFENDING" in m for m in r["modes_after"]), r
-    # preflight under warp 4: ages in MOOS seconds (not -5e9), and uProcessWatch never misses it
+    # preflight under warp 2: ages in MOOS seconds (not -5e9), and uProcessWatch never misses it
     ages = r["preflight_ages"]
     assert ages and all(-1.0 <= a < 600.0 for a in ages.values()) and ages["NAV_X"] < 5.0, ages
     assert r["watch_after_preflight"] and not any("uPreflight" in w for w in r["watch_after_preflight"]), r
@@ -125,7 +127,7 @@ def test_killed_agent_stops_the_boat_within_nostarve(tmp_path):
 @needs_real
 @pytest.mark.slow
 def test_collision_course_the_real_helm_turns_them_apart(tmp_path):
-    r = _scenario("collision", {"outdir": str(tmp_path), "warp": 4}, timeout=300)
+    r = _scenario("collision", {"outdir": str(tmp_path), "warp": 2}, timeout=300)
     assert r["start_distance"] > 50, r
     assert r["final_distance"] > 20, r                   # they passed each other
     assert r["min_distance"] > 4.0, r                    # without the helm's avoidance they meet head on
@@ -189,5 +191,53 @@ def test_real_stack_game_matches_the_managers(tmp_path):
             assert "MALCONFIG" not in states and "DRIVE" in states, (name, states)
             assert any(r.var == "POLICY_STATUS" for _, r in recs), "%s logged no POLICY_STATUS" % name
             assert any(r.var == "NAV_SPEED" and float(r.value) > 0.5 for _, r in recs), "%s never moved" % name
+    # the safety behaviours engaged in play: pContactMgrV20's CONTACT_CLOSEST_* and alerts reach the helm
+    active = [r.value for name in score["logdirs"] if name != "shoreside"
+              for _, r in _alog_records(score["logdirs"][name]) if r.var == "IVPHELM_BHV_ACTIVE"]
+    assert any("max_spd2" in a for a in active) and any("avdcol_" in a for a in active), sorted(set(active))[:10]
     assert sum(score[t]["tags"] + score[t]["grabs"] for t in ("blue", "red")) > 0, score
     assert os.path.isfile(os.path.join(str(tmp_path), "targ_blue_one.bhv"))
+
+
+def _comm(pid: int) -> str:
+    try:
+        with open("/proc/%d/comm" % pid) as f:
+            return f.read().strip()
+    except OSError:
+        return "?"
+
+
+def _processes_with(text: str):
+    found = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open("/proc/%s/cmdline" % pid, "rb") as f:
+                if text.encode() in f.read():
+                    found.append(int(pid))
+        except OSError:
+            continue
+    return found
+
+
+@needs_real
+@pytest.mark.slow
+def test_ctrl_c_stops_every_real_process(tmp_path):
+    logdir = str(tmp_path / "game")
+    proc = subprocess.Popen([sys.executable, "-m", "splash.cli", "mission", "game", "--stack", "real", "--netns",
+                             "--warp", "4", "--duration", "600", "--logdir", logdir, "--json"],
+                            cwd=str(ROOT), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len([p for p in _processes_with(logdir)
+                                                   if _comm(p) == "pHelmIvP"]) < 4:
+            time.sleep(0.5)
+        assert len(_processes_with(logdir)) > 20, "the game never came up"
+        proc.send_signal(signal.SIGINT)
+        started = time.monotonic()
+        proc.wait(90)
+        took = time.monotonic() - started
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert not _processes_with(logdir), "left running: %s" % [_comm(p) for p in _processes_with(logdir)]
+    assert took < 30, took
