@@ -5,7 +5,8 @@
    moved a boat, the wall time and which report it drew; the post time is the report's own MOOS
    time over the warp (every community runs on this host's clock). Also from the report's arrival
    at a monitor client of the shoreside DB (what the view's own client sees). The watch server's
-   CPU (user + system, all threads) over the game.
+   CPU (user + system, all threads) over the game. Events: from the post of the game variable
+   that made each (its arrival at the monitor) to the event on the page.
 2. replay: a generated 15-minute 3v3 game (benchmarks/field_analysis.py's logs) served by
    `splash field replay`: time from the command's start to the page's first frame, and seeks to
    random times: slider input to the frame painted (two animation frames), p50 / p99 / max.
@@ -28,7 +29,7 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
 from tests.field.view.browser import chromium, missing  # noqa: E402
 from tests.field.view.conftest import Served  # noqa: E402
-from tests.field.view.test_live import Monitor, _port_of  # noqa: E402
+from tests.field.view.test_live import Monitor, _js_number, _port_of  # noqa: E402
 from tests.field.view.test_replay import wait_for  # noqa: E402
 
 
@@ -63,6 +64,8 @@ def live(duration: float, warp: float = 4.0) -> dict:
             game.proc.wait(duration / warp + 300)
             cpu1, wall1 = sum(proc.cpu_times()[:2]), time.monotonic()
             applied = driver.execute_script("return splashView.applied")
+            time.sleep(1.5)   # the last events reach the page
+            seen = driver.execute_script("return {events: splashView.events, seen: splashView.seen}")
         with monitor.lock:
             arrivals = {(round(t, 3), k): w for k, v, t, w in monitor.mail if k == "NODE_REPORT"}
         from_post, from_arrival = [], []
@@ -72,7 +75,15 @@ def live(duration: float, warp: float = 4.0) -> dict:
             hits = [w for (t, k), w in arrivals.items() if abs(t - moos_t) < 2e-3]
             if hits:
                 from_arrival.append(shown - min(hits) * 1000.0)
+        event_lags = []
+        for e in seen["events"]:
+            arrived = monitor.arrival(e["time"] + origin)
+            key = "%s|%s|%s" % (_js_number(e["time"]), e["kind"], e["role"])
+            if arrived is not None and key in seen["seen"]:
+                event_lags.append(seen["seen"][key] - arrived * 1000.0)
         return {"reports_drawn": len(applied), "post_to_page_ms_p50_p99": _pct(from_post),
+                "events": len(seen["events"]), "event_post_to_page_ms_p50_max":
+                    [_pct(event_lags, (50,))[0], round(max(event_lags), 1)] if event_lags else None,
                 "arrival_to_page_ms_p50_p99": _pct(from_arrival) if from_arrival else None,
                 "server_cpu_percent_of_one_core": round(100.0 * (cpu1 - cpu0) / (wall1 - wall0), 1),
                 "server_rss_mb": round(proc.memory_info().rss / 2 ** 20, 1) if proc.is_running() else None,
