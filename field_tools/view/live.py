@@ -68,6 +68,14 @@ class LiveGame:
         self.warnings = list(warnings or [])
         self.publish: Callable[[str, Dict[str, object]], None] = lambda kind, payload: None
         self.on_dirty: Callable[[], None] = lambda: None      # game variables changed: rebuild soon
+        self.bad_mail = 0
+        self.link = {"state": "connecting", "message": "connecting to the shoreside MOOSDB at %s" % source}
+        self._lock = threading.RLock()
+        self.mission_hash = ""
+        self._new_game()
+
+    def _new_game(self) -> None:
+        """Forget the game so far (a new MISSION_HASH: the shore started the next game)."""
         self.origin: Optional[float] = None
         self.now = -math.inf                  # newest MOOS time seen (or told by ``tick``)
         self.boats: Dict[str, Boat] = {}
@@ -82,10 +90,6 @@ class LiveGame:
         self.deploy_time: Optional[float] = None
         self.pause_time: Optional[float] = None
         self.game_state = ""
-        self.mission_hash = ""
-        self.bad_mail = 0
-        self.link = {"state": "connecting", "message": "connecting to the shoreside MOOSDB at %s" % source}
-        self._lock = threading.RLock()
 
     # ---- mail ------------------------------------------------------------------------------
     def rel(self, moos_time: float) -> float:
@@ -145,7 +149,15 @@ class LiveGame:
         elif key == "AQUATICUS_GAME_ALL":
             self.game_state = str(value).strip()
         elif key == "MISSION_HASH":
-            self.mission_hash = gamevars.parse_mission_hash(str(value), key)[0]
+            mhash = gamevars.parse_mission_hash(str(value), key)[0]
+            if self.mission_hash and mhash != self.mission_hash:   # the next game on the same shore
+                self._new_game()
+                self.origin = self.now = when
+                self.warnings.append("a new game (MISSION_HASH %s after %s): the view started over"
+                                     % (mhash, self.mission_hash))
+                self.mission_hash = mhash
+                self.publish("snapshot", self.snapshot())
+            self.mission_hash = mhash
 
     def _boat(self, role: str) -> Boat:
         boat = self.boats.get(role)

@@ -416,7 +416,8 @@
     Object.keys(s.boats).forEach(function (role) { liveBoat(s.boats[role], true); });
     live.rewards = { blue: s.rewards.blue.slice(), red: s.rewards.red.slice() };
     liveEvents(s); liveTick(s);
-    if (s.warnings && s.warnings.length) banner(s.warnings.join('\n'), false);
+    V.warnings = (s.warnings || []).join('\n');
+    setLink(s.link);
     requestAnimationFrame(function () { V.firstFrameAt = performance.timeOrigin + performance.now(); });
   }
 
@@ -489,7 +490,7 @@
 
   function setLink(l) {
     var b = $('link'); b.textContent = l.state; b.className = 'badge ' + l.state; b.title = l.message;
-    if (l.state === 'connected') banner('', false); else banner(l.message, true);
+    if (l.state === 'connected') banner(V.warnings || '', false); else banner(l.message, true);
   }
 
   // ---- operator's buttons -------------------------------------------------------------------

@@ -83,3 +83,20 @@ def test_bad_mail_is_counted_not_fatal():
     assert health["report_age"] == pytest.approx(9.0) and "policy stale" in health["stale"]
     assert "no heartbeat" in health["stale"] and "never got NAV_X" in health["stale"]
     assert list(live.rewards["blue"]) == [(1.5, 0.25)] and not math.isinf(tick["now"])
+
+
+def test_a_new_mission_hash_starts_the_view_over():
+    geometry, _ = geometry_from_missions([])
+    live = LiveGame(geometry, "test")
+    published = []
+    live.publish = lambda kind, payload: published.append((kind, payload))
+    live.handle("MISSION_HASH", "mhash=261224-1200A-ONE-GAME,utc=1", 10.0)
+    live.handle("NODE_REPORT", "NAME=blue_one,X=1,Y=2,SPD=0,HDG=0", 11.0)
+    live.handle("DEPLOY_ALL", "true", 12.0)
+    live.handle("MISSION_HASH", "mhash=261224-1200A-ONE-GAME,utc=1", 13.0)    # re-posted: the same game
+    assert set(live.boats) == {"blue_one"} and live.deploy_time == 12.0
+    live.handle("MISSION_HASH", "mhash=261224-1300B-TWO-GAME,utc=2", 20.0)
+    assert live.boats == {} and live.deploy_time is None and live.origin == 20.0
+    assert live.mission_hash == "261224-1300B-TWO-GAME" and "a new game" in live.warnings[-1]
+    kind, snapshot = published[-1]
+    assert kind == "snapshot" and snapshot["boats"] == {} and snapshot["clock"]["mission_hash"] == "261224-1300B-TWO-GAME"
