@@ -35,3 +35,23 @@ def test_watch_refuses_a_bad_shore():
     from moos_missions.cli import mission
     result = CliRunner().invoke(mission, ["watch", "--shore", "host:notaport"])
     assert result.exit_code == 2 and "--shore" in result.output and "HOST[:PORT]" in result.output
+
+
+@pytest.mark.slow
+def test_the_page_is_in_the_wheel(tmp_path):
+    """The static page is a folder, not a package: the install must still carry it (package_data)."""
+    import shutil
+    import subprocess
+    import sys
+    import zipfile
+
+    from tests.test_layers import ROOT
+    source = tmp_path / "src"   # a copy: setuptools leaves build/ where it builds
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(".git", ".venv", "logs", "out", "build", "*.egg-info",
+                                                                "__pycache__", ".hypothesis", "mutants"))
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", str(source),
+                    "-w", str(tmp_path)], check=True, capture_output=True, timeout=300)
+    wheel = next(tmp_path.glob("splash_moos-*.whl"))
+    names = set(zipfile.ZipFile(wheel).namelist())
+    assert {"field_tools/view/static/index.html", "field_tools/view/static/view.js",
+            "field_tools/view/static/view.css"} <= names
