@@ -227,7 +227,10 @@ def test_ctrl_c_stops_every_real_process(tmp_path):
     logdir = str(tmp_path / "game")
     proc = subprocess.Popen([sys.executable, "-m", "splash.cli", "mission", "game", "--stack", "real", "--netns",
                              "--warp", "4", "--duration", "600", "--logdir", logdir, "--json"],
-                            cwd=str(ROOT), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            cwd=str(ROOT), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            # as in a terminal, whatever this test runner inherited (a background job
+                            # of a non-interactive shell has SIGINT ignored, and so would the game)
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and len([p for p in processes_with(logdir)
