@@ -83,8 +83,11 @@ def _stop(proc: subprocess.Popen) -> None:
 
 
 def _say(**msg: Any) -> None:
-    sys.stdout.write(json.dumps(msg) + "\n")
-    sys.stdout.flush()
+    try:
+        sys.stdout.write(json.dumps(msg) + "\n")
+        sys.stdout.flush()
+    except (OSError, ValueError):   # the parent is gone: the game still stops cleanly
+        pass
 
 
 def _watch_parent(parent: int) -> None:
@@ -119,6 +122,10 @@ def main(argv: Any = None) -> int:
     except Exception as exc:  # noqa: BLE001 - said to the parent, which raises it
         _say(error="%s" % exc)
         return 1
+    finally:   # whatever went wrong on the way out, no pAntler session of ours survives us
+        registry = os.environ.get(SESSIONS_VAR)
+        if registry:
+            kill_registered(registry)
 
 
 if __name__ == "__main__":

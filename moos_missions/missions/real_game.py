@@ -265,8 +265,10 @@ class RealStack:
             self.watcher.close()
         except Exception:  # noqa: BLE001 - stopping must go on
             pass
-        stop_all([a for name, a in self.antlers.items() if name != "shoreside"])
-        stop_all([a for name, a in self.antlers.items() if name == "shoreside"])
+        try:
+            stop_all([a for name, a in self.antlers.items() if name != "shoreside"])
+        finally:
+            stop_all([a for name, a in self.antlers.items() if name == "shoreside"])
 
 
 def log_dirs(logdir: str, boats: Dict[str, str], since: float) -> Dict[str, str]:
