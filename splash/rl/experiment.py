@@ -43,9 +43,9 @@ class RLPreset:
 
 PRESETS = {
     # sized so that one run stays under 30 min of wall time on the shared 2-core machine (BENCHMARKS.md)
-    "paper": RLPreset(steps=4_000_000, n_games=128, n_steps=32, batch_size=2048, eval_every=20, curve_games=20,
+    "paper": RLPreset(steps=8_000_000, n_games=128, n_steps=32, batch_size=2048, eval_every=20, curve_games=20,
                       eval_games=100, max_time=720.0, reward_preset="small", reward_games=20, reward_unseen=6),
-    "small": RLPreset(steps=1_000_000, n_games=64, n_steps=16, batch_size=1024, eval_every=10, curve_games=10,
+    "small": RLPreset(steps=1_000_000, n_games=64, n_steps=16, batch_size=1024, eval_every=25, curve_games=10,
                       eval_games=100, max_time=720.0, reward_preset="small"),
     # CI only: seconds per stage, numbers without meaning
     "tiny": RLPreset(steps=6_000, n_games=4, n_steps=8, batch_size=32, eval_every=2, curve_games=1, eval_games=2,

@@ -17,7 +17,7 @@ import json
 import os
 import tempfile
 import time
-from typing import Callable, Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 import torch
@@ -25,7 +25,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
 
-from splash.bc.train import mlp_layers, save_bc
+from splash.bc.train import save_bc
 from splash.ctf.config import CTFConfig
 from splash.options import OPTIONS
 from splash.rl.env import CTFVecEnv
@@ -270,8 +270,7 @@ class Run:
 
     def __init__(self, reward: str, out: str, settings: RLSettings = RLSettings(), init: Optional[str] = None,
                  opponents: Sequence[str] = DEFAULT_OPPONENTS, steps: int = 1_000_000, seed: int = 0,
-                 restart: bool = False, progress: bool = True, label: Optional[str] = None,
-                 on_row: Optional[Callable[[Dict], None]] = None):
+                 restart: bool = False, progress: bool = True, label: Optional[str] = None):
         if steps <= 0:
             raise ValueError(f"--steps {steps}: the budget of agent-steps must be > 0")
         if not opponents:
@@ -284,7 +283,6 @@ class Run:
         self.init_path = parse_init(init)
         self.init = init_model(self.init_path, self.cfg) if self.init_path else None
         self.label = label or ("score" if reward == SCORE else os.path.basename(reward))
-        self.on_row = on_row
         self.key = _key(settings, reward if reward == SCORE else os.path.abspath(reward), self.reward.sha256,
                         self.init_path and os.path.abspath(self.init_path), self.init and self.init.sha256,
                         self.opponents, self.seed)
@@ -368,8 +366,20 @@ class Run:
         if final or m.updates_done % self.s.eval_every == 0:
             self._evaluate()
         save_checkpoint(self.ckpt, m, self.key, self.curve, self.reward.stats, self.wall)
+        self._postfix()
         self.bar.n = min(self.agent_steps, self.steps)
         self.bar.refresh()
+
+    def _postfix(self) -> None:
+        """steps/s of the last update, the learned return of the games finished lately, the last win rate."""
+        now, steps = time.perf_counter(), self.agent_steps
+        last_steps, last_time = getattr(self, "_last", (steps, now))
+        self._last = (steps, now)
+        recent = self.env.finished[-20:]
+        row = self.curve.rows[-1] if self.curve.rows else {}
+        self.bar.set_postfix(sps=f"{(steps - last_steps) / max(now - last_time, 1e-9):.0f}",
+                             R=f"{np.mean([f['learned_return'] for f in recent]):.1f}" if recent else "-",
+                             win_hard=f"{row['eval_win_rate']:.2f}" if row else "-", refresh=False)
 
     def _evaluate(self) -> None:
         m, env = self.model, self.env
@@ -386,11 +396,6 @@ class Run:
         self.curve.rows.append(row)
         self.curve.write(self.curve_csv, self.label)
         self._mark = (steps, time.perf_counter(), len(env.finished))
-        if self.on_row:
-            self.on_row(row)
-        if hasattr(self, "bar"):
-            self.bar.set_postfix(sps=f"{row['agent_steps_per_s']:.0f}", R=row["mean_learned_return"],
-                                 win_hard=f"{row['eval_win_rate']:.2f}")
 
 
 def train_rl(reward: str, out: str, **kwargs) -> Dict[str, object]:

@@ -11,8 +11,7 @@ from click.testing import CliRunner
 
 from splash.cli import main
 from splash.ctf.match import run_match
-from splash.ctf.observation import obs_index
-from splash.rl.train import RLSettings, Run, build_ppo, export_policy, init_model, torch_logits
+from splash.rl.train import RLSettings, Run, build_ppo, export_policy, torch_logits
 from splash.runtime import load_model
 from tests.rl.helpers import CFG, distance_reward, random_options_policy
 
