@@ -114,8 +114,11 @@ def game_roles(team_size: int) -> List[str]:
 
 def render_missions(logdir: str, blue: str, red: str, warp: float, duration: float, seed: int,
                     team_size: int = 2, field_name: str = "popolopen", tag_interval: float = 30.0,
-                    player: str = "pSplashAgent") -> Tuple[Dict[str, Tuple[str, int]], Dict[str, str]]:
-    """Render targ_shoreside.moos and targ_<role>.moos into ``logdir``.
+                    player: str = "pSplashAgent", operator_deploy: bool = False, reward: Optional[str] = None,
+                    ) -> Tuple[Dict[str, Tuple[str, int]], Dict[str, str]]:
+    """Render targ_shoreside.moos and targ_<role>.moos into ``logdir``; with ``operator_deploy``
+    the shore never presses DEPLOY itself (an operator's DEPLOY_ALL starts the game); with
+    ``reward`` (a reward runtime file) every player posts SPLASH_REWARD.
 
     Returns ({community: (mission path, port)}, {role: boat}).
     """
@@ -124,8 +127,11 @@ def render_missions(logdir: str, blue: str, red: str, warp: float, duration: flo
     ports = free_ports(len(roles) + 1)
     macros = dict(_macros(fld), HOST=HOST, WARP="%g" % warp, LOGDIR=os.path.abspath(logdir),
                   SHORE_IP=HOST, SHORE_PORT=str(ports[0]), TAG_INTERVAL="%g" % tag_interval,
-                  DEPLOY_AT="%g" % DEPLOY_AT, GAME_TIME="%g" % duration, NODES=str(len(roles)), SEED=str(seed),
+                  DEPLOY_AT="%g" % (-1 if operator_deploy else DEPLOY_AT), GAME_TIME="%g" % duration,
+                  NODES=str(len(roles)), SEED=str(seed),
                   FIELD=field_name, PLAYERS=",".join(roles), PLAYER=player)
+    if reward:
+        macros["REWARD"] = os.path.abspath(reward)
     out = {"shoreside": (os.path.join(logdir, "targ_shoreside.moos"), ports[0])}
     with open(out["shoreside"][0], "w") as f:
         f.write(render(os.path.join(TEMPLATES, "sim_shoreside.moos"), macros, strict=True).text)
@@ -180,11 +186,15 @@ def _community_process(name: str, path: str, port: int, status: Any, stop: Any, 
     """One community in its own process (``spawn``): run until ``stop`` or until the parent is gone.
 
     The shoreside reports the game clock (deployed, paused, brokered vehicles) and, at the end, the
-    managers' counts; every community reports its log directory. SIGINT is the parent's to handle:
-    a Ctrl-C reaches the whole process group, and the parent stops the children in order.
+    managers' counts; every community reports its log directory. SIGINT and SIGTERM are the
+    parent's to handle: a Ctrl-C (or `timeout`'s SIGTERM) reaches the whole process group, and the
+    parent stops the children in order. A child killed by the signal while it waits on ``stop``
+    would leave the Event's count of sleepers behind, and the parent's ``stop.set()`` would wait
+    for it forever.
     """
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     os.chdir(os.path.dirname(path))  # pLogger's .LastOpenedMOOSLogDirectory lands in the log dir
     try:
         with communities({name: (path, port)}, SplashAgent) as built:
@@ -227,18 +237,24 @@ STACKS = ("python", "real")
 
 def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, logdir: str = "logs",
              seed: int = 0, team_size: int = 2, progress: Optional[Any] = None, stack: str = "python",
-             netns: bool = False, field_name: str = "popolopen") -> Dict[str, Any]:
+             netns: bool = False, field_name: str = "popolopen", operator_deploy: bool = False,
+             reward: Optional[str] = None) -> Dict[str, Any]:
     """Play one game; returns what ``splash mission game --json`` prints.
 
     ``stack="python"``: our MOOSDB and apps, one process per community; ``"real"``: the real
     MOOS-IvP apps under pAntler (:mod:`.real_game`). ``netns``: in a private network namespace of
-    its own, loopback only (:mod:`moos_missions.launch.netns`).
+    its own, loopback only (:mod:`moos_missions.launch.netns`). ``operator_deploy`` (the game waits,
+    as long as it takes, for an operator's DEPLOY_ALL) and ``reward`` (every player posts
+    SPLASH_REWARD) are the Python stack's, outside a namespace.
     """
     if stack not in STACKS:
         raise ValueError("stack %r is not one of %s" % (stack, ", ".join(STACKS)))
     from moos_missions.launch import netns as ns
     if not (netns and not ns.inside()) and stack == "python":
-        return _run_python_game(blue, red, warp, duration, logdir, seed, team_size, progress, field_name)
+        return _run_python_game(blue, red, warp, duration, logdir, seed, team_size, progress, field_name,
+                                operator_deploy, reward)
+    if operator_deploy or reward:
+        raise ValueError("operator_deploy and reward are for the python stack outside a network namespace")
     previous = _terminate_as_interrupt()
     try:
         if netns and not ns.inside():
@@ -256,7 +272,8 @@ def run_game(blue: str, red: str, warp: float = 10.0, duration: float = 600.0, l
 
 
 def _run_python_game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: int, team_size: int,
-                     progress: Optional[Any], field_name: str) -> Dict[str, Any]:
+                     progress: Optional[Any], field_name: str, operator_deploy: bool = False,
+                     reward: Optional[str] = None) -> Dict[str, Any]:
     """The Python stack: one process per community."""
     import multiprocessing
     import queue as queue_mod
@@ -264,7 +281,8 @@ def _run_python_game(blue: str, red: str, warp: float, duration: float, logdir: 
     os.makedirs(logdir, exist_ok=True)
     cls = SplashAgent
     missions, boats = render_missions(os.path.abspath(logdir), blue, red, warp, duration, seed, team_size,
-                                      field_name=field_name, player=cls.app_name)
+                                      field_name=field_name, player=cls.app_name, operator_deploy=operator_deploy,
+                                      reward=reward)
     ctx = multiprocessing.get_context("spawn")
     status, stop = ctx.Queue(), ctx.Event()
     started = time.monotonic()
@@ -282,6 +300,8 @@ def _run_python_game(blue: str, red: str, warp: float, duration: float, logdir: 
         limit = started + (DEPLOY_AT + duration) / warp + HANDSHAKE_LIMIT
         clock: Dict[str, Any] = {}
         while not clock.get("paused"):
+            if operator_deploy and not clock.get("deployed"):   # the game's time starts at the operator's DEPLOY
+                limit = time.monotonic() + duration / warp + HANDSHAKE_LIMIT
             if time.monotonic() > limit:
                 raise RuntimeError("the game did not finish in %.0f s wall: deployed=%s, %d of %d vehicles "
                                    "brokered" % (limit - started, clock.get("deployed", False),
@@ -322,7 +342,7 @@ def _run_python_game(blue: str, red: str, warp: float, duration: float, logdir: 
             signal.signal(signal.SIGTERM, previous)
         late = [proc for proc in procs.values() if proc.is_alive()]
         for proc in late:
-            proc.terminate()
+            proc.kill()   # they ignore SIGTERM (above)
         for proc in late:
             proc.join(5.0)
     if "shoreside" not in reports:

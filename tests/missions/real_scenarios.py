@@ -62,6 +62,19 @@ class Probe:
         self.comms.close(True)
 
 
+def processes_with(text: str) -> List[int]:
+    """PIDs whose command line contains ``text`` (a game's log directory: what it started)."""
+    found = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open("/proc/%s/cmdline" % pid, "rb") as f:
+                if text.encode() in f.read():
+                    found.append(int(pid))
+        except OSError:
+            continue
+    return found
+
+
 def wait_for(predicate, limit: float, step: float = 0.1) -> bool:
     deadline = time.monotonic() + limit
     while time.monotonic() < deadline:
@@ -126,13 +139,33 @@ def _game_stack(args: Dict[str, Any], players: bool, start: Optional[Dict[str, s
     return RealStack(missions, list(boats), warp), missions, warp
 
 
+def options_policy_file(outdir: str, team_size: int, field_name: str = "popolopen") -> str:
+    """A runtime options-policy file (random weights) for the game's field and team size: blue's
+    policy, passed to pSplashAgent as a bare path as the README does."""
+    import numpy as np
+    from moos_missions.missions.field import FIELDS
+    from splash import runtime
+    from splash.options import OPTIONS
+    cfg = FIELDS[field_name]().sim_config(team_size=team_size, profile="heron")
+    rng = np.random.default_rng(0)
+    layers = [(rng.normal(0, 0.3, (cfg.obs_dim, 16)), rng.normal(0, 0.1, 16)),
+              (rng.normal(0, 0.3, (16, len(OPTIONS))), rng.normal(0, 0.1, len(OPTIONS)))]
+    path = os.path.join(outdir, "options_bc.npz")
+    runtime.save_model(path, "options_policy", layers, ["tanh"], runtime.obs_layout(cfg), {"test": True})
+    return path
+
+
 def kill(args: Dict[str, Any]) -> Dict[str, Any]:
-    """A 1v1 game; SIGKILL blue_one's pSplashAgent while it drives: when does its helm post
-    DESIRED_SPEED 0, and what drives the boat after the dead-man's ACTION?"""
+    """A 1v1 game, blue driven by an options-policy runtime file given as a bare path; SIGKILL its
+    pSplashAgent while it drives: when does its helm post DESIRED_SPEED 0, and what drives the boat
+    after the dead-man's ACTION?"""
+    os.makedirs(args["outdir"], exist_ok=True)
+    args = dict(args, blue=options_policy_file(args["outdir"], int(args.get("team_size", 1))))
     stack, missions, warp = _game_stack(args, players=True)
     with stack:
         probe = Probe(missions["blue_one"][1], "uSplashProbe", ["DESIRED_SPEED", "MODE", "ACTION", "RLA_SPEED",
-                                                                 "POLICY_HEARTBEAT", "PROC_WATCH_SUMMARY"])
+                                                                 "POLICY_HEARTBEAT", "PROC_WATCH_SUMMARY",
+                                                                 "POLICY_MODEL", "SPLASH_OPTION"])
         try:
             stack.wait_nodes(120.0)
             stack.watcher.post(DEPLOY_POSTS)
@@ -159,7 +192,9 @@ def kill(args: Dict[str, Any]) -> Dict[str, Any]:
                     "moved_again": any(float(v) > 0 for t, v in after if stopped and t > stopped[0]),
                     "actions": sorted({str(v) for _, v in probe.values("ACTION", since=t_kill)}),
                     "modes_after": sorted(set(modes)), "nostarve": 2.0,
-                    "preflight_ages": ages, "watch_after_preflight": sorted(set(watch))}
+                    "preflight_ages": ages, "watch_after_preflight": sorted(set(watch)),
+                    "policy_model": probe.latest("POLICY_MODEL"), "policy_file": args["blue"],
+                    "options": sorted({str(v) for _, v in probe.values("SPLASH_OPTION")})}
         finally:
             probe.close()
 
@@ -174,7 +209,7 @@ def collision(args: Dict[str, Any]) -> Dict[str, Any]:
     # 2 a side: the red pair sits in its own half, out of the way
     with stack:
         probes = {r: Probe(missions[r][1], "uSplashProbe", ["NAV_X", "NAV_Y", "DESIRED_HEADING", "IVPHELM_LIFE_EVENT",
-                                                             "CONTACT_CLOSEST_RANGE", "IVPHELM_STATE"])
+                                                             "CONTACT_CLOSEST_RANGE", "IVPHELM_STATE", "DESIRED_SPEED"])
                   for r in ("blue_one", "blue_two")}
         try:
             stack.wait_nodes(120.0)
@@ -185,6 +220,7 @@ def collision(args: Dict[str, Any]) -> Dict[str, Any]:
             t0 = pymoos.time()
             track: List[Tuple[float, float]] = []
             deviation = 0.0
+            close_speeds: List[float] = []   # the helm's DESIRED_SPEED while the other is within 20 m
             # until they have passed each other and opened 20 m again (or 90 MOOS s)
             while pymoos.time() - t0 < 90.0 and not (track and track[-1][1] > 20.0
                                                      and track[-1][1] > min(d for _, d in track) + 10.0):
@@ -195,6 +231,9 @@ def collision(args: Dict[str, Any]) -> Dict[str, Any]:
                 if all(p.latest("NAV_X") is not None for p in (a, b)):
                     track.append((pymoos.time() - t0, math.hypot(a.latest("NAV_X") - b.latest("NAV_X"),
                                                                  a.latest("NAV_Y") - b.latest("NAV_Y"))))
+                if track and track[-1][1] < 20.0:
+                    close_speeds += [float(p.latest("DESIRED_SPEED")) for p in probes.values()
+                                     if p.latest("DESIRED_SPEED") is not None]
                 for r, p in probes.items():
                     h = p.latest("DESIRED_HEADING")
                     if h is not None and p.latest("NAV_X") is not None and 15 < p.latest("NAV_X") < 65:
@@ -213,6 +252,7 @@ def collision(args: Dict[str, Any]) -> Dict[str, Any]:
                     "start_distance": track[0][1] if track else None,
                     "final_distance": track[-1][1] if track else None,
                     "max_heading_deviation": deviation, "avoid_spawns": spawned, "took": pymoos.time() - t0,
+                    "close_speeds": sorted(set(round(v, 2) for v in close_speeds)),
                     "closest_range_seen": min((float(v) for p in probes.values()
                                                for _, v in p.values("CONTACT_CLOSEST_RANGE")), default=None)}
         finally:
@@ -220,7 +260,51 @@ def collision(args: Dict[str, Any]) -> Dict[str, Any]:
                 p.close()
 
 
-SCENARIOS = {"helm_presets": helm_presets, "kill": kill, "collision": collision}
+def launch_cli(args: Dict[str, Any]) -> Dict[str, Any]:
+    """The field day by hand on one machine: `splash mission launch shoreside --sim` and one
+    `launch vehicle --sim` per player (real pAntler), `splash mission deploy`, then SIGTERM to each
+    launcher: did the boats drive, and is anything left?"""
+    import signal
+    import subprocess
+    out, warp = args["outdir"], float(args.get("warp", 2.0))
+    splash = [sys.executable, "-m", "splash.cli", "mission"]
+    common = ["--sim", "--warp", "%g" % warp, "--field", "popolopen", "--outdir", out, "--logpath", out]
+    players = "blue_one,red_one"
+    launchers = [subprocess.Popen(splash + ["launch", "shoreside"] + common, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL)]
+    time.sleep(2.0)
+    for boat, role, policy in (("abe", "blue_one", "heuristic:hard"), ("cal", "red_one", "heuristic:easy")):
+        launchers.append(subprocess.Popen(splash + ["launch", "vehicle", "--boat", boat, "--role", role, "--players",
+                                                    players, "--policy", policy] + common,
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    probe = None
+    try:
+        probe = Probe(ROLES["blue_one"], "uSplashProbe", ["NAV_SPEED", "MODE", "NODE_BROKER_ACK", "IVPHELM_STATE"])
+        acked = wait_for(lambda: "status=ok" in str(probe.latest("NODE_BROKER_ACK") or ""), 90.0)
+        deploy = subprocess.run(splash + ["deploy", "--shore", "localhost", "--all", "--json"], capture_output=True,
+                                text=True, timeout=60)
+        moving = wait_for(lambda: (probe.latest("NAV_SPEED") or 0) > 0.5, 60.0)
+        result = {"acked": acked, "deploy_ok": deploy.returncode == 0, "moving": moving,
+                  "mode": probe.latest("MODE"), "helm": probe.latest("IVPHELM_STATE")}
+    finally:
+        if probe is not None:
+            probe.close()
+        started = time.monotonic()
+        for proc in launchers:
+            proc.send_signal(signal.SIGTERM)
+        codes = []
+        for proc in launchers:
+            try:
+                codes.append(proc.wait(60))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                codes.append(None)
+    left = [pid for pid in processes_with(out) if pid != os.getpid()]
+    result.update(stop_s=time.monotonic() - started, left=left, exit_codes=codes)
+    return result
+
+
+SCENARIOS = {"helm_presets": helm_presets, "kill": kill, "collision": collision, "launch_cli": launch_cli}
 
 
 def main() -> int:

@@ -10,46 +10,45 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections import defaultdict
 from pathlib import Path
 
 import pytest
 
-from moos_missions.launch import netns
+from moos_missions.launch.antler import SESSIONS_VAR, kill_registered
 from moos_missions.launch.launch import render_shoreside, render_vehicle
-from moos_missions.launch.realmoos import locate
+from moos_missions.launch.realmoos import ALL_APPS, RLAGENT_LIBRARY, locate
 from moos_missions.moos.alog import iter_records, read_header
 from moos_missions.moos.nsplug import render
+from tests import real_stack
+from tests.missions.real_scenarios import processes_with
 
 ROOT = Path(__file__).resolve().parents[2]
 TEMPLATES = ROOT / "moos_missions" / "missions" / "templates"
 PRESETS = ["charles-2025", "wp-2025", "popolopen", "jervis-2023"]
 
 
-def _why_not() -> str:
-    real = locate()
-    missing = real.missing()
-    if missing:
-        return "the real MOOS-IvP stack is not here (%s missing; set REAL_MOOS=DIR or put it on PATH)" % (
-            ", ".join(missing[:6]) + (" ..." if len(missing) > 6 else ""))
-    try:
-        subprocess.run(netns.wrap(["true"]), check=True, capture_output=True, timeout=20)
-    except (netns.NetnsError, subprocess.SubprocessError, OSError) as exc:
-        return "no private network namespace here (unshare -n): %s" % exc
-    return ""
-
-
-WHY_NOT = _why_not()
+WHY_NOT = real_stack.missing(*ALL_APPS) or (
+    "" if locate().behavior_dirs else "%s not found (IVP_BEHAVIOR_DIRS, REAL_MOOS/behaviors)" % RLAGENT_LIBRARY) \
+    or real_stack.netns_missing()
 needs_real = pytest.mark.skipif(bool(WHY_NOT), reason=WHY_NOT or "-")
 
 
 def _scenario(name: str, args: dict, timeout: float) -> dict:
-    proc = subprocess.run(netns.wrap([sys.executable, "-m", "tests.missions.real_scenarios", name, json.dumps(args)]),
-                          cwd=str(ROOT), env=netns.environment(), capture_output=True, text=True, timeout=timeout)
-    lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
-    assert lines, "scenario %s printed nothing (exit %s): %s" % (name, proc.returncode, proc.stderr[-2000:])
-    out = json.loads(lines[-1])
+    """Run a scenario of real_scenarios.py in a namespace of its own; whatever pAntler sessions it
+    started are killed afterwards, even when it timed out or died."""
+    registry = tempfile.NamedTemporaryFile("w", prefix="splash_sessions_", delete=False)
+    registry.close()
+    os.environ[SESSIONS_VAR] = registry.name
+    try:
+        proc = real_stack.run_in_netns(real_stack.driver("tests.missions.real_scenarios", name, json.dumps(args)),
+                                       timeout=timeout)
+    finally:
+        del os.environ[SESSIONS_VAR]
+        kill_registered(registry.name)
+    out = real_stack.last_json(proc)
     assert "result" in out, "scenario %s failed: %s\n%s" % (name, out.get("error"), out.get("trace", ""))
     return out["result"]
 
@@ -113,12 +112,14 @@ def test_helm_builds_every_behaviour_on_each_preset(helm_runs, field_name):
 @needs_real
 @pytest.mark.slow
 def test_killed_agent_stops_the_boat_within_nostarve(tmp_path):
-    r = _scenario("kill", {"outdir": str(tmp_path), "warp": 4}, timeout=300)
+    r = _scenario("kill", {"outdir": str(tmp_path), "warp": 2}, timeout=300)
+    # blue's policy is a runtime file named by its bare path: pSplashAgent loaded it and drove with it
+    assert r["policy_model"] and "spec=%s" % r["policy_file"] in r["policy_model"] and r["options"], r
     assert r["moving"] and r["speed_before"] > 0.3, r
     assert r["stop_after"] is not None and r["stop_after"] <= r["nostarve"] + 1.0, r
     # then pDeadManPost hands the boat to DEFEND_E, a mode the .bhv defines, which drives it again
     assert "DEFEND_E" in r["actions"] and any("DEFENDING" in m for m in r["modes_after"]), r
-    # preflight under warp 4: ages in MOOS seconds (not -5e9), and uProcessWatch never misses it
+    # preflight under warp 2: ages in MOOS seconds (not -5e9), and uProcessWatch never misses it
     ages = r["preflight_ages"]
     assert ages and all(-1.0 <= a < 600.0 for a in ages.values()) and ages["NAV_X"] < 5.0, ages
     assert r["watch_after_preflight"] and not any("uPreflight" in w for w in r["watch_after_preflight"]), r
@@ -127,12 +128,22 @@ def test_killed_agent_stops_the_boat_within_nostarve(tmp_path):
 @needs_real
 @pytest.mark.slow
 def test_collision_course_the_real_helm_turns_them_apart(tmp_path):
-    r = _scenario("collision", {"outdir": str(tmp_path), "warp": 4}, timeout=300)
+    r = _scenario("collision", {"outdir": str(tmp_path), "warp": 2}, timeout=300)
     assert r["start_distance"] > 50, r
     assert r["final_distance"] > 20, r                   # they passed each other
     assert r["min_distance"] > 4.0, r                    # without the helm's avoidance they meet head on
     assert r["max_heading_deviation"] > 10.0, r          # the helm, not the command, turned them
     assert r["avoid_spawns"], r                          # pContactMgrV20's alert spawned BHV_AvdColregsV22
+
+
+# ---- the field day by hand: launch shoreside and boats with the CLI, deploy, stop ----------------------
+@needs_real
+@pytest.mark.slow
+def test_launch_commands_fly_a_single_host_game_and_stop_clean(tmp_path):
+    r = _scenario("launch_cli", {"outdir": str(tmp_path), "warp": 2}, timeout=300)
+    assert r["acked"] and r["deploy_ok"], r          # pHostInfo + brokers: the shore knows the boat
+    assert r["moving"] and r["helm"] == "DRIVE" and "CONTROLLED" in str(r["mode"]), r
+    assert not r["left"] and r["stop_s"] < 30, r      # SIGTERM to each launcher stops its whole community
 
 
 # ---- a whole 2v2 game on the real stack -----------------------------------------------------------------
@@ -161,6 +172,9 @@ def test_real_stack_game_matches_the_managers(tmp_path):
     score = json.loads(run.stdout)
     assert score["stack"] == "real" and set(score["logdirs"]) == {"shoreside", "blue_one", "blue_two", "red_one",
                                                                    "red_two"}
+    # the --stack python JSON, key for key
+    assert set(score) == {"blue", "red", "duration", "warp", "seed", "blue_policy", "red_policy", "player", "boats",
+                          "stack", "logdirs", "wall_s", "cpu_s"}, sorted(score)
     shore = [r for _, r in _alog_records(score["logdirs"]["shoreside"])]
     tags, grabs, captures = defaultdict(int), defaultdict(int), defaultdict(int)
     has_flag = {}
@@ -191,6 +205,10 @@ def test_real_stack_game_matches_the_managers(tmp_path):
             assert "MALCONFIG" not in states and "DRIVE" in states, (name, states)
             assert any(r.var == "POLICY_STATUS" for _, r in recs), "%s logged no POLICY_STATUS" % name
             assert any(r.var == "NAV_SPEED" and float(r.value) > 0.5 for _, r in recs), "%s never moved" % name
+    # the safety behaviours engaged in play: pContactMgrV20's CONTACT_CLOSEST_* and alerts reach the helm
+    active = [r.value for name in score["logdirs"] if name != "shoreside"
+              for _, r in _alog_records(score["logdirs"][name]) if r.var == "IVPHELM_BHV_ACTIVE"]
+    assert any("max_spd2" in a for a in active) and any("avdcol_" in a for a in active), sorted(set(active))[:10]
     assert sum(score[t]["tags"] + score[t]["grabs"] for t in ("blue", "red")) > 0, score
     assert os.path.isfile(os.path.join(str(tmp_path), "targ_blue_one.bhv"))
 
@@ -203,18 +221,6 @@ def _comm(pid: int) -> str:
         return "?"
 
 
-def _processes_with(text: str):
-    found = []
-    for pid in filter(str.isdigit, os.listdir("/proc")):
-        try:
-            with open("/proc/%s/cmdline" % pid, "rb") as f:
-                if text.encode() in f.read():
-                    found.append(int(pid))
-        except OSError:
-            continue
-    return found
-
-
 @needs_real
 @pytest.mark.slow
 def test_ctrl_c_stops_every_real_process(tmp_path):
@@ -224,10 +230,10 @@ def test_ctrl_c_stops_every_real_process(tmp_path):
                             cwd=str(ROOT), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and len([p for p in _processes_with(logdir)
+        while time.monotonic() < deadline and len([p for p in processes_with(logdir)
                                                    if _comm(p) == "pHelmIvP"]) < 4:
             time.sleep(0.5)
-        assert len(_processes_with(logdir)) > 20, "the game never came up"
+        assert len(processes_with(logdir)) > 20, "the game never came up"
         proc.send_signal(signal.SIGINT)
         started = time.monotonic()
         proc.wait(90)
@@ -235,5 +241,5 @@ def test_ctrl_c_stops_every_real_process(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert not _processes_with(logdir), "left running: %s" % [_comm(p) for p in _processes_with(logdir)]
+    assert not processes_with(logdir), "left running: %s" % [_comm(p) for p in processes_with(logdir)]
     assert took < 30, took
