@@ -20,8 +20,19 @@ def rl() -> None:
     """
 
 
+def _training():
+    """splash.rl.train, or a clear word on the missing extra (torch / stable-baselines3: `train`)."""
+    try:
+        from splash.rl import train
+    except ImportError as exc:
+        from splash.cli import missing_hint
+
+        raise click.ClickException(missing_hint(exc)) from None
+    return train
+
+
 def _settings(**kw):
-    from splash.rl.train import RLSettings
+    RLSettings = _training().RLSettings
 
     base = RLSettings()
     return dataclasses.replace(base, **{k: v for k, v in kw.items() if v is not None})
@@ -71,8 +82,10 @@ def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: 
           --steps 20000000 --seed 0 --out rl/splash/policy.npz
     """
     from splash.rl.reward import SCORE
-    from splash.rl.train import DEFAULT_OPPONENTS, train_rl
     from splash.runtime.model_file import RuntimeFileError
+
+    train_mod = _training()
+    DEFAULT_OPPONENTS, train_rl = train_mod.DEFAULT_OPPONENTS, train_mod.train_rl
 
     if steps <= 0:
         raise click.BadParameter(f"{steps}: the budget must be > 0 agent-steps", param_hint="--steps")
@@ -130,6 +143,8 @@ def experiment(preset: str, demos: str, out: str, seed: int, rewards: Optional[s
     from splash.executors import make_executor
     from splash.rl.experiment import Experiment
     from splash.runtime.model_file import RuntimeFileError
+
+    _training()
 
     try:
         ex = Experiment(preset, demos, out, seed=seed, rewards=rewards, bc=bc,
