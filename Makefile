@@ -27,10 +27,9 @@ PRESET ?= small
 demo: $(STAMP)
 	$(BIN)/splash demo --out out/demo --preset $(PRESET) $(if $(DEMOS),--demos $(DEMOS))
 
-# the real MOOS-IvP stack (build_real_moos.sh) beside the checkout, if any: the tests against it run
-# (REAL_MOOS=DIR given wins; without either they skip and say why)
-REAL_MOOS ?= $(firstword $(wildcard $(abspath ../real_moos/bin/MOOSDB ../../real_moos/bin/MOOSDB)))
-export REAL_MOOS := $(patsubst %/bin/MOOSDB,%,$(REAL_MOOS))
+# the tests against the real MOOS-IvP stack run where it is named (`REAL_MOOS=DIR make test`, DIR from
+# build_real_moos.sh) or on PATH; otherwise they skip and say why. Named, never guessed from nearby
+# folders, so a clean clone tests the same everywhere.
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
