@@ -53,6 +53,7 @@ class ShoreWatcher:
         self.score = {team: {"captures": 0, "grabs": 0, "tags": 0} for team in ("blue", "red")}
         self.events: List[Tuple[float, str, str]] = []
         self._has_flag = {r: False for r in roles}
+        self.unread: List[str] = []     # posts the count could not read, reported with the result
         self.counting = True
         self.comms = pymoos.comms()
         self.comms.set_on_connect_callback(self._on_connect)
@@ -71,10 +72,11 @@ class ShoreWatcher:
 
     def _on_mail(self) -> bool:
         for msg in self.comms.fetch():
+            value = msg.double() if msg.is_double() else msg.string()
             try:
-                self.handle(msg.key(), msg.double() if msg.is_double() else msg.string(), msg.time())
-            except Exception:  # noqa: BLE001 - one odd post must not stop the count
-                continue
+                self.handle(msg.key(), value, msg.time())
+            except Exception as exc:  # noqa: BLE001 - one odd post must not stop the count; it is reported
+                self.unread.append("%s=%r: %s" % (msg.key(), value, exc))
         return True
 
     def handle(self, key: str, value: Any, when: float) -> None:
@@ -307,4 +309,6 @@ def run_real_game(blue: str, red: str, warp: float = 10.0, duration: float = 600
                   player="pSplashAgent", boats=boats, logdirs=log_dirs(logdir, boats, started_unix),
                   wall_s=round(time.monotonic() - started, 2), cpu_s=round(stack.cpu.total(), 2),
                   stack="real")
+    if stack.watcher.unread:
+        result["unread_posts"] = stack.watcher.unread
     return result

@@ -19,10 +19,13 @@ from moos_missions.moos.client import AsyncClient
 from moos_missions.moos.codec import MOOSMsg
 
 WARP = 4
-SHORE = """ServerHost = localhost
-ServerPort = 9000
-Community = shoreside
-MOOSTimeWarp = {warp}
+def community(name: str, port: int, share_port: int, broker: str, broker_config: str, extra: str = "") -> str:
+    """A minimal real mission: MOOSDB, pShare, pHostInfo and one broker (plus ``extra`` blocks)."""
+    logger = "  Run = pLogger @ NewConsole = false\n" if extra else ""
+    return f"""ServerHost = localhost
+ServerPort = {port}
+Community = {name}
+MOOSTimeWarp = {WARP}
 
 ProcessConfig = ANTLER
 {{
@@ -30,23 +33,28 @@ ProcessConfig = ANTLER
   Run = MOOSDB @ NewConsole = false
   Run = pShare @ NewConsole = false
   Run = pHostInfo @ NewConsole = false
-  Run = uFldShoreBroker @ NewConsole = false
-  Run = pLogger @ NewConsole = false
-}}
+  Run = {broker} @ NewConsole = false
+{logger}}}
 ProcessConfig = pShare
 {{
-  input = route = localhost:9300
+  input = route = localhost:{share_port}
 }}
 ProcessConfig = pHostInfo
 {{
   default_hostip_force = localhost
 }}
-ProcessConfig = uFldShoreBroker
+ProcessConfig = {broker}
 {{
   AppTick = 2
-  qbridge = DEPLOY, RETURN, STATION_KEEP, MOOS_MANUAL_OVERRIDE
+  {broker_config}
 }}
-ProcessConfig = pLogger
+{extra}"""
+
+
+def shore_mission(logs: str) -> str:
+    """The shoreside: the shore broker bridging the viewer's posts, and its pLogger."""
+    return community("shoreside", 9000, 9300, "uFldShoreBroker",
+                     "qbridge = DEPLOY, RETURN, STATION_KEEP, MOOS_MANUAL_OVERRIDE", f"""ProcessConfig = pLogger
 {{
   File = LOG_SHORESIDE
   Path = {logs}
@@ -55,34 +63,12 @@ ProcessConfig = pLogger
   WildCardLogging = true
   LogAuxSrc = true
 }}
-"""
-VEHICLE = """ServerHost = localhost
-ServerPort = 9015
-Community = blue_one
-MOOSTimeWarp = {warp}
+""")
 
-ProcessConfig = ANTLER
-{{
-  MSBetweenLaunches = 100
-  Run = MOOSDB @ NewConsole = false
-  Run = pShare @ NewConsole = false
-  Run = pHostInfo @ NewConsole = false
-  Run = uFldNodeBroker @ NewConsole = false
-}}
-ProcessConfig = pShare
-{{
-  input = route = localhost:9315
-}}
-ProcessConfig = pHostInfo
-{{
-  default_hostip_force = localhost
-}}
-ProcessConfig = uFldNodeBroker
-{{
-  AppTick = 2
-  try_shore_host = pshare_route=localhost:9300
-}}
-"""
+
+def vehicle_mission() -> str:
+    """blue_one: the node broker that finds the shore."""
+    return community("blue_one", 9015, 9315, "uFldNodeBroker", "try_shore_host = pshare_route=localhost:9300")
 
 
 class Watcher:
@@ -121,8 +107,8 @@ class Watcher:
 def main(out: pathlib.Path) -> dict:
     logs = out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
-    (out / "shore.moos").write_text(SHORE.format(warp=WARP, logs=logs))
-    (out / "blue_one.moos").write_text(VEHICLE.format(warp=WARP))
+    (out / "shore.moos").write_text(shore_mission(str(logs)))
+    (out / "blue_one.moos").write_text(vehicle_mission())
     env = locate().environment()
     antlers = [Antler(str(out / name), env=env, log=str(out / (name + ".log"))).start()
                for name in ("shore.moos", "blue_one.moos")]
