@@ -1,4 +1,7 @@
-"""`splash bc ...`: train options-BC / vanilla BC on demonstrations, and evaluate the result."""
+"""`splash bc ...`: train options-BC / vanilla BC on demonstrations, and evaluate the result.
+
+`splash policy eval` is the same evaluation under the name that fits any policy runtime file (BC or RL).
+"""
 import glob
 import json
 import os
@@ -82,7 +85,7 @@ def train(demos: Tuple[str, ...], kind: str, seed: int, out: str, epochs: int, a
                    f"training accuracy {summary['final_accuracy']:.3f}, sha256 {summary['sha256'][:16]}...")
 
 
-@bc.command("eval", short_help="Play a BC policy file against an opponent; wins, losses, draws, mean score.")
+@bc.command("eval", short_help="Play a policy runtime file against an opponent; wins, losses, draws, mean score.")
 @click.argument("policy", type=click.Path(exists=True, dir_okay=False))
 @click.option("--games", type=click.IntRange(min=1), default=100, show_default=True,
               help="Games, each from its own varied start.")
@@ -104,13 +107,14 @@ def train(demos: Tuple[str, ...], kind: str, seed: int, out: str, epochs: int, a
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
 def eval_cmd(policy: str, games: int, opponent: str, seed: int, profile: str, sample: bool,
              max_time: float, max_score: int, varied_start: bool, as_json: bool, progress: bool) -> None:
-    """Play POLICY (a runtime file, every blue agent) against --opponent and print the result.
+    """Play POLICY (a runtime file: options-BC, vanilla BC or RL; every blue agent) against --opponent
+    and print the result. `splash policy eval` and `splash bc eval` are the same command.
 
     Score = blue captures - red captures. Defaults are the demonstrations' settings.
 
     \b
     Example:
-      splash bc eval options_bc.npz --games 100 --opponent heuristic:easy --seed 0 --json
+      splash policy eval options_bc.npz --games 100 --opponent heuristic:easy --seed 0 --json
     """
     from splash.bc.evaluate import evaluate_bc, format_evaluation
 
@@ -120,3 +124,14 @@ def eval_cmd(policy: str, games: int, opponent: str, seed: int, profile: str, sa
     except ValueError as exc:
         raise click.UsageError(str(exc)) from None
     click.echo(json.dumps(ev.summary()) if as_json else format_evaluation(ev))
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+def policy() -> None:
+    """Policy runtime files, whoever trained them (`splash bc train`, `splash rl train`).
+
+    A file's path is a policy spec everywhere a policy is named (`splash sim play`, pSplashAgent).
+    """
+
+
+policy.add_command(eval_cmd, "eval")

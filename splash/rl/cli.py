@@ -56,6 +56,8 @@ def _settings(**kw):
               help="Engine steps an option is held (default 10 = 1 s).")
 @click.option("--form", type=click.Choice(["state", "shaping"]),
               help="A learned reward as the state reward per decision, or its potential-based shaping.")
+@click.option("--credit", type=click.Choice(["team", "agent"]),
+              help="A learned reward paid to each agent as its team's mean R (default), or R of its own state.")
 @click.option("--eval-every", type=click.IntRange(min=1), help="Updates between evaluations vs heuristic:hard.")
 @click.option("--eval-games", type=click.IntRange(min=1), help="Games of each evaluation (default 20).")
 @click.option("--profile", type=click.Choice(PROFILES), help="Dynamics profile (default splash2024).")
@@ -65,13 +67,15 @@ def _settings(**kw):
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
 def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: int, out: str,
-          n_games: Optional[int], decision_steps: Optional[int], form: Optional[str], eval_every: Optional[int],
+          n_games: Optional[int], decision_steps: Optional[int], form: Optional[str], credit: Optional[str],
+          eval_every: Optional[int],
           eval_games: Optional[int], profile: Optional[str], max_time: Optional[float], max_score: Optional[int],
           restart: bool, as_json: bool, progress: bool) -> None:
     """Train with PPO and write the policy to --out (kind options_policy, plus meta.decision_steps).
 
     The learner sees only the reward's values: the reward file's R(s) of each decision's end state,
-    standardized (or with --form shaping its difference), or with 'score' the captures. The true
+    averaged over the team (--credit), standardized (or with --form shaping its difference), or with
+    'score' the team's captures. The true
     score is measured only in the periodic evaluation (--eval-games vs heuristic:hard), which goes
     into learning_curve.csv and the progress bar. Interrupted, the same command resumes from
     OUT.ckpt.pt.
@@ -92,7 +96,7 @@ def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: 
     if reward != SCORE and not os.path.isfile(reward):
         raise click.BadParameter(f"{reward}: no such file (a reward runtime file, or 'score')", param_hint="--reward")
     try:
-        s = _settings(n_games=n_games, decision_steps=decision_steps, form=form, eval_every=eval_every,
+        s = _settings(n_games=n_games, decision_steps=decision_steps, form=form, credit=credit, eval_every=eval_every,
                       eval_games=eval_games, profile=profile, max_time=max_time, max_score=max_score)
         summary = train_rl(reward, out, settings=s, init=init, opponents=opponents or DEFAULT_OPPONENTS,
                            steps=steps, seed=seed, restart=restart, progress=progress)

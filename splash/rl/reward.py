@@ -7,6 +7,12 @@ by running statistics (mean and standard deviation of every value seen so far), 
 D-REX file, whose scales are arbitrary, meet PPO on the same footing. ``form``:
   ``state``    r = R̂(s'), the state reward of the decision's end state;
   ``shaping``  r = γ R̂(s') − R̂(s), its difference as potential-based shaping.
+``credit``:
+  ``team``     every agent is paid its team's mean of R (the agents' own states averaged): a shared
+               team reward, so that guarding the flag pays the guard as much as the attacker's
+               progress pays the attacker;
+  ``agent``    each agent is paid R of its own state (BENCHMARKS.md, RL: the agents then both chase
+               the high-R states near the opponent's flag and leave their own unguarded).
 A game's end is a truncation for a learned reward (the last state's value is bootstrapped: the
 reward says nothing about a game being over). ``score`` pays +1 per own capture and −1 per
 opponent capture during the decision; a game decided by max score is then a true end.
@@ -20,6 +26,7 @@ from splash.runtime.layout import layout_mismatch, obs_layout
 from splash.runtime.model_file import RuntimeFileError, load_model
 
 FORMS = ("state", "shaping")
+CREDITS = ("team", "agent")
 SCORE = "score"
 
 
@@ -52,9 +59,11 @@ class LearnedReward:
 
     truncate_on_score = True
 
-    def __init__(self, path: str, cfg: CTFConfig, form: str = "state", gamma: float = 0.99):
+    def __init__(self, path: str, cfg: CTFConfig, form: str = "state", gamma: float = 0.99, credit: str = "team"):
         if form not in FORMS:
             raise ValueError(f"reward form {form!r} is not one of {FORMS}")
+        if credit not in CREDITS:
+            raise ValueError(f"reward credit {credit!r} is not one of {CREDITS}")
         self.model = load_model(path, kind="reward")
         problem = layout_mismatch(self.model.obs_layout, obs_layout(cfg), fields=("names", "team_size", "profile"))
         if problem:
@@ -62,11 +71,15 @@ class LearnedReward:
         if self.model.out_dim != 1:
             raise RuntimeFileError(path, "shape", f"a reward has one output, this file has {self.model.out_dim}")
         self.path, self.sha256, self.form, self.gamma = path, self.model.sha256, form, gamma
+        self.credit, self.team_size = credit, cfg.team_size
         self.stats = RunningStats()
 
     def raw(self, raw_obs: np.ndarray) -> np.ndarray:
-        """R(s) of each row of raw observations, unstandardized."""
-        return self.model.forward(self.model.normalize(raw_obs))[:, 0].astype(np.float64)
+        """R(s) of each row of raw observations (slot order), unstandardized, credited per ``credit``."""
+        r = self.model.forward(self.model.normalize(raw_obs))[:, 0].astype(np.float64)
+        if self.credit == "team":
+            r = np.repeat(r.reshape(-1, self.team_size).mean(axis=1), self.team_size)
+        return r
 
     def __call__(self, before: np.ndarray, after: np.ndarray, made_per_slot: np.ndarray) -> np.ndarray:
         r_after = self.raw(after)
@@ -78,7 +91,7 @@ class LearnedReward:
 
     def describe(self) -> Dict[str, object]:
         return {"reward": "file", "file": self.path, "sha256": self.sha256, "form": self.form,
-                "method": self.model.meta.get("method")}
+                "credit": self.credit, "method": self.model.meta.get("method")}
 
 
 class ScoreReward:
@@ -98,6 +111,6 @@ class ScoreReward:
         return {"reward": SCORE, "form": self.form}
 
 
-def make_reward(spec: str, cfg: CTFConfig, form: str = "state", gamma: float = 0.99):
+def make_reward(spec: str, cfg: CTFConfig, form: str = "state", gamma: float = 0.99, credit: str = "team"):
     """``score`` or a reward runtime file's path."""
-    return ScoreReward() if spec == SCORE else LearnedReward(spec, cfg, form, gamma)
+    return ScoreReward() if spec == SCORE else LearnedReward(spec, cfg, form, gamma, credit)

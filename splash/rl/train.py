@@ -29,7 +29,7 @@ from splash.bc.train import save_bc
 from splash.ctf.config import CTFConfig
 from splash.options import OPTIONS
 from splash.rl.env import CTFVecEnv
-from splash.rl.reward import FORMS, SCORE, RunningStats, make_reward
+from splash.rl.reward import CREDITS, FORMS, SCORE, RunningStats, make_reward
 from splash.runtime.layout import obs_layout
 from splash.runtime.model_file import RuntimeFileError, load_model
 
@@ -60,6 +60,7 @@ class RLSettings:
     value_warmup: int = 5          # updates training the critic only (with --init)
     hidden: tuple = (256, 256)     # actor and critic widths (from scratch; with --init, the file's)
     form: str = "state"            # learned reward: state reward, or potential-based shaping
+    credit: str = "team"           # learned reward: each agent paid its team's mean R, or its own R
     eval_every: int = 10           # updates between evaluations vs heuristic:hard
     eval_games: int = 20
     max_time: float = 720.0
@@ -70,6 +71,8 @@ class RLSettings:
     def __post_init__(self):
         if self.form not in FORMS:
             raise ValueError(f"form {self.form!r} is not one of {FORMS}")
+        if self.credit not in CREDITS:
+            raise ValueError(f"credit {self.credit!r} is not one of {CREDITS}")
         for name in ("n_games", "decision_steps", "n_steps", "batch_size", "n_epochs", "eval_every", "eval_games"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: {getattr(self, name)} must be >= 1")
@@ -279,7 +282,7 @@ class Run:
         self.cfg = settings.config()
         self.opponents = list(opponents)
         self.reward_spec = reward
-        self.reward = make_reward(reward, self.cfg, settings.form, settings.gamma)
+        self.reward = make_reward(reward, self.cfg, settings.form, settings.gamma, settings.credit)
         self.init_path = parse_init(init)
         self.init = init_model(self.init_path, self.cfg) if self.init_path else None
         self.label = label or ("score" if reward == SCORE else os.path.basename(reward))

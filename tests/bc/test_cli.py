@@ -1,4 +1,4 @@
-"""`splash bc train` / `splash bc eval` end to end on small recorded options-level games."""
+"""`splash bc train` / `splash bc eval` (= `splash policy eval`) end to end on small recorded options-level games."""
 import json
 
 import numpy as np
@@ -94,6 +94,8 @@ def test_vanilla_train_and_eval_json(demos, tmp_path):
     out = json.loads(res.output)
     assert out["games"] == 3 and out["wins"] + out["losses"] + out["draws"] == 3
     assert out["kind"] == "vanilla_policy" and out["varied_start"] and out["choice"] == "greedy"
+    same = _run("policy", "eval", tmp_path / "v.npz", "--games", 3, "--max-time", 15, "--json", "--no-progress")
+    assert same.exit_code == 0 and json.loads(same.output) == out     # the new name, the same command
     table = _run("bc", "eval", tmp_path / "v.npz", "--games", 2, "--max-time", 5, "--sample", "--no-progress")
     assert "wins" in table.output and "sample" in table.output and "varied start" in table.output
 

@@ -57,3 +57,15 @@ def test_vec_env_marks_the_end_as_truncation_for_a_learned_reward_only_on_the_cl
     assert all(i["TimeLimit.truncated"] for i in infos)     # time ran out: bootstrap
     assert all(i["terminal_observation"].shape == (cfg.obs_dim,) for i in infos)
     assert len(env.finished) == 2 and {f["opponent"] for f in env.finished} == {0}
+
+
+def test_team_credit_pays_each_agent_its_teams_mean_and_agent_credit_its_own(tmp_path):
+    from splash.rl.reward import LearnedReward
+    from tests.rl.helpers import distance_reward
+
+    path = distance_reward(tmp_path / "far.npz", +1.0)
+    games = OptionGames(CFG, ["noop"], 3, decision_steps=1, seed=2)
+    own = LearnedReward(path, CFG, credit="agent").raw(games.obs)
+    team = LearnedReward(path, CFG, credit="team").raw(games.obs)
+    assert len(set(np.round(own, 6))) == 6          # six agents, six distances
+    np.testing.assert_allclose(team, np.repeat(own.reshape(3, 2).mean(axis=1), 2))
