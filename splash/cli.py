@@ -1,7 +1,7 @@
 """The one `splash` command-line program.
 
 Subcommand groups are found through the ``splash.commands`` entry-point group so that this package
-never imports the packages above it (`moos_missions`, `field_tools`) while their commands still live
+never imports the packages above it (`moos_missions`, `field_tools`, `splash_demo`) while their commands still live
 under the same program (``splash sim``, ``splash moos``, ...).
 """
 import re

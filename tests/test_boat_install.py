@@ -53,7 +53,7 @@ def allowed_top_level() -> set:
     dists = _dist_closure(core_requirements())
     tops = {top for top, owners in metadata.packages_distributions().items()
             if any(o.lower() in dists for o in owners)}
-    return tops | set(sys.stdlib_module_names) | {"splash", "moos_missions", "field_tools", "tests"}
+    return tops | set(sys.stdlib_module_names) | {"splash", "moos_missions", "field_tools", "splash_demo", "tests"}
 
 
 def boat_modules() -> list:

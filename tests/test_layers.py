@@ -1,4 +1,5 @@
-"""The three packages import downward only, and what runs on a boat stays Python 3.9 compatible."""
+"""The three packages import downward only (and none imports `splash_demo`, which sits above them all and
+may import each), and what runs on a boat stays Python 3.9 compatible."""
 import ast
 import pathlib
 import shutil
@@ -11,8 +12,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 # package -> packages it must never import
 FORBIDDEN = {
-    "splash": {"moos_missions", "field_tools"},
-    "moos_missions": {"field_tools"},
+    "splash": {"moos_missions", "field_tools", "splash_demo"},
+    "moos_missions": {"field_tools", "splash_demo"},
+    "field_tools": {"splash_demo"},
 }
 
 # what runs on a Heron backseat: Python 3.9, numpy as the only heavy dependency

@@ -5,7 +5,8 @@ Layout of a bundle folder (and of the ``.tar.gz`` next to it)::
     install.sh        offline installer (no index: ./wheels only), verifies, runs the preflight
     verify.py         the manifest checker (`moos_missions.bundle.manifest`), for the boat's bare python3
     manifest.json     SHA-256 and size of every file, boat/role/shore, policy, targets, versions
-    wheels/           splash-moos' wheel, the core requirements' and pip's for each target
+    wheels/           splash-moos' wheel (without the shore-only splash_demo), the core requirements'
+                      and pip's for each target
     runtime/          the policy (and reward) runtime files
     mission/          targ_<role>.moos/.bhv rendered by the launcher; pSplashAgent reads ../runtime/
 
@@ -25,7 +26,7 @@ from moos_missions.launch.launch import LaunchError, render_vehicle
 
 from . import manifest
 from .wheels import (AARCH64_PLATFORMS, BundleError, Target, build_own_wheel, describe, fetch_target,
-                     host_machine, host_python, wheel_metadata)
+                     host_machine, host_python, strip_packages, wheel_metadata)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_PYTHONS = ("3.9", "3.10", "3.11", "3.12")
@@ -118,6 +119,7 @@ def package(out: str, boat: str, role: str, shore: str, policy: str, reward: Opt
         meta = wheel_metadata(ours)
         if meta["name"] != "splash-moos":
             raise BundleError("--wheel %s is %s, not splash-moos" % (wheel, meta["name"]))
+        strip_packages(ours)   # the shore-only packages stay on the laptop
         cache = cache or default_cache()
         target_docs = []
         for target in targets:

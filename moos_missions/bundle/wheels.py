@@ -5,9 +5,12 @@ The core requirements are read from our wheel's metadata (the Requires-Dist line
 so setup.cfg's ``install_requires`` is the only list. A target's download is cached under
 ``<cache>/<machine>-py<version>/`` with a ``resolved.json`` naming the wheels and their SHA-256; a
 later bundle with the same requirements reuses them without asking the registry (``refresh`` asks again).
+Our wheel goes to the boat without the shore-only packages (``SHORE_ONLY``).
 """
+import base64
 import email.parser
 import glob
+import hashlib
 import json
 import os
 import platform
@@ -17,13 +20,16 @@ import subprocess
 import sys
 import sysconfig
 import zipfile
-from typing import Dict, List, NamedTuple, Optional, Sequence
+from typing import Callable, Dict, List, NamedTuple, Optional, Sequence
 
 from .manifest import file_sha256
 
 # 64-bit Raspberry Pi OS (bullseye glibc 2.31, bookworm 2.36): wheels for glibc up to 2.28 install there
 AARCH64_PLATFORMS = ("manylinux2014_aarch64", "manylinux_2_17_aarch64", "manylinux_2_28_aarch64")
 PIP_REQUIREMENT = "pip"  # bundled too: install.sh bootstraps the venv's pip offline (Debian may lack ensurepip)
+# our top-level packages no boat runs (`splash demo`, the whole mission on a laptop): the bundled wheel
+# leaves out their files and their entry points
+SHORE_ONLY = ("splash_demo",)
 
 
 class BundleError(ValueError):
@@ -77,6 +83,54 @@ def build_own_wheel(outdir: str) -> str:
     shutil.move(found[0], dest)
     shutil.rmtree(tmp, ignore_errors=True)
     return dest
+
+
+def strip_packages(wheel: str, packages: Sequence[str] = SHORE_ONLY) -> List[str]:
+    """Rewrite ``wheel`` in place without the top-level ``packages``: their files, their entry points and
+    their lines in top_level.txt and RECORD (the edited files' hashes recomputed); the files left out."""
+    try:
+        with zipfile.ZipFile(wheel) as zf:
+            entries = [(info, zf.read(info)) for info in zf.infolist()]
+    except (OSError, zipfile.BadZipFile) as exc:
+        raise BundleError("%s: not a wheel (%s)" % (wheel, exc))
+    dropped = {info.filename for info, _ in entries if info.filename.split("/")[0] in packages}
+    if not dropped:
+        return []
+    owned = re.compile(r"[^=]+=\s*(%s)[.:\s]" % "|".join(map(re.escape, packages)))
+    kept = []
+    for info, data in entries:
+        if info.filename in dropped:
+            continue
+        if re.match(r"[^/]+\.dist-info/entry_points\.txt$", info.filename):
+            data = _without_lines(data, lambda line: owned.match(line) is not None)
+        elif re.match(r"[^/]+\.dist-info/top_level\.txt$", info.filename):
+            data = _without_lines(data, lambda line: line.strip() in packages)
+        kept.append((info, data))
+    contents = {info.filename: data for info, data in kept}
+    record = next((name for name in contents if re.match(r"[^/]+\.dist-info/RECORD$", name)), None)
+    if record is None:
+        raise BundleError("%s: not a wheel (no RECORD)" % wheel)
+    rows = []
+    for row in contents[record].decode("utf-8").splitlines():
+        name, digest, size = row.rsplit(",", 2)
+        if name in dropped:
+            continue
+        if digest:   # every listed file but RECORD itself: its hash as it is now
+            data = contents[name]
+            digest = "sha256=" + base64.urlsafe_b64encode(hashlib.sha256(data).digest()).rstrip(b"=").decode("ascii")
+            size = str(len(data))
+        rows.append(",".join((name, digest, size)))
+    contents[record] = ("\n".join(rows) + "\n").encode("utf-8")
+    tmp = wheel + ".partial"
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        for info, _ in kept:
+            zf.writestr(info, contents[info.filename])
+    os.replace(tmp, wheel)
+    return sorted(dropped)
+
+
+def _without_lines(data: bytes, drop: Callable[[str], bool]) -> bytes:
+    return "".join(line for line in data.decode("utf-8").splitlines(True) if not drop(line)).encode("utf-8")
 
 
 def _has_setuptools() -> bool:

@@ -5,11 +5,14 @@ byte in any bundled file makes install.sh and `splash mission verify` refuse it,
 The wheels come from the registry once and then from the wheel cache ($SPLASH_WHEEL_CACHE, default
 ~/.cache/splash-moos/wheels), so repeated runs fetch nothing.
 """
+import base64
+import hashlib
 import json
 import os
 import shutil
 import subprocess
 import sys
+import zipfile
 
 import numpy as np
 import pytest
@@ -17,7 +20,7 @@ from click.testing import CliRunner
 
 from moos_missions.bundle.manifest import read_manifest
 from moos_missions.bundle.package import default_cache, package
-from moos_missions.bundle.wheels import BundleError, host_machine
+from moos_missions.bundle.wheels import BundleError, host_machine, strip_packages
 from moos_missions.cli import mission
 from moos_missions.launch import netns
 from splash import runtime
@@ -122,6 +125,14 @@ def test_bundle_layout_and_manifest(bundle, files):
     assert "policy = bc:../runtime/guard_bc.npz" in moos and "192.168.14.100" in moos
     assert os.access(out / "install.sh", os.X_OK)
     assert CliRunner().invoke(mission, ["verify", str(out)]).exit_code == 0
+    # the shore-only `splash demo` is not shipped: no file, no entry point, no top-level name
+    with zipfile.ZipFile(out / "wheels" / doc["package"]["wheel"]) as zf:
+        names = zf.namelist()
+        dist = next(n.split("/")[0] for n in names if n.endswith(".dist-info/RECORD"))
+        assert {"splash/cli.py", "moos_missions/apps/psplashagent.py"} <= set(names)
+        assert not [n for n in names if n.startswith("splash_demo/")]
+        assert "splash_demo" not in zf.read(dist + "/entry_points.txt").decode()
+        assert "splash_demo" not in zf.read(dist + "/top_level.txt").decode().split()
 
 
 @pytest.mark.slow
@@ -238,6 +249,36 @@ def test_an_existing_out_is_kept_without_force(files, tmp_path):
     with pytest.raises(BundleError, match="exists \\(use --force"):
         package(str(tmp_path / "out"), "abe", "blue_one", "10.0.0.1", files[0])
     assert (tmp_path / "out" / "keep").read_text() == "x"
+
+
+def _record_line(name: str, data: bytes) -> str:
+    return "%s,sha256=%s,%d" % (name, base64.urlsafe_b64encode(hashlib.sha256(data).digest()).rstrip(b"=").decode(),
+                                len(data))
+
+
+def test_strip_packages_leaves_out_a_package_its_entry_points_and_records(tmp_path):
+    dist = "splash_moos-0.1.0.dist-info"
+    files = {"splash/cli.py": b"print(1)\n", "splash_demo/__init__.py": b"", "splash_demo/cli.py": b"x = 1\n",
+             "splash_demos_like/keep.py": b"y = 2\n",
+             dist + "/entry_points.txt": b"[splash.commands]\ndemo = splash_demo.cli:demo\n"
+                                          b"demos = splash.demos.cli:demos\n",
+             dist + "/top_level.txt": b"splash\nsplash_demo\nsplash_demos_like\n"}
+    record = "".join(_record_line(n, d) + "\n" for n, d in files.items()) + dist + "/RECORD,,\n"
+    wheel = tmp_path / "splash_moos-0.1.0-py3-none-any.whl"
+    with zipfile.ZipFile(wheel, "w") as zf:
+        for name, data in files.items():
+            zf.writestr(name, data)
+        zf.writestr(dist + "/RECORD", record)
+    assert strip_packages(str(wheel), ["splash_demo"]) == ["splash_demo/__init__.py", "splash_demo/cli.py"]
+    with zipfile.ZipFile(wheel) as zf:
+        got = {n: zf.read(n) for n in zf.namelist()}
+    assert sorted(got) == sorted(set(files) - {"splash_demo/__init__.py", "splash_demo/cli.py"} | {dist + "/RECORD"})
+    assert got[dist + "/entry_points.txt"] == b"[splash.commands]\ndemos = splash.demos.cli:demos\n"
+    assert got[dist + "/top_level.txt"] == b"splash\nsplash_demos_like\n"
+    rows = got[dist + "/RECORD"].decode().splitlines()
+    assert rows == [_record_line(n, got[n]) for n in sorted(got, key=list(files).index) if n in files] + [
+        dist + "/RECORD,,"]
+    assert strip_packages(str(wheel), ["splash_demo"]) == []   # nothing left to strip: the file is untouched
 
 
 def test_verify_names_a_missing_or_added_file_and_a_damaged_manifest(tmp_path):

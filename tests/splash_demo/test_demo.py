@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from field_tools.demo import STEPS
+from splash_demo.settings import STEPS
 from splash.runtime.model_file import files_sha256
 
 
