@@ -276,8 +276,7 @@ def test_strip_packages_leaves_out_a_package_its_entry_points_and_records(tmp_pa
     assert got[dist + "/entry_points.txt"] == b"[splash.commands]\ndemos = splash.demos.cli:demos\n"
     assert got[dist + "/top_level.txt"] == b"splash\nsplash_demos_like\n"
     rows = got[dist + "/RECORD"].decode().splitlines()
-    assert rows == [_record_line(n, got[n]) for n in sorted(got, key=list(files).index) if n in files] + [
-        dist + "/RECORD,,"]
+    assert rows == [_record_line(n, got[n]) for n in files if n in got] + [dist + "/RECORD,,"]
     assert strip_packages(str(wheel), ["splash_demo"]) == []   # nothing left to strip: the file is untouched
 
 
