@@ -44,6 +44,18 @@ def _step(out, step):
         return json.load(fh)
 
 
+def test_splash_demo_is_the_demo_command_of_the_program():
+    from importlib.metadata import entry_points
+
+    from click.testing import CliRunner
+
+    from splash.cli import main
+
+    assert {e.name: e.value for e in entry_points(group="splash.commands")}["demo"] == "splash_demo.cli:demo"
+    res = CliRunner().invoke(main, ["demo", "--help"])
+    assert res.exit_code == 0 and "--preset [paper|small|tiny]" in res.output and "OUT/6_field" in res.output
+
+
 @pytest.mark.slow
 def test_every_step_wrote_its_outputs(run):
     out, summary = run
