@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from field_tools.demo import STEPS
+from splash_demo.settings import STEPS
 from splash.runtime.model_file import files_sha256
 
 
@@ -42,6 +42,18 @@ def run(tmp_path_factory):
 def _step(out, step):
     with open(os.path.join(out, step, "step.json")) as fh:
         return json.load(fh)
+
+
+def test_splash_demo_is_the_demo_command_of_the_program():
+    from importlib.metadata import entry_points
+
+    from click.testing import CliRunner
+
+    from splash.cli import main
+
+    assert {e.name: e.value for e in entry_points(group="splash.commands")}["demo"] == "splash_demo.cli:demo"
+    res = CliRunner().invoke(main, ["demo", "--help"])
+    assert res.exit_code == 0 and "--preset [paper|small|tiny]" in res.output and "OUT/6_field" in res.output
 
 
 @pytest.mark.slow
