@@ -6,7 +6,6 @@ from typing import Optional
 
 import click
 
-from .pipeline import Pipeline
 from .report import score_text
 from .settings import SCALES, STEPS, TITLES
 
@@ -55,6 +54,8 @@ def demo(out: str, preset: str, demos: Optional[str], seed: int, force: bool, as
       splash demo --out out/paper --preset paper --demos my_demos/
     """
     single_threaded_blas()
+    from .pipeline import Pipeline     # after: it imports numpy, which reads the BLAS settings once
+
     say = (lambda line: click.echo(line, err=True)) if as_json else click.echo
     pipeline = Pipeline(out, preset, demos, seed, force, progress, say)
     try:
