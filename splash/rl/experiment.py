@@ -4,7 +4,10 @@ From one set of demonstrations and one options-BC: the SPLASH and D-REX rewards 
 experiment, or a finished one's models), then RL initialised from options-BC on the SPLASH reward, on
 the D-REX reward and on the true score, the same agent-steps each, side by side on the Executor;
 then each policy and options-BC played 100 games a cell against easy, medium and hard (seeded varied
-starts, 720 s, max 2 captures), the cells on the Executor too. Every stage resumes: finished RL runs
+starts, 720 s, max 2 captures), the cells on the Executor too. A fifth row, options-BC held as the RL
+policies hold their choice (the same file with ``meta.decision_steps``), tells what the hold alone does
+(BENCHMARKS.md, RL: holding an option 1 s is itself worth ~13 wins of 100 vs hard), so the RL rows'
+difference from it is what learning did. Every stage resumes: finished RL runs
 and evaluation cells are kept, an interrupted RL run continues from its checkpoint.
 """
 import dataclasses
@@ -43,7 +46,7 @@ class RLPreset:
 
 PRESETS = {
     # sized so that one run stays under 30 min of wall time on the shared 2-core machine (BENCHMARKS.md)
-    "paper": RLPreset(steps=8_000_000, n_games=128, n_steps=32, batch_size=2048, eval_every=20, curve_games=20,
+    "paper": RLPreset(steps=20_000_000, n_games=128, n_steps=32, batch_size=2048, eval_every=80, curve_games=100,
                       eval_games=100, max_time=720.0, reward_preset="small", reward_games=20, reward_unseen=6),
     "small": RLPreset(steps=1_000_000, n_games=64, n_steps=16, batch_size=1024, eval_every=25, curve_games=10,
                       eval_games=100, max_time=720.0, reward_preset="small"),
@@ -191,8 +194,15 @@ class Experiment:
             self._timed("rl", t)
         return {n: done[n] for n in RUNS}
 
+    def _held_bc(self, bc: str) -> str:
+        """options-BC holding its choice for the RL policies' decision interval (the control)."""
+        path = os.path.join(self.out, "options_bc_held.npz")
+        held_copy(bc, path, rl_settings(self.p, self.profile, self.team_size).decision_steps)
+        return path
+
     def _evaluate(self, bc: str, runs: Dict[str, dict]) -> Dict[Tuple[str, str], dict]:
-        policies = dict([("options_bc", bc)] + [(f"rl_{n}", runs[n]["out"]) for n in RUNS])
+        policies = dict([("options_bc", bc), ("options_bc_held", self._held_bc(bc))] +
+                        [(f"rl_{n}", runs[n]["out"]) for n in RUNS])
         folder = os.path.join(self.out, "eval")
         os.makedirs(folder, exist_ok=True)
         cells: Dict[Tuple[str, str], dict] = {}
@@ -236,6 +246,16 @@ class Experiment:
         return results
 
 
+def held_copy(src: str, out: str, decision_steps: int) -> str:
+    """``src`` (an options policy file) as a new file whose choice is held ``decision_steps`` calls."""
+    from splash.runtime import load_model, save_model
+
+    m = load_model(src, kind="options_policy")
+    meta = dict(m.meta, decision_steps=int(decision_steps),
+                held_from={"file": os.path.basename(src), "sha256": m.sha256})
+    return save_model(out, m.kind, m.layers, m.activations, m.obs_layout, meta)
+
+
 def _curve_rows(path: str) -> List[dict]:
     import csv
 
@@ -249,7 +269,7 @@ def _curve_rows(path: str) -> List[dict]:
 
 def results_markdown(results: Dict[str, object]) -> str:
     """results.md: W / L / D and mean score per policy and opponent, and the runs' cost."""
-    names = ["options_bc"] + [f"rl_{n}" for n in RUNS]
+    names = ["options_bc", "options_bc_held"] + [f"rl_{n}" for n in RUNS]
     lines = [f"# RL experiment, preset {results['preset']}, seed {results['seed']}", "",
              f"{results['settings']['eval_games']} games a cell, seeded varied starts, "
              f"{results['settings']['max_time']:g} s, max 2 captures; W / L / D, mean score (blue − red captures).", "",

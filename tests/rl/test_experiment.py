@@ -71,7 +71,11 @@ def test_experiment_end_to_end_then_killed_and_resumed(demos, tmp_path):
         assert model.meta["provenance"]["init_sha256"] == load_model(results["options_bc"]).sha256
     resumed = [json.load(open(os.path.join(out, "rl", n, "done.json")))["resumed_at"] for n in RUNS]
     assert any(r > 0 for r in resumed), resumed        # the killed run went on from its checkpoint
-    for policy in ["options_bc"] + [f"rl_{n}" for n in RUNS]:
+    held = load_model(os.path.join(out, "options_bc_held.npz"), kind="options_policy")
+    bc = load_model(results["options_bc"])
+    assert held.meta["decision_steps"] == 10 and held.meta["held_from"]["sha256"] == bc.sha256
+    assert all((w == w0).all() for (w, _), (w0, _) in zip(held.layers, bc.layers))     # the same network
+    for policy in ["options_bc", "options_bc_held"] + [f"rl_{n}" for n in RUNS]:
         for opp in EVAL_OPPONENTS:
             cell = results["cells"][f"{policy}|{opp}"]
             assert cell["games"] == 2 and cell["wins"] + cell["losses"] + cell["draws"] == 2
