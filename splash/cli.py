@@ -6,7 +6,7 @@ under the same program (``splash sim``, ``splash moos``, ...).
 """
 import re
 import sys
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Sequence
 
 import click
 
@@ -47,6 +47,19 @@ def extra_for(module: Optional[str], dist: str = "splash-moos") -> Optional[str]
             found.append(extra.group(1))
     found.sort(key=lambda e: e == "test")
     return found[0] if found else None
+
+
+def load_trajectory_files(files: Sequence[str]) -> list:
+    """Every trajectory of the files, for a command; a bad file is a user error that names it."""
+    from splash.trajectory import load_trajectories
+
+    trajs: list = []
+    for path in files:
+        try:
+            trajs += load_trajectories(path)
+        except ValueError as exc:
+            raise click.ClickException(str(exc) if str(path) in str(exc) else f"{path}: {exc}") from None
+    return trajs
 
 
 def missing_hint(exc: ImportError) -> str:

@@ -19,10 +19,11 @@ import os
 import platform
 import time
 from dataclasses import asdict
-from typing import Callable, Dict, Optional, Sequence, Tuple
+from typing import Callable, Dict, Optional, Tuple
 
 import click
 
+from splash.cli import load_trajectory_files
 from splash.runtime.model_file import files_sha256
 
 from .report import bc_table_markdown, render_index
@@ -101,7 +102,7 @@ class Pipeline:
             from splash.trajectory import save_trajectories
 
             if self.demos_dir:
-                trajs = load_demos(files)
+                trajs = load_trajectory_files(files)
                 demo_files = files
                 who = f"recorded demonstrations from {self.demos_dir}"
             else:
@@ -133,7 +134,7 @@ class Pipeline:
             from splash.bc.train import BCSettings, train_from_trajectories
 
             files = demos["result"]["files"]
-            trajs = load_demos(files)
+            trajs = load_trajectory_files(files)
             outputs, trained, rows = {}, {}, []
             for kind in ("options", "vanilla"):
                 path = os.path.join(folder, f"{kind}_bc.npz")
@@ -318,19 +319,6 @@ def cpu_seconds() -> float:
     stretches wall time, not this."""
     t = os.times()
     return t.user + t.system + t.children_user + t.children_system
-
-
-def load_demos(files: Sequence[str]) -> list:
-    """Every trajectory of the files; a bad file is a user error naming it."""
-    from splash.trajectory import load_trajectories
-
-    trajs = []
-    for path in files:
-        try:
-            trajs += load_trajectories(path)
-        except ValueError as exc:
-            raise click.ClickException(str(exc) if path in str(exc) else f"{path}: {exc}") from None
-    return trajs
 
 
 def machine() -> str:

@@ -9,6 +9,7 @@ from typing import List, Sequence, Tuple
 
 import click
 
+from splash.cli import load_trajectory_files
 from splash.ctf.config import PROFILES
 
 
@@ -32,18 +33,6 @@ def _demo_files(paths: Sequence[str]) -> List[str]:
         else:
             files.append(path)
     return files
-
-
-def _load_demos(files: Sequence[str]) -> list:
-    from splash.trajectory import load_trajectories
-
-    trajs = []
-    for path in files:
-        try:
-            trajs += load_trajectories(path)
-        except ValueError as exc:
-            raise click.FileError(path, str(exc)) from None
-    return trajs
 
 
 @bc.command(short_help="Train options-BC or vanilla BC on demonstrations; write a runtime file.")
@@ -71,7 +60,7 @@ def train(demos: Tuple[str, ...], kind: str, seed: int, out: str, epochs: int, a
     from splash.bc.train import BCSettings, train_from_trajectories
 
     files = _demo_files(demos)
-    trajs = _load_demos(files)
+    trajs = load_trajectory_files(files)
     try:
         summary = train_from_trajectories(trajs, kind, seed, out, sources=files,
                                           settings=BCSettings(epochs=epochs), progress=progress)
