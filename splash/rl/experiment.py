@@ -45,7 +45,7 @@ class RLPreset:
 
 
 PRESETS = {
-    # sized so that one run stays under 30 min of wall time on the shared 2-core machine (BENCHMARKS.md)
+    # one run: 18.5 min of wall time alone on this 2-core machine, 29 min beside the other two (BENCHMARKS.md)
     "paper": RLPreset(steps=20_000_000, n_games=128, n_steps=32, batch_size=2048, eval_every=80, curve_games=100,
                       eval_games=100, max_time=720.0, reward_preset="small", reward_games=20, reward_unseen=6),
     "small": RLPreset(steps=1_000_000, n_games=64, n_steps=16, batch_size=1024, eval_every=25, curve_games=10,
