@@ -38,10 +38,18 @@ def play(cfg, chooser, rewards: dict, games: int, opponent: str, seed: int) -> d
             "mean_score": float(score.mean()), **{k: float(np.mean(v / decisions)) for k, v in sums.items()}}
 
 
+def named_file(text: str) -> tuple:
+    """``NAME=FILE`` -> (name, file), the file existing."""
+    name, sep, path = text.partition("=")
+    if not sep or not name or not os.path.isfile(path):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=FILE with an existing file")
+    return name, path
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--reward", action="append", required=True, metavar="NAME=FILE")
-    ap.add_argument("--policy", action="append", default=[], metavar="NAME=FILE")
+    ap.add_argument("--reward", action="append", required=True, metavar="NAME=FILE", type=named_file)
+    ap.add_argument("--policy", action="append", default=[], metavar="NAME=FILE", type=named_file)
     ap.add_argument("--games", type=int, default=64)
     ap.add_argument("--opponent", default="heuristic:hard")
     ap.add_argument("--seed", type=int, default=5)
@@ -51,19 +59,20 @@ def main() -> None:
     from splash.options import OPTION_INDEX
     from splash.rl.reward import LearnedReward
     from splash.runtime import load_model
+    from splash.runtime.policy import choose
 
     cfg = CTFConfig(profile="splash2024", team_size=2, max_time=720.0, max_score=2, varied_start=True)
-    rewards = {n: LearnedReward(f, cfg, credit="team") for n, f in (r.split("=", 1) for r in args.reward)}
+    rewards = {n: LearnedReward(f, cfg, credit="team") for n, f in args.reward}
     choosers = {}
-    for name, path in (p.split("=", 1) for p in args.policy):
+    for name, path in args.policy:
         m = load_model(path, kind="options_policy")
-        choosers[name] = (lambda m: lambda obs: np.argmax(m.forward(m.normalize(obs)), axis=1))(m)
+        choosers[name] = (lambda m: lambda obs: choose(m.forward(m.normalize(obs))))(m)
     for plan in PLANS:
         picks = [OPTION_INDEX[o] for o in plan.split(",")]
         choosers[plan] = (lambda picks: lambda obs: np.tile(picks, len(obs) // len(picks)))(picks)
     names = list(rewards)
     print(f"{args.games} games each vs {args.opponent}, seed {args.seed}; reward columns: mean team R per decision")
-    print(f"| plan | W / L / D | mean score | " + " | ".join(names) + " |")
+    print("| plan | W / L / D | mean score | " + " | ".join(names) + " |")
     print("|---|---|---|" + "---|" * len(names))
     for name, chooser in choosers.items():
         r = play(cfg, chooser, rewards, args.games, args.opponent, args.seed)

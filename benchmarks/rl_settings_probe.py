@@ -34,10 +34,13 @@ def main() -> None:
     from splash.bc.evaluate import evaluate_bc
     from splash.rl.train import DEFAULT_OPPONENTS, RLSettings, Run
 
-    over = json.loads(args.settings)
-    init = over.pop("init", f"bc:{args.bc}")
-    opponents = tuple(over.pop("opponents", DEFAULT_OPPONENTS + ("heuristic:hard",)))
-    settings = RLSettings(**dict(PAPER_SIZES, eval_every=10 ** 9, eval_games=1, **over))
+    try:
+        over = json.loads(args.settings)
+        init = over.pop("init", f"bc:{args.bc}")
+        opponents = tuple(over.pop("opponents", DEFAULT_OPPONENTS + ("heuristic:hard",)))
+        settings = RLSettings(**dict(PAPER_SIZES, eval_every=10 ** 9, eval_games=1, **over))
+    except (ValueError, TypeError, AttributeError) as exc:     # bad JSON, an unknown or bad field
+        ap.error(f"settings {args.settings!r}: {exc}")
     out = os.path.join(args.out, args.name, "policy.npz")
     t0 = time.process_time()
     summary = Run(args.reward, out, settings=settings, init=init, steps=int(args.steps), seed=args.seed,

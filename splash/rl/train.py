@@ -281,7 +281,6 @@ class Run:
         self.s, self.out, self.steps, self.seed, self.progress = settings, out, int(steps), int(seed), progress
         self.cfg = settings.config()
         self.opponents = list(opponents)
-        self.reward_spec = reward
         self.reward = make_reward(reward, self.cfg, settings.form, settings.gamma, settings.credit)
         self.init_path = parse_init(init)
         self.init = init_model(self.init_path, self.cfg) if self.init_path else None
