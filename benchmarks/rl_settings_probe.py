@@ -48,7 +48,7 @@ def main() -> None:
     cpu = time.process_time() - t0
     cells = {}
     for choice, sample in (("greedy", False), ("sampled", True)):
-        ev = evaluate_bc(out, games=100, opponent="heuristic:hard", seed=args.eval_seed, sample=sample).summary()
+        ev = evaluate_bc(summary["policy"], games=100, opponent="heuristic:hard", seed=args.eval_seed, sample=sample).summary()
         cells[choice] = {k: ev[k] for k in ("wins", "losses", "draws", "mean_score")}
     print(json.dumps({"name": args.name, "reward": os.path.basename(args.reward), "settings": json.loads(args.settings),
                       "agent_steps": summary["agent_steps"], "train_cpu_s": round(cpu), "vs_hard": cells}), flush=True)

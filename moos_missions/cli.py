@@ -20,19 +20,25 @@ def mission() -> None:
 mission.add_command(SplashAgent.command(), "agent")
 
 
-def _check_policy(spec: str, hint: str = "--policy") -> None:
-    """A bad policy spec is a usage error, said before anything starts."""
+def _check_policy(spec: str, hint: str = "--policy", team_size: Optional[int] = None, agent: int = 0) -> None:
+    """A bad policy spec is a usage error, said before anything starts: one boat's spec (as agent
+    ``agent`` of its team), or with ``team_size`` a team's (one spec, or one per agent)."""
     from splash.ctf.config import CTFConfig
+    from splash.ctf.match import side_specs
     from splash.ctf.policy import make_policy
     try:
-        make_policy(spec, CTFConfig(profile="heron"), 0, 1, 0)
+        specs = {agent: spec} if team_size is None else dict(enumerate(side_specs(spec, team_size, hint)))
+        for k, entry in specs.items():
+            make_policy(entry, CTFConfig(profile="heron", team_size=team_size or 2), k, 1, 0)
     except (ValueError, OSError) as exc:
         raise click.BadParameter(str(exc), param_hint=hint)
 
 
 @mission.command("game")
-@click.option("--blue", default="heuristic:hard", show_default=True, help="Policy spec of the blue team.")
-@click.option("--red", default="heuristic:easy", show_default=True, help="Policy spec of the red team.")
+@click.option("--blue", default="heuristic:hard", show_default=True,
+              help="Policy spec of the blue team: one for every boat, or one per boat in role order, comma-separated.")
+@click.option("--red", default="heuristic:easy", show_default=True,
+              help="Policy spec of the red team (as --blue).")
 @click.option("--warp", type=click.FloatRange(min=0.1, max=100.0), default=10.0, show_default=True,
               help="MOOS time warp of every community.")
 @click.option("--duration", type=click.FloatRange(min=1.0), default=600.0, show_default=True,
@@ -71,8 +77,8 @@ def game(blue: str, red: str, warp: float, duration: float, logdir: str, seed: i
 
     from moos_missions.missions.game import run_game
 
-    for spec in (blue, red):
-        _check_policy(spec, "--blue/--red")
+    for spec, hint in ((blue, "--blue"), (red, "--red")):
+        _check_policy(spec, hint, team_size=team_size)
     if (operator_deploy or reward) and (stack != "python" or netns):
         raise click.UsageError("--operator-deploy and --reward are for --stack python without --netns")
     if stack == "real":
@@ -239,7 +245,12 @@ def launch_vehicle(boat, role, shore, ip, policy, players, start, safe_action, p
                    warp, sim, field_name, outdir, logpath, engine, dry_run) -> None:
     """Render targ_<ROLE>.moos/.bhv for BOAT and start it (field.md A.3.2)."""
     from moos_missions.launch.launch import LaunchError, check_warp, engine_for, render_python, render_vehicle
-    _check_policy(policy)
+    from moos_missions.missions.field import team_index
+    try:
+        agent = team_index(role, (p for p in players.split(",") if p))
+    except ValueError:
+        agent = 0       # a role outside --players: render_vehicle names the problem
+    _check_policy(policy, agent=agent)
     try:
         check_warp(warp, sim)
         eng = engine_for(engine)

@@ -23,6 +23,7 @@ import tempfile
 from typing import Callable, Dict, List, Optional, Sequence
 
 from moos_missions.launch.launch import LaunchError, render_vehicle
+from moos_missions.missions.field import team_index
 
 from . import manifest
 from .wheels import (AARCH64_PLATFORMS, BundleError, Target, build_own_wheel, describe, fetch_target,
@@ -70,7 +71,7 @@ def check_runtime_file(path: str, kind: str, team_size: int) -> Dict[str, object
     except (RuntimeFileError, ValueError, OSError) as exc:
         raise BundleError("--%s %s" % (kind, exc)) from None
     return {"file": "runtime/" + os.path.basename(path), "kind": model.kind, "sha256": model.sha256,
-            "file_sha256": manifest.file_sha256(path)}
+            "file_sha256": manifest.file_sha256(path), "team_agent": model.meta.get("team_agent")}
 
 
 def package(out: str, boat: str, role: str, shore: str, policy: str, reward: Optional[str] = None,
@@ -86,6 +87,15 @@ def package(out: str, boat: str, role: str, shore: str, policy: str, reward: Opt
         raise BundleError("--out %s exists (use --force to replace it)" % out)
     team_size = len(players.split(",")) // 2 or 1
     runtime = {"policy": check_runtime_file(policy, "policy", team_size)}
+    own = runtime["policy"].pop("team_agent")
+    if own is not None:       # one file of a per-agent RL team: only its own boat number flies it
+        try:
+            index = team_index(role, players.split(","))
+        except ValueError as exc:
+            raise BundleError("--role %s" % exc) from None
+        if own != index:
+            raise BundleError("--policy %s: meta.team_agent is %s, the policy of agent %s of a team; %s is agent %d "
+                              "of its team" % (policy, own, own, role, index))
     if reward:
         runtime["reward"] = check_runtime_file(reward, "reward", team_size)
     if runtime.get("reward") and os.path.basename(reward) == os.path.basename(policy):

@@ -58,6 +58,15 @@ def slot_order(names: Iterable[str]) -> List[str]:
     return sorted((n.lower() for n in names), key=role_sort_key)
 
 
+def team_index(role: str, players: Iterable[str]) -> int:
+    """``role``'s agent index within its own team (0 = the lowest role number among ``players``): the
+    entry of a per-agent team spec, and the ``meta.team_agent`` of a per-agent policy file, it takes."""
+    mine = [n for n in slot_order(players) if team_of(n) == team_of(role)]
+    if role.lower() not in mine:
+        raise ValueError("role %s is not among the players %s" % (role, ",".join(mine)))
+    return mine.index(role.lower())
+
+
 def _projpt(point: Point, heading: float, dist: float) -> Point:
     """MOOS-IvP projpt: point + dist in compass direction ``heading``, rounded to 0.01 m (as genop)."""
     rad = math.radians(heading)

@@ -27,7 +27,9 @@ from moos_missions.moos import moostime
 from moos_missions.moos.mission import MissionFile
 from moos_missions.moos.nsplug import render
 
-from .field import FIELDS, Field
+from splash.ctf.match import side_specs
+
+from .field import FIELDS, Field, team_index, team_of
 from .field import start_poses as field_start_poses
 from .gamevars import format_pts
 
@@ -112,6 +114,14 @@ def game_roles(team_size: int) -> List[str]:
     return [r for r in ROLES if r.split("_")[1] in ("one", "two", "three")[:team_size]]
 
 
+def role_policies(blue: str, red: str, roles: Sequence[str]) -> Dict[str, str]:
+    """Each role's policy spec: its team's, or its own entry where the team gives one per agent
+    (comma-separated in role-number order, as `splash sim play` takes them: an RL run's per-agent files)."""
+    specs = {team: side_specs(spec, sum(team_of(r) == team for r in roles), team)
+             for team, spec in (("blue", blue), ("red", red))}
+    return {r: specs[team_of(r)][team_index(r, roles)] for r in roles}
+
+
 def render_missions(logdir: str, blue: str, red: str, warp: float, duration: float, seed: int,
                     team_size: int = 2, field_name: str = "popolopen", tag_interval: float = 30.0,
                     player: str = "pSplashAgent", operator_deploy: bool = False, reward: Optional[str] = None,
@@ -136,13 +146,14 @@ def render_missions(logdir: str, blue: str, red: str, warp: float, duration: flo
     with open(out["shoreside"][0], "w") as f:
         f.write(render(os.path.join(TEMPLATES, "sim_shoreside.moos"), macros, strict=True).text)
     poses = start_poses(fld, team_size, seed)
+    policies = role_policies(blue, red, roles)
     boats = {}
     for role, port, boat in zip(roles, ports[1:], BOATS):
         team = role.split("_")[0]
         own, enemy = (fld.blue_flag, fld.red_flag) if team == "blue" else (fld.red_flag, fld.blue_flag)
         x, y, h = poses[role]
         vm = dict(macros, VNAME=boat, RNAME=role, VPORT=str(port), VTEAM=team,
-                  START_POS="x=%.2f,y=%.2f,heading=%.1f" % (x, y, h), POLICY=blue if team == "blue" else red,
+                  START_POS="x=%.2f,y=%.2f,heading=%.1f" % (x, y, h), POLICY=policies[role],
                   CFT="x=%g,y=%g" % own, CFXT="x=%g,y=%g" % enemy)
         path = os.path.join(logdir, "targ_%s.moos" % role)
         with open(path, "w") as f:

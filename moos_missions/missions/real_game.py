@@ -159,7 +159,7 @@ def render_real_missions(logdir: str, blue: str, red: str, warp: float, seed: in
     """targ_shoreside.moos and targ_<role>.moos/.bhv in ``logdir`` from the boats' templates (--sim,
     localhost). Start poses are the simulator's varied start for ``seed`` (as the Python stack),
     unless ``start`` gives some role's. Returns ({community: (mission, port)}, {role: boat})."""
-    from .game import BOATS, game_roles
+    from .game import BOATS, game_roles, role_policies
     fld = FIELDS[field_name]()
     real = real or locate()
     roles = game_roles(team_size)
@@ -169,11 +169,12 @@ def render_real_missions(logdir: str, blue: str, red: str, warp: float, seed: in
                              lat_origin=lat, long_origin=lon, tag_interval=tag_interval)
     out = {"shoreside": (list(shore.files)[0], SHORE_MOOS_PORT)}
     poses = field_start_poses(fld, roles, seed, varied=True)
+    policies = role_policies(blue, red, roles)
     boats = {}
     for role, boat in zip(roles, BOATS):
         x, y, h = poses[role]
         pose = (start or {}).get(role) or "x=%.2f,y=%.2f,heading=%.1f" % (x, y, h)
-        rendered = render_vehicle(logdir, boat, role, "localhost", blue if team_of(role) == "blue" else red,
+        rendered = render_vehicle(logdir, boat, role, "localhost", policies[role],
                                   sim=True, warp=warp, field_name=field_name, lat_origin=lat, long_origin=lon,
                                   logpath=logdir, start=pose, players=",".join(roles), profile="heron", seed=seed,
                                   behavior_dirs=":".join(real.behavior_dirs) or None, player=players)

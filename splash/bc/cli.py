@@ -75,7 +75,7 @@ def train(demos: Tuple[str, ...], kind: str, seed: int, out: str, epochs: int, a
 
 
 @bc.command("eval", short_help="Play a policy runtime file against an opponent; wins, losses, draws, mean score.")
-@click.argument("policy", type=click.Path(exists=True, dir_okay=False))
+@click.argument("policy", metavar="POLICY[,POLICY...]")
 @click.option("--games", type=click.IntRange(min=1), default=100, show_default=True,
               help="Games, each from its own varied start.")
 @click.option("--opponent", default="heuristic:easy", show_default=True, metavar="SPEC[,SPEC...]",
@@ -96,8 +96,8 @@ def train(demos: Tuple[str, ...], kind: str, seed: int, out: str, epochs: int, a
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
 def eval_cmd(policy: str, games: int, opponent: str, seed: int, profile: str, sample: bool,
              max_time: float, max_score: int, varied_start: bool, as_json: bool, progress: bool) -> None:
-    """Play POLICY (a runtime file: options-BC, vanilla BC or RL; every blue agent) against --opponent
-    and print the result. `splash policy eval` and `splash bc eval` are the same command.
+    """Play POLICY (a runtime file: options-BC, vanilla BC or RL; every blue agent, or one file per agent,
+    comma-separated, as an RL run with --roles agent writes them) against --opponent and print the result. `splash policy eval` and `splash bc eval` are the same command.
 
     Score = blue captures - red captures. Defaults are the demonstrations' settings.
 
@@ -107,6 +107,9 @@ def eval_cmd(policy: str, games: int, opponent: str, seed: int, profile: str, sa
     """
     from splash.bc.evaluate import evaluate_bc, format_evaluation
 
+    for path in policy.split(","):
+        if not os.path.isfile(path.strip()):
+            raise click.BadParameter(f"no such file: {path.strip()!r}", param_hint="POLICY")
     try:
         ev = evaluate_bc(policy, games=games, opponent=opponent, seed=seed, profile=profile, sample=sample,
                          max_time=max_time, max_score=max_score, varied=varied_start, progress=progress)

@@ -44,16 +44,18 @@ class BCEvaluation:
 def evaluate_bc(policy: str, games: int = 100, opponent: str = "heuristic:easy", seed: int = 0,
                 profile: str = "splash2024", sample: bool = False, max_time: float = EVAL_MAX_TIME,
                 max_score: int = EVAL_MAX_SCORE, varied: bool = True, progress: bool = False) -> BCEvaluation:
-    """Play ``games`` games of the policy file (every blue agent) against ``opponent`` (red), each from
-    its own seeded varied start (unless ``varied`` is False: then all from the fixed 2024 spawn)."""
-    model = load_model(policy)
-    team_size = int(model.obs_layout["team_size"])
+    """Play ``games`` games of the policy file (every blue agent; or one file per agent, comma-separated)
+    against ``opponent`` (red), each from its own seeded varied start (unless ``varied`` is False: then
+    all from the fixed 2024 spawn)."""
+    files = [f.strip() for f in policy.split(",")]
+    models = [load_model(f) for f in files]
+    team_size = int(models[0].obs_layout["team_size"])
     cfg = CTFConfig(profile=profile, team_size=team_size, max_time=max_time, max_score=max_score,
                     varied_start=varied)
-    spec = f"{'bc-sample' if sample else 'bc'}:{policy}"
+    blue = side_specs(",".join(f"{'bc-sample' if sample else 'bc'}:{f}" for f in files), team_size, "policy")
     red = side_specs(opponent, team_size, "opponent")
-    result = run_match(cfg, [spec] * team_size, red, n_games=games, seed=seed, progress=progress)
-    return BCEvaluation(policy, model.kind, model.sha256, opponent, sample, result)
+    result = run_match(cfg, blue, red, n_games=games, seed=seed, progress=progress)
+    return BCEvaluation(policy, ",".join(sorted({m.kind for m in models})), ",".join(m.sha256 for m in models), opponent, sample, result)
 
 
 def format_evaluation(ev: BCEvaluation) -> str:

@@ -58,6 +58,9 @@ def _settings(**kw):
               help="A learned reward as the state reward per decision, or its potential-based shaping.")
 @click.option("--credit", type=click.Choice(["team", "agent"]),
               help="A learned reward paid to each agent as its team's mean R (default), or R of its own state.")
+@click.option("--roles", type=click.Choice(["shared", "agent"]),
+              help="One policy for every agent (default), or one per agent index, so the team can split roles "
+                   "(then --out's stem gets one file per agent: policy.agent0.npz, policy.agent1.npz).")
 @click.option("--eval-every", type=click.IntRange(min=1), help="Updates between evaluations vs heuristic:hard.")
 @click.option("--eval-games", type=click.IntRange(min=1), help="Games of each evaluation (default 20).")
 @click.option("--profile", type=click.Choice(PROFILES), help="Dynamics profile (default splash2024).")
@@ -68,7 +71,7 @@ def _settings(**kw):
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
 def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: int, out: str,
           n_games: Optional[int], decision_steps: Optional[int], form: Optional[str], credit: Optional[str],
-          eval_every: Optional[int],
+          roles: Optional[str], eval_every: Optional[int],
           eval_games: Optional[int], profile: Optional[str], max_time: Optional[float], max_score: Optional[int],
           restart: bool, as_json: bool, progress: bool) -> None:
     """Train with PPO and write the policy to --out (kind options_policy, plus meta.decision_steps).
@@ -96,7 +99,8 @@ def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: 
     if reward != SCORE and not os.path.isfile(reward):
         raise click.BadParameter(f"{reward}: no such file (a reward runtime file, or 'score')", param_hint="--reward")
     try:
-        s = _settings(n_games=n_games, decision_steps=decision_steps, form=form, credit=credit, eval_every=eval_every,
+        s = _settings(n_games=n_games, decision_steps=decision_steps, form=form, credit=credit, roles=roles,
+                      eval_every=eval_every,
                       eval_games=eval_games, profile=profile, max_time=max_time, max_score=max_score)
         summary = train_rl(reward, out, settings=s, init=init, opponents=opponents or DEFAULT_OPPONENTS,
                            steps=steps, seed=seed, restart=restart, progress=progress)
@@ -108,7 +112,7 @@ def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: 
         click.echo(json.dumps(summary))
     else:
         e = summary["final_eval"]
-        click.echo(f"wrote {out}: {summary['agent_steps']:,} agent-steps, {summary['updates']} updates in "
+        click.echo(f"wrote {summary['policy']}: {summary['agent_steps']:,} agent-steps, {summary['updates']} updates in "
                    f"{summary['wall_seconds']:.0f} s; vs heuristic:hard {e['eval_wins']}/{e['eval_games']} wins, "
                    f"mean score {e['eval_mean_score']:.2f}; curve {summary['curve']}; sha256 {summary['sha256'][:16]}...")
 
@@ -128,13 +132,15 @@ RAY_HELP = ("Run the RL runs and evaluation cells as Ray tasks: 'auto' joins the
                    "of running one.")
 @click.option("--bc", type=click.Path(exists=True, dir_okay=False),
               help="An options-BC runtime file instead of training one on --demos.")
+@click.option("--roles", type=click.Choice(["shared", "agent"]), default="shared", show_default=True,
+              help="The RL runs' policies: one for every agent, or one per agent index (see `splash rl train`).")
 @click.option("--workers", type=click.IntRange(min=1), default=3, show_default=True,
               help="Processes: the three RL runs side by side, then the evaluation cells.")
 @click.option("--ray", "ray_address", metavar="auto|local|ADDRESS", help=RAY_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print results.json.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
-def experiment(preset: str, demos: str, out: str, seed: int, rewards: Optional[str], bc: Optional[str], workers: int,
-               ray_address: Optional[str], as_json: bool, progress: bool) -> None:
+def experiment(preset: str, demos: str, out: str, seed: int, rewards: Optional[str], bc: Optional[str], roles: str,
+               workers: int, ray_address: Optional[str], as_json: bool, progress: bool) -> None:
     """Writes OUT/results.json, OUT/results.md (W / L / D and mean score per policy and opponent),
     OUT/curves.png (the three runs' win rate vs heuristic:hard and mean score against agent-steps),
     OUT/rl/<run>/policy.npz + learning_curve.csv/.png, OUT/eval/ (one file per cell), and unless given
@@ -151,7 +157,7 @@ def experiment(preset: str, demos: str, out: str, seed: int, rewards: Optional[s
     _training()
 
     try:
-        ex = Experiment(preset, demos, out, seed=seed, rewards=rewards, bc=bc,
+        ex = Experiment(preset, demos, out, seed=seed, rewards=rewards, bc=bc, roles=roles,
                         executor=make_executor(ray_address, workers), workers=workers, progress=progress,
                         say=lambda m: click.echo(m, err=True))
         results = ex.run()

@@ -1,7 +1,8 @@
 """stable-baselines3's VecEnv over `OptionGames`: one env slot per blue agent of every game.
 
 The observation is the slot's normalized observation (the simulator's [−1, 1] scale, the one
-options-BC is trained on), the action one of the 7 options, the reward the `splash.rl.reward`
+options-BC is trained on), with ``roles`` followed by a one-hot of the slot's agent index in its team
+(so one network can learn a different policy per agent: a role split), the action one of the 7 options, the reward the `splash.rl.reward`
 source's. When a game ends its slots are done; ``terminal_observation`` holds their last state and
 ``TimeLimit.truncated`` says when PPO should bootstrap from it (see `splash.rl.reward`). Episode
 statistics (the learned return, and the true score and outcome, for the progress bar and the log
@@ -22,17 +23,25 @@ class CTFVecEnv(VecEnv):
     """Blue's agents of ``n_games`` games against ``opponents`` as ``n_games * team_size`` envs."""
 
     def __init__(self, cfg: CTFConfig, opponents: Sequence[str], n_games: int, decision_steps: int, reward,
-                 seed: int):
+                 seed: int, roles: bool = False):
         self.games = OptionGames(cfg, opponents, n_games, decision_steps, seed)
         self.reward, self.render_mode = reward, None
-        low, high = np.full(cfg.obs_dim, -np.inf, np.float32), np.full(cfg.obs_dim, np.inf, np.float32)
+        nb = cfg.team_size
+        self._role = np.tile(np.eye(nb, dtype=np.float32), (n_games, 1)) if roles else np.zeros((n_games * nb, 0),
+                                                                                                  np.float32)
+        dim = cfg.obs_dim + self._role.shape[1]
+        low, high = np.full(dim, -np.inf, np.float32), np.full(dim, np.inf, np.float32)
         super().__init__(self.games.n_slots, spaces.Box(low, high, dtype=np.float32), spaces.Discrete(len(OPTIONS)))
         self._actions: Optional[np.ndarray] = None
         self._returns = np.zeros(self.num_envs)
         self.finished: List[dict] = []        # one entry per finished game: learned return, captures, winner
 
     def reset(self) -> np.ndarray:
-        return self.games.normalized(self.games.obs)
+        return self._observe(self.games.obs)
+
+    def _observe(self, raw: np.ndarray) -> np.ndarray:
+        """The slots' network inputs of (n_slots, obs_dim) raw observations."""
+        return np.hstack([self.games.normalized(raw), self._role])
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)
@@ -45,10 +54,10 @@ class CTFVecEnv(VecEnv):
         rewards = np.asarray(self.reward(before, d.final_obs, made), dtype=np.float32)
         self._returns += rewards
         dones = np.repeat(d.done, nb)
-        obs = g.normalized(g.obs)
+        obs = self._observe(g.obs)
         infos: List[dict] = [{} for _ in range(self.num_envs)]
         if d.done.any():
-            final = g.normalized(d.final_obs)
+            final = self._observe(d.final_obs)
             truncated = np.repeat(~d.by_score | self.reward.truncate_on_score, nb)
             for slot in np.flatnonzero(dones):
                 infos[slot] = {"terminal_observation": final[slot], "TimeLimit.truncated": bool(truncated[slot])}

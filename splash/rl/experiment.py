@@ -57,12 +57,13 @@ PRESETS = {
 }
 
 
-def rl_settings(p: RLPreset, profile: str, team_size: int):
+def rl_settings(p: RLPreset, profile: str, team_size: int, roles: str = "shared"):
     """The `RLSettings` of a preset (the rest at their defaults)."""
     from splash.rl.train import RLSettings
 
     return RLSettings(n_games=p.n_games, n_steps=p.n_steps, batch_size=p.batch_size, eval_every=p.eval_every,
-                      eval_games=p.curve_games, max_time=p.max_time, profile=profile, team_size=team_size)
+                      eval_games=p.curve_games, max_time=p.max_time, profile=profile, team_size=team_size,
+                      roles=roles)
 
 
 def _rl_job(name: str, reward: str, out: str, settings, init: str, steps: int, seed: int,
@@ -103,11 +104,11 @@ class Experiment:
 
     def __init__(self, preset: str, demos: str, out: str, seed: int = 0, rewards: Optional[str] = None,
                  bc: Optional[str] = None, executor: Optional[Executor] = None, workers: int = 3,
-                 progress: bool = True, say=print):
+                 progress: bool = True, say=print, roles: str = "shared"):
         if preset not in PRESETS:
             raise ValueError(f"preset {preset!r} is not one of {sorted(PRESETS)}")
         self.name, self.p, self.demos, self.out, self.seed = preset, PRESETS[preset], demos, out, seed
-        self.rewards_dir, self.bc_file = rewards, bc
+        self.rewards_dir, self.bc_file, self.roles = rewards, bc, roles
         self.executor = executor or PoolExecutor(workers)
         self.workers, self.progress, self.say = workers, progress, say
         self.timings: Dict[str, float] = {}
@@ -170,7 +171,7 @@ class Experiment:
         return files
 
     def _rl(self, bc: str, rewards: Dict[str, str]) -> Dict[str, dict]:
-        s = rl_settings(self.p, self.profile, self.team_size)
+        s = rl_settings(self.p, self.profile, self.team_size, self.roles)
         specs = {"splash": rewards["splash"], "drex": rewards["drex"], "score": "score"}
         done: Dict[str, dict] = {}
         jobs, names = [], []
@@ -178,7 +179,8 @@ class Experiment:
             folder = os.path.join(self.out, "rl", name)
             os.makedirs(folder, exist_ok=True)
             finished = _read(os.path.join(folder, "done.json"))
-            if finished and finished.get("agent_steps", 0) >= self.p.steps and os.path.exists(finished["out"]):
+            if (finished and finished.get("agent_steps", 0) >= self.p.steps
+                    and all(os.path.exists(f) for f in finished["policy"].split(","))):
                 done[name] = finished
                 continue
             jobs.append((name, specs[name], os.path.join(folder, "policy.npz"), s, f"bc:{bc}", self.p.steps, self.seed,
@@ -202,7 +204,7 @@ class Experiment:
 
     def _evaluate(self, bc: str, runs: Dict[str, dict]) -> Dict[Tuple[str, str], dict]:
         policies = dict([("options_bc", bc), ("options_bc_held", self._held_bc(bc))] +
-                        [(f"rl_{n}", runs[n]["out"]) for n in RUNS])
+                        [(f"rl_{n}", runs[n]["policy"]) for n in RUNS])
         folder = os.path.join(self.out, "eval")
         os.makedirs(folder, exist_ok=True)
         cells: Dict[Tuple[str, str], dict] = {}
@@ -234,10 +236,10 @@ class Experiment:
         curve_plot(os.path.join(self.out, "curves.png"), {f"RL on {n}": rows for n, rows in curves.items()})
         table = {f"{n}|{o}": {k: c[k] for k in ("games", "wins", "losses", "draws", "mean_score")}
                  for (n, o), c in cells.items()}
-        results = {"preset": self.name, "settings": dataclasses.asdict(self.p), "seed": self.seed,
+        results = {"preset": self.name, "settings": dataclasses.asdict(self.p), "roles": self.roles, "seed": self.seed,
                    "demos": os.path.abspath(self.demos), "options_bc": os.path.abspath(bc),
                    "rewards": {k: os.path.abspath(v) for k, v in rewards.items()},
-                   "runs": {n: {k: r[k] for k in ("out", "sha256", "agent_steps", "updates", "wall_seconds",
+                   "runs": {n: {k: r[k] for k in ("policy", "sha256", "agent_steps", "updates", "wall_seconds",
                                                   "final_eval", "curve")} for n, r in runs.items()},
                    "cells": table, "timings": self.timings}
         _write(os.path.join(self.out, "results.json"), results)
@@ -270,7 +272,7 @@ def _curve_rows(path: str) -> List[dict]:
 def results_markdown(results: Dict[str, object]) -> str:
     """results.md: W / L / D and mean score per policy and opponent, and the runs' cost."""
     names = ["options_bc", "options_bc_held"] + [f"rl_{n}" for n in RUNS]
-    lines = [f"# RL experiment, preset {results['preset']}, seed {results['seed']}", "",
+    lines = [f"# RL experiment, preset {results['preset']}, seed {results['seed']}, roles {results['roles']}", "",
              f"{results['settings']['eval_games']} games a cell, seeded varied starts, "
              f"{results['settings']['max_time']:g} s, max 2 captures; W / L / D, mean score (blue − red captures).", "",
              "| policy | " + " | ".join(EVAL_OPPONENTS) + " |", "|---|" + "---|" * len(EVAL_OPPONENTS)]

@@ -17,7 +17,7 @@ import json
 import os
 import tempfile
 import time
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -34,6 +34,7 @@ from splash.runtime.layout import obs_layout
 from splash.runtime.model_file import RuntimeFileError, load_model
 
 CHECKPOINT_VERSION = 1
+ROLES = ("shared", "agent")
 DEFAULT_OPPONENTS = ("heuristic:easy", "heuristic:medium", "heuristic:hard")
 CURVE_FIELDS = ("agent_steps", "updates", "wall_seconds", "agent_steps_per_s", "games_finished",
                 "mean_learned_return", "train_win_rate", "eval_games", "eval_wins", "eval_losses",
@@ -61,6 +62,7 @@ class RLSettings:
     hidden: tuple = (256, 256)     # actor and critic widths (from scratch; with --init, the file's)
     form: str = "state"            # learned reward: state reward, or potential-based shaping
     credit: str = "team"           # learned reward: each agent paid its team's mean R, or its own R
+    roles: str = "shared"          # one policy for every agent, or one per agent index (a role split)
     eval_every: int = 10           # updates between evaluations vs heuristic:hard
     eval_games: int = 20
     max_time: float = 720.0
@@ -73,6 +75,8 @@ class RLSettings:
             raise ValueError(f"form {self.form!r} is not one of {FORMS}")
         if self.credit not in CREDITS:
             raise ValueError(f"credit {self.credit!r} is not one of {CREDITS}")
+        if self.roles not in ROLES:
+            raise ValueError(f"roles {self.roles!r} is not one of {ROLES}")
         for name in ("n_games", "decision_steps", "n_steps", "batch_size", "n_epochs", "eval_every", "eval_games"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: {getattr(self, name)} must be >= 1")
@@ -134,11 +138,14 @@ def actor_net(model: PPO) -> torch.nn.Sequential:
 
 
 def load_actor(model: PPO, init) -> None:
-    """Copy a runtime file's layers into the actor."""
+    """Copy a runtime file's layers into the actor; inputs the file lacks (the role one-hot) get zero
+    weights, so every agent starts as the file's policy."""
     linears = [m for m in actor_net(model) if isinstance(m, torch.nn.Linear)]
     with torch.no_grad():
         for lin, (w, b) in zip(linears, init.layers):
-            lin.weight.copy_(torch.from_numpy(np.asarray(w, np.float32).T))
+            w = torch.from_numpy(np.asarray(w, np.float32).T)
+            lin.weight.zero_()
+            lin.weight[:, :w.shape[1]] = w
             lin.bias.copy_(torch.from_numpy(np.asarray(b, np.float32)))
 
 
@@ -157,16 +164,47 @@ def build_ppo(env: CTFVecEnv, s: RLSettings, init, seed: int) -> WarmupPPO:
     return model
 
 
-def export_policy(model: PPO, path: str, cfg: CTFConfig, s: RLSettings, provenance: Dict) -> str:
-    """The actor as an options-policy runtime file holding ``decision_steps``; returns its SHA-256."""
-    return save_bc(path, "options", actor_net(model), cfg, dict(provenance, trainer="splash.rl (PPO)"),
-                   extra={"decision_steps": s.decision_steps, "decision_seconds": s.decision_steps * cfg.step_dt})
+def policy_paths(out: str, s: RLSettings) -> List[str]:
+    """The files a run exports: ``out``, or with per-agent roles ``<out stem>.agent<k>.npz`` per agent."""
+    if s.roles == "shared":
+        return [out]
+    stem = out[:-4] if out.endswith(".npz") else out
+    return [f"{stem}.agent{k}.npz" for k in range(s.team_size)]
 
 
-def torch_logits(model: PPO, x: np.ndarray) -> np.ndarray:
-    """The torch actor's logits of normalized observations (what the export must reproduce)."""
+def agent_net(model: PPO, agent: int, obs_dim: int) -> torch.nn.Sequential:
+    """Agent ``agent``'s actor without the role input: its one-hot column folded into the first bias."""
+    layers = list(actor_net(model))
+    first = layers[0]
+    folded = torch.nn.Linear(obs_dim, first.out_features)
     with torch.no_grad():
-        return actor_net(model)(torch.from_numpy(np.asarray(x, np.float32))).numpy()
+        folded.weight.copy_(first.weight[:, :obs_dim])
+        folded.bias.copy_(first.bias + first.weight[:, obs_dim + agent])
+    return torch.nn.Sequential(folded, *layers[1:])
+
+
+def export_policy(model: PPO, out: str, cfg: CTFConfig, s: RLSettings, provenance: Dict) -> List[Tuple[str, str]]:
+    """The actor as options-policy runtime files holding ``decision_steps`` (one per agent with per-agent
+    roles, each naming its ``team_agent``); returns (path, SHA-256) per file."""
+    extra = {"decision_steps": s.decision_steps, "decision_seconds": s.decision_steps * cfg.step_dt}
+    provenance = dict(provenance, trainer="splash.rl (PPO)")
+    paths = policy_paths(out, s)
+    if s.roles == "shared":
+        return [(out, save_bc(out, "options", actor_net(model), cfg, provenance, extra=extra))]
+    return [(path, save_bc(path, "options", agent_net(model, k, cfg.obs_dim), cfg, provenance,
+                           extra=dict(extra, team_agent=k))) for k, path in enumerate(paths)]
+
+
+def torch_logits(model: PPO, x: np.ndarray, agent: Optional[int] = None) -> np.ndarray:
+    """The torch actor's logits of normalized observations (with per-agent roles, as agent ``agent``):
+    what the export must reproduce."""
+    x = np.asarray(x, np.float32)
+    if agent is not None:
+        role = np.zeros((len(x), model.observation_space.shape[0] - x.shape[1]), np.float32)
+        role[:, agent] = 1.0
+        x = np.hstack([x, role])
+    with torch.no_grad():
+        return actor_net(model)(torch.from_numpy(x)).numpy()
 
 
 class Curve:
@@ -212,9 +250,8 @@ def quick_eval(model: PPO, cfg: CTFConfig, s: RLSettings, games: int, seed: int,
     from splash.bc.evaluate import evaluate_bc
 
     with tempfile.TemporaryDirectory() as tmp:
-        path = os.path.join(tmp, "policy.npz")
-        export_policy(model, path, cfg, s, {})
-        ev = evaluate_bc(path, games=games, opponent=opponent, seed=seed, profile=cfg.profile,
+        files = export_policy(model, os.path.join(tmp, "policy.npz"), cfg, s, {})
+        ev = evaluate_bc(",".join(p for p, _ in files), games=games, opponent=opponent, seed=seed, profile=cfg.profile,
                          max_time=cfg.max_time, max_score=cfg.max_score)
     return ev.summary()
 
@@ -296,7 +333,8 @@ class Run:
     def _env(self, offset: int) -> CTFVecEnv:
         # the games' seed moves on with the budget spent, so a resumed run plays new games
         seed = int(np.random.SeedSequence([self.seed, offset]).generate_state(1)[0])
-        return CTFVecEnv(self.cfg, self.opponents, self.s.n_games, self.s.decision_steps, self.reward, seed)
+        return CTFVecEnv(self.cfg, self.opponents, self.s.n_games, self.s.decision_steps, self.reward, seed,
+                         roles=self.s.roles == "agent")
 
     def train(self) -> Dict[str, object]:
         """Train to the budget (resuming from the checkpoint when there is one), export, return a summary."""
@@ -340,9 +378,11 @@ class Run:
         provenance = {"reward": self.reward.describe(), "init": self.init_path and os.path.basename(self.init_path),
                       "init_sha256": self.init and self.init.sha256, "opponents": self.opponents, "seed": self.seed,
                       "agent_steps": self.agent_steps, "settings": dataclasses.asdict(s)}
-        sha = export_policy(self.model, self.out, self.cfg, s, provenance)
+        files = export_policy(self.model, self.out, self.cfg, s, provenance)
         last = self.curve.rows[-1]
-        return {"out": self.out, "sha256": sha, "label": self.label, "agent_steps": self.agent_steps,
+        # "policy" and "sha256": one entry per file, comma-separated as a team's policy spec is
+        return {"out": self.out, "policy": ",".join(p for p, _ in files), "sha256": ",".join(h for _, h in files),
+                "roles": s.roles, "label": self.label, "agent_steps": self.agent_steps,
                 "updates": self.model.updates_done, "wall_seconds": round(self.wall, 1),
                 "resumed_at": self.resumed_at, "reward": self.reward.describe(),
                 "final_eval": {k: last[k] for k in ("eval_games", "eval_wins", "eval_losses", "eval_win_rate",

@@ -7,7 +7,8 @@ Inputs are normalized with the bounds stored in the file, not the caller's confi
 network always sees the scale it was trained on; the entry order (team size) must be the caller's.
 An options file whose metadata holds ``decision_steps`` k (an RL policy, trained choosing every k
 engine steps: `splash.rl`) keeps each game's choice for k calls, as in training; options-BC files
-have none and choose every call.
+have none and choose every call. An RL policy trained with one policy per agent index comes as one
+file per agent, each naming its ``meta.team_agent``; it refuses to play another agent's slot.
 """
 from typing import Optional
 
@@ -116,6 +117,10 @@ def bc_policy(path: str, cfg: CTFConfig, n_games: int, sample: bool = False, see
         decision_steps(model)
     except ValueError as exc:
         raise RuntimeFileError(path, "field", str(exc)) from None
+    own = model.meta.get("team_agent")
+    if own is not None and agent is not None and own != agent % cfg.team_size:
+        raise RuntimeFileError(path, "field", f"meta.team_agent is {own}: the policy of agent {own} of a team, "
+                                              f"given to agent {agent % cfg.team_size}")
     if model.kind == "vanilla_policy":
         return VanillaBCPolicy(model, n_games, sample=sample, seed=seed)
     return OptionLevelPolicy(BCOptionChooser(model, cfg, sample, seed), cfg, n_games, agent)

@@ -243,6 +243,16 @@ def test_a_damaged_or_wrong_kind_policy_is_refused_by_name(files, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["policy.npz"]
 
 
+def test_another_agents_per_agent_policy_is_refused_by_name(tmp_path):
+    """An RL team of per-agent files (meta.team_agent): blue_one's bundle refuses agent 1's file."""
+    from tests.rl.helpers import random_options_policy
+
+    policy = random_options_policy(tmp_path / "policy.agent1.npz", cfg=CTFConfig(), meta={"team_agent": 1})
+    with pytest.raises(BundleError, match="meta.team_agent is 1, the policy of agent 1 of a team; blue_one is agent 0"):
+        package(str(tmp_path / "out"), "abe", "blue_one", "10.0.0.1", policy, cache=str(tmp_path / "cache"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["policy.agent1.npz"]
+
+
 def test_an_existing_out_is_kept_without_force(files, tmp_path):
     (tmp_path / "out").mkdir()
     (tmp_path / "out" / "keep").write_text("x")

@@ -39,6 +39,17 @@ def test_missions_render_with_the_field_and_ports(tmp_path):
         "pshare_route=127.0.0.1:%d" % missions["shoreside"][1]
 
 
+def test_a_team_may_give_one_policy_per_boat(tmp_path):
+    """--blue a,b: blue_one flies a, blue_two b (role order, as `splash sim play` and an RL run's
+    per-agent files); a wrong count is refused by name before anything runs."""
+    missions, _ = render_missions(str(tmp_path), "option:attack, option:guard", "noop", 10.0, 60.0, 3)
+    policy = {role: MissionFile.read(missions[role][0], strict=True).process_config("pSplashAgent")["policy"]
+              for role in ("blue_one", "blue_two", "red_one", "red_two")}
+    assert policy == {"blue_one": "option:attack", "blue_two": "option:guard", "red_one": "noop", "red_two": "noop"}
+    res = CliRunner().invoke(splash_main, ["mission", "game", "--blue", "noop,noop,noop", "--logdir", str(tmp_path)])
+    assert res.exit_code == 2 and "--blue: 3 policies given for a team of 2" in res.output, res.output
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_short_game_logs_agree(tmp_path):

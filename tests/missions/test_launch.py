@@ -181,3 +181,17 @@ def test_a_policy_file_reaches_psplashagent_by_absolute_path(tmp_path, monkeypat
         render_vehicle(str(tmp_path / "out"), "abe", "blue_one", None, spec, sim=True)
         moos = MissionFile.read(str(tmp_path / "out" / "targ_blue_one.moos"), strict=True)
         assert moos.process_config("pSplashAgent")["policy"] == expected
+
+
+def test_a_per_agent_policy_file_launches_only_on_its_own_boat_number(tmp_path):
+    """An RL run with --roles agent writes one file per agent (meta.team_agent): blue_two takes agent 1's,
+    blue_one is refused it by name before anything is rendered."""
+    from tests.rl.helpers import random_options_policy
+
+    policy = random_options_policy(tmp_path / "policy.agent1.npz", meta={"team_agent": 1})
+    args = ["mission", "launch", "vehicle", "--boat", "abe", "--shore", "192.168.14.199", "--policy", f"bc:{policy}",
+            "--sim", "--warp", "10", "--engine", "python", "--outdir", str(tmp_path / "m"), "--dry-run"]
+    ok = CliRunner().invoke(splash_main, args + ["--role", "blue_two"])
+    assert ok.exit_code == 0, ok.output
+    refused = CliRunner().invoke(splash_main, args + ["--role", "blue_one"])
+    assert refused.exit_code == 2 and "team_agent is 1" in refused.output, refused.output

@@ -143,3 +143,38 @@ def test_resume_continues_from_the_checkpoint(tmp_path):
     summary = json.loads(res.output.strip().splitlines()[-1])
     assert load_model(summary["out"]).meta["provenance"]["reward"]["sha256"] == load_model(reward).sha256
     assert (tmp_path / "o" / "learning_curve.png").exists()
+
+
+def test_per_agent_roles_export_one_file_per_agent_each_its_torch_actor(tmp_path):
+    """With --roles agent the actor also reads a one-hot of the agent index; it starts as the BC file for
+    every agent, and exports one ordinary options file per agent (the one-hot folded into the first
+    bias) that reproduces the torch actor for that agent and refuses another agent's slot."""
+    from splash.bc.evaluate import evaluate_bc
+    from splash.rl.train import policy_paths
+
+    s = dataclasses.replace(TINY, roles="agent", value_warmup=0)
+    init = random_options_policy(tmp_path / "bc.npz", hidden=(24, 24))
+    out = str(tmp_path / "rl" / "policy.npz")
+    run = Run("score", out, settings=s, init=f"bc:{init}", steps=1, seed=0, progress=False)
+    env = run._env(0)
+    assert env.observation_space.shape == (CFG.obs_dim + 2,)
+    model = build_ppo(env, s, run.init, 0)
+    x = env.games.normalized(env.games.obs)
+    for agent in (0, 1):
+        assert np.allclose(torch_logits(model, x, agent), load_model(init).forward(x), atol=1e-5)
+    model.learn(2 * env.num_envs * s.n_steps)
+    files = export_policy(model, out, CFG, s, {"test": True})
+    assert [p for p, _ in files] == policy_paths(out, s) == [str(tmp_path / "rl" / f"policy.agent{k}.npz")
+                                                             for k in (0, 1)]
+    for agent, (path, sha) in enumerate(files):
+        m = load_model(path, kind="options_policy")
+        assert m.sha256 == sha and m.meta["team_agent"] == agent and m.layers[0][0].shape[0] == CFG.obs_dim
+        np.testing.assert_allclose(m.forward(x), torch_logits(model, x, agent), atol=1e-5)
+    assert not np.allclose(torch_logits(model, x, 0), torch_logits(model, x, 1), atol=1e-4)
+    team = ",".join(p for p, _ in files)
+    ev = evaluate_bc(team, games=2, opponent="noop", max_time=30.0).summary()
+    assert ev["games"] == 2 and ev["sha256"] == ",".join(h for _, h in files)
+    with pytest.raises(ValueError, match="team_agent is 1"):
+        run_match(CFG, [f"bc:{files[1][0]}", f"bc:{files[0][0]}"], ["noop"] * 2)
+    res = CliRunner().invoke(main, ["policy", "eval", f"{team},{tmp_path / 'missing.npz'}", "--games", "1"])
+    assert res.exit_code == 2 and "missing.npz" in res.output
