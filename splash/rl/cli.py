@@ -134,13 +134,15 @@ RAY_HELP = ("Run the RL runs and evaluation cells as Ray tasks: 'auto' joins the
               help="An options-BC runtime file instead of training one on --demos.")
 @click.option("--roles", type=click.Choice(["shared", "agent"]), default="shared", show_default=True,
               help="The RL runs' policies: one for every agent, or one per agent index (see `splash rl train`).")
+@click.option("--init", "init", type=click.Choice(["bc", "scratch"]), default="bc", show_default=True,
+              help="Start the RL runs from the experiment's options-BC, or from scratch.")
 @click.option("--workers", type=click.IntRange(min=1), default=3, show_default=True,
               help="Processes: the three RL runs side by side, then the evaluation cells.")
 @click.option("--ray", "ray_address", metavar="auto|local|ADDRESS", help=RAY_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print results.json.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 def experiment(preset: str, demos: str, out: str, seed: int, rewards: Optional[str], bc: Optional[str], roles: str,
-               workers: int, ray_address: Optional[str], as_json: bool, progress: bool) -> None:
+               init: str, workers: int, ray_address: Optional[str], as_json: bool, progress: bool) -> None:
     """Writes OUT/results.json, OUT/results.md (W / L / D and mean score per policy and opponent),
     OUT/curves.png (the three runs' win rate vs heuristic:hard and mean score against agent-steps),
     OUT/rl/<run>/policy.npz + learning_curve.csv/.png, OUT/eval/ (one file per cell), and unless given
@@ -157,7 +159,7 @@ def experiment(preset: str, demos: str, out: str, seed: int, rewards: Optional[s
     _training()
 
     try:
-        ex = Experiment(preset, demos, out, seed=seed, rewards=rewards, bc=bc, roles=roles,
+        ex = Experiment(preset, demos, out, seed=seed, rewards=rewards, bc=bc, roles=roles, init=init,
                         executor=make_executor(ray_address, workers), workers=workers, progress=progress,
                         say=lambda m: click.echo(m, err=True))
         results = ex.run()

@@ -73,6 +73,7 @@ def _rl_job(name: str, reward: str, out: str, settings, init: str, steps: int, s
 
     summary = train_rl(reward, out, settings=settings, init=init, steps=steps, seed=seed, opponents=opponents,
                        progress=False, label=name)
+    summary = dict(summary, init=init)
     with open(os.path.join(os.path.dirname(out), "done.json"), "w") as fh:
         json.dump(summary, fh, indent=1)
     return summary
@@ -104,11 +105,13 @@ class Experiment:
 
     def __init__(self, preset: str, demos: str, out: str, seed: int = 0, rewards: Optional[str] = None,
                  bc: Optional[str] = None, executor: Optional[Executor] = None, workers: int = 3,
-                 progress: bool = True, say=print, roles: str = "shared"):
+                 progress: bool = True, say=print, roles: str = "shared", init: str = "bc"):
+        if init not in ("bc", "scratch"):
+            raise ValueError(f"init {init!r}: expected bc (the experiment's options-BC) or scratch")
         if preset not in PRESETS:
             raise ValueError(f"preset {preset!r} is not one of {sorted(PRESETS)}")
         self.name, self.p, self.demos, self.out, self.seed = preset, PRESETS[preset], demos, out, seed
-        self.rewards_dir, self.bc_file, self.roles = rewards, bc, roles
+        self.rewards_dir, self.bc_file, self.roles, self.init = rewards, bc, roles, init
         self.executor = executor or PoolExecutor(workers)
         self.workers, self.progress, self.say = workers, progress, say
         self.timings: Dict[str, float] = {}
@@ -178,12 +181,17 @@ class Experiment:
         for name in RUNS:
             folder = os.path.join(self.out, "rl", name)
             os.makedirs(folder, exist_ok=True)
+            init = f"bc:{bc}" if self.init == "bc" else "none"
             finished = _read(os.path.join(folder, "done.json"))
+            if finished and (finished.get("roles"), finished.get("init")) != (self.roles, init):
+                raise ValueError(f"{folder} holds an RL run with roles {finished.get('roles')}, init "
+                                 f"{finished.get('init')}; this experiment asks roles {self.roles}, init {init}: "
+                                 "give a fresh --out")
             if (finished and finished.get("agent_steps", 0) >= self.p.steps
                     and all(os.path.exists(f) for f in finished["policy"].split(","))):
                 done[name] = finished
                 continue
-            jobs.append((name, specs[name], os.path.join(folder, "policy.npz"), s, f"bc:{bc}", self.p.steps, self.seed,
+            jobs.append((name, specs[name], os.path.join(folder, "policy.npz"), s, init, self.p.steps, self.seed,
                          self.p.opponents))
             names.append(name)
         if jobs:
@@ -236,7 +244,8 @@ class Experiment:
         curve_plot(os.path.join(self.out, "curves.png"), {f"RL on {n}": rows for n, rows in curves.items()})
         table = {f"{n}|{o}": {k: c[k] for k in ("games", "wins", "losses", "draws", "mean_score")}
                  for (n, o), c in cells.items()}
-        results = {"preset": self.name, "settings": dataclasses.asdict(self.p), "roles": self.roles, "seed": self.seed,
+        results = {"preset": self.name, "settings": dataclasses.asdict(self.p), "roles": self.roles, "init": self.init,
+                   "seed": self.seed,
                    "demos": os.path.abspath(self.demos), "options_bc": os.path.abspath(bc),
                    "rewards": {k: os.path.abspath(v) for k, v in rewards.items()},
                    "runs": {n: {k: r[k] for k in ("policy", "sha256", "agent_steps", "updates", "wall_seconds",
@@ -272,7 +281,8 @@ def _curve_rows(path: str) -> List[dict]:
 def results_markdown(results: Dict[str, object]) -> str:
     """results.md: W / L / D and mean score per policy and opponent, and the runs' cost."""
     names = ["options_bc", "options_bc_held"] + [f"rl_{n}" for n in RUNS]
-    lines = [f"# RL experiment, preset {results['preset']}, seed {results['seed']}, roles {results['roles']}", "",
+    lines = [f"# RL experiment, preset {results['preset']}, seed {results['seed']}, roles {results['roles']}, "
+             f"RL from {'options-BC' if results['init'] == 'bc' else 'scratch'}", "",
              f"{results['settings']['eval_games']} games a cell, seeded varied starts, "
              f"{results['settings']['max_time']:g} s, max 2 captures; W / L / D, mean score (blue − red captures).", "",
              "| policy | " + " | ".join(EVAL_OPPONENTS) + " |", "|---|" + "---|" * len(EVAL_OPPONENTS)]

@@ -61,7 +61,7 @@ def test_experiment_end_to_end_then_killed_and_resumed(demos, tmp_path):
     for name in RUNS:
         run = results["runs"][name]
         assert run["agent_steps"] >= 6000
-        model = load_model(run["out"], kind="options_policy")
+        model = load_model(run["policy"], kind="options_policy")
         assert model.meta["decision_steps"] == 10
         reward = model.meta["provenance"]["reward"]
         if name == "score":
@@ -88,3 +88,22 @@ def test_experiment_end_to_end_then_killed_and_resumed(demos, tmp_path):
     assert code == 0, err
     assert json.loads(stdout)["cells"] == results["cells"]
     assert os.path.getmtime(os.path.join(out, "rl", "splash", "policy.npz")) == before
+    # the same folder asked for other RL runs: refused by name, nothing changed
+    code, stdout, err = _run(_cmd(demos, out) + ["--roles", "agent"])
+    assert code == 2 and "holds an RL run with roles shared" in err, err
+    assert os.path.getmtime(os.path.join(out, "rl", "splash", "policy.npz")) == before
+    # per-agent roles from scratch, on the first run's options-BC and rewards: one file per agent
+    other = str(tmp_path / "roles")
+    code, stdout, err = _run(_cmd(demos, other) + ["--roles", "agent", "--init", "scratch", "--bc",
+                                                   results["options_bc"], "--rewards", os.path.join(out, "reward")])
+    assert code == 0, err
+    roles = json.loads(stdout)
+    assert (roles["roles"], roles["init"]) == ("agent", "scratch")
+    for name in RUNS:
+        files = roles["runs"][name]["policy"].split(",")
+        assert [os.path.basename(f) for f in files] == ["policy.agent0.npz", "policy.agent1.npz"]
+        for k, f in enumerate(files):
+            model = load_model(f, kind="options_policy")
+            assert model.meta["team_agent"] == k and model.meta["provenance"]["init"] is None
+    assert all(roles["cells"][f"rl_{n}|{o}"]["games"] == 2 for n in RUNS for o in EVAL_OPPONENTS)
+    assert "roles agent, RL from scratch" in open(os.path.join(other, "results.md")).read()
