@@ -58,6 +58,9 @@ def _settings(**kw):
               help="A learned reward as the state reward per decision, or its potential-based shaping.")
 @click.option("--credit", type=click.Choice(["team", "agent"]),
               help="A learned reward paid to each agent as its team's mean R (default), or R of its own state.")
+@click.option("--init-temperature", type=click.FloatRange(min=0, min_open=True),
+              help="With --init: start at the file's logits divided by this (the same greedy choices, softer "
+                   "draws for PPO to learn from; default 1).")
 @click.option("--roles", type=click.Choice(["shared", "agent"]),
               help="One policy for every agent (default), or one per agent index, so the team can split roles "
                    "(then --out's stem gets one file per agent: policy.agent0.npz, policy.agent1.npz).")
@@ -71,7 +74,7 @@ def _settings(**kw):
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
 def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: int, out: str,
           n_games: Optional[int], decision_steps: Optional[int], form: Optional[str], credit: Optional[str],
-          roles: Optional[str], eval_every: Optional[int],
+          init_temperature: Optional[float], roles: Optional[str], eval_every: Optional[int],
           eval_games: Optional[int], profile: Optional[str], max_time: Optional[float], max_score: Optional[int],
           restart: bool, as_json: bool, progress: bool) -> None:
     """Train with PPO and write the policy to --out (kind options_policy, plus meta.decision_steps).
@@ -100,6 +103,7 @@ def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: 
         raise click.BadParameter(f"{reward}: no such file (a reward runtime file, or 'score')", param_hint="--reward")
     try:
         s = _settings(n_games=n_games, decision_steps=decision_steps, form=form, credit=credit, roles=roles,
+                      init_temperature=init_temperature,
                       eval_every=eval_every,
                       eval_games=eval_games, profile=profile, max_time=max_time, max_score=max_score)
         summary = train_rl(reward, out, settings=s, init=init, opponents=opponents or DEFAULT_OPPONENTS,

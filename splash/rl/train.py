@@ -59,6 +59,7 @@ class RLSettings:
     max_grad_norm: float = 0.5
     target_kl: Optional[float] = 0.03
     value_warmup: int = 5          # updates training the critic only (with --init)
+    init_temperature: float = 1.0  # with --init: the file's logits divided by this (same argmax, more exploration)
     hidden: tuple = (256, 256)     # actor and critic widths (from scratch; with --init, the file's)
     form: str = "state"            # learned reward: state reward, or potential-based shaping
     credit: str = "team"           # learned reward: each agent paid its team's mean R, or its own R
@@ -77,6 +78,8 @@ class RLSettings:
             raise ValueError(f"credit {self.credit!r} is not one of {CREDITS}")
         if self.roles not in ROLES:
             raise ValueError(f"roles {self.roles!r} is not one of {ROLES}")
+        if not self.init_temperature > 0:
+            raise ValueError(f"init_temperature: {self.init_temperature} must be > 0")
         for name in ("n_games", "decision_steps", "n_steps", "batch_size", "n_epochs", "eval_every", "eval_games"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: {getattr(self, name)} must be >= 1")
@@ -137,16 +140,18 @@ def actor_net(model: PPO) -> torch.nn.Sequential:
     return torch.nn.Sequential(*model.policy.mlp_extractor.policy_net, model.policy.action_net)
 
 
-def load_actor(model: PPO, init) -> None:
-    """Copy a runtime file's layers into the actor; inputs the file lacks (the role one-hot) get zero
-    weights, so every agent starts as the file's policy."""
+def load_actor(model: PPO, init, temperature: float = 1.0) -> None:
+    """Copy a runtime file's layers into the actor, the logits divided by ``temperature`` (options-BC
+    is confident: its greedy choice stays, PPO gets choices to compare); inputs the file lacks (the
+    role one-hot) get zero weights, so every agent starts as the file's policy."""
     linears = [m for m in actor_net(model) if isinstance(m, torch.nn.Linear)]
     with torch.no_grad():
-        for lin, (w, b) in zip(linears, init.layers):
-            w = torch.from_numpy(np.asarray(w, np.float32).T)
+        for k, (lin, (w, b)) in enumerate(zip(linears, init.layers)):
+            scale = 1.0 / temperature if k == len(linears) - 1 else 1.0
+            w = torch.from_numpy(np.asarray(w, np.float32).T) * scale
             lin.weight.zero_()
             lin.weight[:, :w.shape[1]] = w
-            lin.bias.copy_(torch.from_numpy(np.asarray(b, np.float32)))
+            lin.bias.copy_(torch.from_numpy(np.asarray(b, np.float32)) * scale)
 
 
 def build_ppo(env: CTFVecEnv, s: RLSettings, init, seed: int) -> WarmupPPO:
@@ -160,7 +165,7 @@ def build_ppo(env: CTFVecEnv, s: RLSettings, init, seed: int) -> WarmupPPO:
                       max_grad_norm=s.max_grad_norm, target_kl=s.target_kl, policy_kwargs=kwargs, seed=seed,
                       device="cpu", verbose=0)
     if init is not None:
-        load_actor(model, init)
+        load_actor(model, init, s.init_temperature)
     return model
 
 

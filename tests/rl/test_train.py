@@ -178,3 +178,18 @@ def test_per_agent_roles_export_one_file_per_agent_each_its_torch_actor(tmp_path
         run_match(CFG, [f"bc:{files[1][0]}", f"bc:{files[0][0]}"], ["noop"] * 2)
     res = CliRunner().invoke(main, ["policy", "eval", f"{team},{tmp_path / 'missing.npz'}", "--games", "1"])
     assert res.exit_code == 2 and "missing.npz" in res.output
+
+
+def test_an_init_temperature_softens_the_start_and_keeps_its_choice(tmp_path):
+    """--init at temperature T: the actor starts at the file's logits / T (the same greedy choice,
+    more for PPO to compare); T must be > 0."""
+    s = dataclasses.replace(TINY, init_temperature=3.0)
+    init = random_options_policy(tmp_path / "bc.npz", hidden=(24, 24))
+    run = Run("score", str(tmp_path / "rl" / "policy.npz"), settings=s, init=f"bc:{init}", steps=1, progress=False)
+    env = run._env(0)
+    x = env.games.normalized(env.games.obs)
+    logits = torch_logits(build_ppo(env, s, run.init, 0), x)
+    np.testing.assert_allclose(logits, load_model(init).forward(x) / 3.0, atol=1e-5)
+    np.testing.assert_array_equal(logits.argmax(1), load_model(init).forward(x).argmax(1))
+    with pytest.raises(ValueError, match="init_temperature: 0.0 must be > 0"):
+        dataclasses.replace(TINY, init_temperature=0.0)
