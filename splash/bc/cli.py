@@ -96,8 +96,9 @@ def train(demos: Tuple[str, ...], kind: str, seed: int, out: str, epochs: int, a
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
 def eval_cmd(policy: str, games: int, opponent: str, seed: int, profile: str, sample: bool,
              max_time: float, max_score: int, varied_start: bool, as_json: bool, progress: bool) -> None:
-    """Play POLICY (a runtime file: options-BC, vanilla BC or RL; every blue agent, or one file per agent,
-    comma-separated, as an RL run with --roles agent writes them) against --opponent and print the result. `splash policy eval` and `splash bc eval` are the same command.
+    """Play POLICY (a runtime file: options-BC, vanilla BC or RL; every blue agent, or one file per
+    agent, comma-separated, as an RL run with --roles agent writes them) against --opponent and print
+    the result. `splash policy eval` and `splash bc eval` are the same command.
 
     Score = blue captures - red captures. Defaults are the demonstrations' settings.
 

@@ -55,7 +55,8 @@ def evaluate_bc(policy: str, games: int = 100, opponent: str = "heuristic:easy",
     blue = side_specs(",".join(f"{'bc-sample' if sample else 'bc'}:{f}" for f in files), team_size, "policy")
     red = side_specs(opponent, team_size, "opponent")
     result = run_match(cfg, blue, red, n_games=games, seed=seed, progress=progress)
-    return BCEvaluation(policy, ",".join(sorted({m.kind for m in models})), ",".join(m.sha256 for m in models), opponent, sample, result)
+    kinds, hashes = ",".join(sorted({m.kind for m in models})), ",".join(m.sha256 for m in models)
+    return BCEvaluation(policy, kinds, hashes, opponent, sample, result)
 
 
 def format_evaluation(ev: BCEvaluation) -> str:

@@ -103,9 +103,8 @@ def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: 
         raise click.BadParameter(f"{reward}: no such file (a reward runtime file, or 'score')", param_hint="--reward")
     try:
         s = _settings(n_games=n_games, decision_steps=decision_steps, form=form, credit=credit, roles=roles,
-                      init_temperature=init_temperature,
-                      eval_every=eval_every,
-                      eval_games=eval_games, profile=profile, max_time=max_time, max_score=max_score)
+                      init_temperature=init_temperature, eval_every=eval_every, eval_games=eval_games,
+                      profile=profile, max_time=max_time, max_score=max_score)
         summary = train_rl(reward, out, settings=s, init=init, opponents=opponents or DEFAULT_OPPONENTS,
                            steps=steps, seed=seed, restart=restart, progress=progress)
     except RuntimeFileError as exc:
@@ -116,8 +115,8 @@ def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: 
         click.echo(json.dumps(summary))
     else:
         e = summary["final_eval"]
-        click.echo(f"wrote {summary['policy']}: {summary['agent_steps']:,} agent-steps, {summary['updates']} updates in "
-                   f"{summary['wall_seconds']:.0f} s; vs heuristic:hard {e['eval_wins']}/{e['eval_games']} wins, "
+        click.echo(f"wrote {summary['policy']}: {summary['agent_steps']:,} agent-steps, {summary['updates']} updates "
+                   f"in {summary['wall_seconds']:.0f} s; vs heuristic:hard {e['eval_wins']}/{e['eval_games']} wins, "
                    f"mean score {e['eval_mean_score']:.2f}; curve {summary['curve']}; sha256 {summary['sha256'][:16]}...")
 
 

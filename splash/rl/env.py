@@ -2,8 +2,8 @@
 
 The observation is the slot's normalized observation (the simulator's [−1, 1] scale, the one
 options-BC is trained on), with ``roles`` followed by a one-hot of the slot's agent index in its team
-(so one network can learn a different policy per agent: a role split), the action one of the 7 options, the reward the `splash.rl.reward`
-source's. When a game ends its slots are done; ``terminal_observation`` holds their last state and
+(so one network can learn a different policy per agent: a role split); the action one of the 7
+options; the reward the `splash.rl.reward` source's. When a game ends its slots are done; ``terminal_observation`` holds their last state and
 ``TimeLimit.truncated`` says when PPO should bootstrap from it (see `splash.rl.reward`). Episode
 statistics (the learned return, and the true score and outcome, for the progress bar and the log
 only) are collected in ``finished``.
@@ -26,9 +26,8 @@ class CTFVecEnv(VecEnv):
                  seed: int, roles: bool = False):
         self.games = OptionGames(cfg, opponents, n_games, decision_steps, seed)
         self.reward, self.render_mode = reward, None
-        nb = cfg.team_size
-        self._role = np.tile(np.eye(nb, dtype=np.float32), (n_games, 1)) if roles else np.zeros((n_games * nb, 0),
-                                                                                                  np.float32)
+        one_hot = np.eye(cfg.team_size, dtype=np.float32) if roles else np.zeros((cfg.team_size, 0), np.float32)
+        self._role = np.tile(one_hot, (n_games, 1))
         dim = cfg.obs_dim + self._role.shape[1]
         low, high = np.full(dim, -np.inf, np.float32), np.full(dim, np.inf, np.float32)
         super().__init__(self.games.n_slots, spaces.Box(low, high, dtype=np.float32), spaces.Discrete(len(OPTIONS)))
