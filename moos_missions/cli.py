@@ -20,16 +20,16 @@ def mission() -> None:
 mission.add_command(SplashAgent.command(), "agent")
 
 
-def _check_policy(spec: str, hint: str = "--policy", team_size: Optional[int] = None, agent: int = 0) -> None:
-    """A bad policy spec is a usage error, said before anything starts: one boat's spec (as agent
-    ``agent`` of its team), or with ``team_size`` a team's (one spec, or one per agent)."""
+def _check_policy(spec: str, hint: str = "--policy", team_size: int = 2, agent: Optional[int] = None) -> None:
+    """A bad policy spec is a usage error, said before anything starts: a team's (one spec, or one per
+    agent), or with ``agent`` one boat's, as that agent of its team of ``team_size``."""
     from splash.ctf.config import CTFConfig
     from splash.ctf.match import side_specs
     from splash.ctf.policy import make_policy
     try:
-        specs = {agent: spec} if team_size is None else dict(enumerate(side_specs(spec, team_size, hint)))
+        specs = dict(enumerate(side_specs(spec, team_size, hint))) if agent is None else {agent: spec}
         for k, entry in specs.items():
-            make_policy(entry, CTFConfig(profile="heron", team_size=team_size or 2), k, 1, 0)
+            make_policy(entry, CTFConfig(profile="heron", team_size=team_size), k, 1, 0)
     except (ValueError, OSError) as exc:
         raise click.BadParameter(str(exc), param_hint=hint)
 
@@ -245,12 +245,14 @@ def launch_vehicle(boat, role, shore, ip, policy, players, start, safe_action, p
                    warp, sim, field_name, outdir, logpath, engine, dry_run) -> None:
     """Render targ_<ROLE>.moos/.bhv for BOAT and start it (field.md A.3.2)."""
     from moos_missions.launch.launch import LaunchError, check_warp, engine_for, render_python, render_vehicle
-    from moos_missions.missions.field import team_index
+    from moos_missions.missions.field import team_index, team_of
+    names = [p for p in players.split(",") if p]
     try:
-        agent = team_index(role, (p for p in players.split(",") if p))
+        agent = team_index(role, names)
+        team_size = sum(team_of(n) == team_of(role) for n in names)
     except ValueError:
-        agent = 0       # a role outside --players: render_vehicle names the problem
-    _check_policy(policy, agent=agent)
+        agent, team_size = 0, 2       # a role outside --players: render_vehicle names the problem
+    _check_policy(policy, agent=agent, team_size=team_size)
     try:
         check_warp(warp, sim)
         eng = engine_for(engine)

@@ -183,6 +183,8 @@ class Experiment:
             os.makedirs(folder, exist_ok=True)
             init = f"bc:{bc}" if self.init == "bc" else "none"
             finished = _read(os.path.join(folder, "done.json"))
+            if finished:      # a run finished before roles and init existed: shared, from this options-BC
+                finished = dict({"roles": "shared", "init": f"bc:{bc}", "policy": finished.get("out")}, **finished)
             if finished and (finished.get("roles"), finished.get("init")) != (self.roles, init):
                 raise ValueError(f"{folder} holds an RL run with roles {finished.get('roles')}, init "
                                  f"{finished.get('init')}; this experiment asks roles {self.roles}, init {init}: "

@@ -195,3 +195,12 @@ def test_a_per_agent_policy_file_launches_only_on_its_own_boat_number(tmp_path):
     assert ok.exit_code == 0, ok.output
     refused = CliRunner().invoke(splash_main, args + ["--role", "blue_one"])
     assert refused.exit_code == 2 and "team_agent is 1" in refused.output, refused.output
+    # a team of three: blue_three is agent 2 of it, checked with the team's own size
+    import dataclasses
+    from tests.rl.helpers import CFG
+    three = random_options_policy(tmp_path / "policy3.agent2.npz", cfg=dataclasses.replace(CFG, team_size=3),
+                                  meta={"team_agent": 2})
+    args3 = [a if a != f"bc:{policy}" else f"bc:{three}" for a in args] + [
+        "--players", "blue_one,blue_two,blue_three,red_one,red_two,red_three", "--role", "blue_three"]
+    ok3 = CliRunner().invoke(splash_main, args3)
+    assert ok3.exit_code == 0, ok3.output
