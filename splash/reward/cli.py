@@ -37,8 +37,8 @@ def reward() -> None:
 @click.option("--demos", type=click.Path(exists=True), help="Folder (or file) of demonstration trajectories.")
 @click.option("--out", type=click.Path(file_okay=False), help="Output folder.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
-@click.option("--policy", metavar="SPEC", help="Options-level policy to roll out (default: options-BC trained "
-              "on the demonstrations, written to OUT/options_bc.npz).")
+@click.option("--policy", metavar="SPEC[,SPEC]", help="Options-level policy to roll out, for the team or one per "
+              "blue agent (default: options-BC trained on the demonstrations, written to OUT/options_bc.npz).")
 @click.option("--red", metavar="SPEC[,SPEC]", help="Red team (default: the demonstrations' red, else heuristic:easy).")
 @click.option("--games", type=click.IntRange(min=2), help="Rollouts per training bin (overrides the preset: a measured fraction).")
 @click.option("--unseen-games", type=click.IntRange(min=1), help="Rollouts per unseen bin (overrides the preset).")
@@ -85,8 +85,9 @@ def _threads(n: int) -> None:
 
 # ---- stages ---------------------------------------------------------------------------------------
 @reward.command(short_help="Noise-injected rollouts of an options-level policy, one file per bin.")
-@click.option("--policy", metavar="SPEC", required=True,
-              help="Options-level policy: bc:<options-BC file>, demonstrator, option:<name>.")
+@click.option("--policy", metavar="SPEC[,SPEC]", required=True,
+              help="Options-level policy: bc:<options-BC or RL file>, demonstrator, option:<name>; one for the "
+              "team or one per blue agent (a per-agent RL team: bc:policy.agent0.npz,bc:policy.agent1.npz).")
 @click.option("--red", metavar="SPEC[,SPEC]", default="heuristic:easy", show_default=True, help="Red team.")
 @click.option("--out", type=click.Path(file_okay=False), required=True, help="Rollouts folder to write.")
 @click.option("--preset", type=click.Choice(["paper", "small"]), default="paper", show_default=True,

@@ -20,7 +20,7 @@ from tqdm import tqdm
 from splash.ctf.actions import action_map, joint_actions
 from splash.ctf.config import CTFConfig
 from splash.ctf.game import CTFGame
-from splash.ctf.match import team_policies
+from splash.ctf.match import side_specs, team_policies
 from splash.ctf.policy import make_policy, spec_file, with_file
 from splash.executors import Executor, PoolExecutor, checked
 from splash.rollouts.noise import noisy_policy
@@ -50,15 +50,17 @@ def bin_seed(seed: int, name: str, batch: int = 0) -> int:
 
 def play_games(cfg: CTFConfig, spec: str, red: Sequence[str], eps: np.ndarray, noop: np.ndarray, seed: int,
                stride: int = STRIDE, progress: bool = False, desc: str = "rollouts") -> List[Trajectory]:
-    """len(eps) games at once in one engine from seeded varied starts: blue = ``spec`` with ε-greedy
-    option noise ``eps[g]`` (the no-op option throughout where ``noop[g]``), red = ``red``; one fine
-    Trajectory (every ``stride`` steps + the final state) per game, from blue's side."""
+    """len(eps) games at once in one engine from seeded varied starts: blue = ``spec`` (one spec for the
+    team, or one per agent comma-separated, e.g. a per-agent RL team) with ε-greedy option noise
+    ``eps[g]`` (the no-op option throughout where ``noop[g]``), red = ``red``; one fine Trajectory
+    (every ``stride`` steps + the final state) per game, from blue's side."""
     n = len(eps)
     game = CTFGame(cfg, n_games=n, seed=seed)
     game.reset(varied=True)
     nb = cfg.team_size
     rng = np.random.default_rng(seed)
-    blue = [noisy_policy(make_policy(spec, cfg, a, n, seed), eps, cfg, n, a,
+    specs = side_specs(spec, nb)
+    blue = [noisy_policy(make_policy(specs[a], cfg, a, n, seed), eps, cfg, n, a,
                          np.random.default_rng(rng.integers(1 << 62)), noop) for a in range(nb)]
     policies = blue + team_policies(cfg, 1, list(red), n, seed)
     table = action_map(cfg)
@@ -139,9 +141,10 @@ def run_bins(cfg: CTFConfig, spec: str, red: Sequence[str], bins: Sequence[BinSp
 
 
 def _file_bytes(specs: Sequence[str]) -> Dict[str, bytes]:
-    """The content of every file the specs read (a BC policy), sent along to shards on other nodes."""
+    """The content of every file the specs (each maybe one entry per agent) read (a BC policy), sent
+    along to shards on other nodes."""
     out: Dict[str, bytes] = {}
-    for s in specs:
+    for s in (e for spec in specs for e in spec.split(",")):
         path = spec_file(s)
         if path is not None and path not in out:
             with open(path, "rb") as f:
@@ -158,7 +161,8 @@ def _local_specs(specs: Sequence[str], files: Dict[str, bytes]) -> Iterator[List
             local[path] = os.path.join(tmp, f"{k}_{os.path.basename(path)}")
             with open(local[path], "wb") as f:
                 f.write(data)
-        yield [s if spec_file(s) is None else with_file(s, local[spec_file(s)]) for s in specs]
+        yield [",".join(e if spec_file(e) is None else with_file(e, local[spec_file(e)]) for e in s.split(","))
+               for s in specs]
 
 
 def _shard_job(cfg: CTFConfig, specs: Sequence[str], bins: Sequence[BinSpec], seed: int, stride: int,
@@ -190,7 +194,8 @@ def run_rollouts(cfg: CTFConfig, spec: str, red: Sequence[str], bins: Sequence[B
     steps) into ``out_dir``. The dealing, not the executor, fixes the games: the same ``workers``
     give the same files anywhere. Returns the summaries in ``bins`` order."""
     os.makedirs(out_dir, exist_ok=True)
-    make_policy(spec, cfg, 0, 1, 0)          # a bad spec or file fails here, before any worker starts
+    for agent, s in enumerate(side_specs(spec, cfg.team_size)):
+        make_policy(s, cfg, agent, 1, 0)     # a bad spec or file fails here, before any worker starts
     workers = max(1, min(workers, len(bins)))
     # deal by size so both workers get a similar number of games
     order = sorted(range(len(bins)), key=lambda i: -bins[i].games)

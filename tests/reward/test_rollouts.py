@@ -53,3 +53,37 @@ def test_rollouts_of_several_bins_share_an_engine_and_record_what_pairs_need():
     assert not np.allclose(starts[0], starts[1])
     assert trajs["0.50"][0].downsample(10).obs.shape[0] == len(range(0, cfg.max_steps // 4 + 1, 10))
     assert [s["name"] for s in res["summaries"]] == ["0.50", "noop", "0.00"]
+
+
+def test_rollouts_of_a_team_given_one_policy_per_agent():
+    cfg = CTFConfig(max_time=4.0)
+    bins = [BinSpec("0.00", 0.0, 2, "unseen", None)]
+    res = run_bins(cfg, "option:attack,option:guard", ["heuristic:easy"] * 2, bins, seed=4)
+    t = res["trajectories"]["0.00"][0]
+    assert (t.option[:-1, 0] == OPTIONS.index("attack")).all()
+    assert (t.option[:-1, 1] == OPTIONS.index("guard")).all()
+    assert t.meta["policy"] == "option:attack,option:guard"
+    with pytest.raises(ValueError, match="3 policies given for a team of 2"):
+        run_bins(cfg, "option:attack,option:guard,option:tag", ["heuristic:easy"] * 2, bins, seed=4)
+
+
+def test_rollout_shards_carry_a_per_agent_rl_team(tmp_path):
+    """A per-agent RL team (one file per agent, meta.team_agent) as the rollout policy: each shard gets
+    both files' bytes and each agent its own file (the runtime refuses a file on another agent's slot)."""
+    from tests.rl.helpers import random_options_policy
+    from splash.rollouts import run_rollouts
+    from splash.trajectory import load_trajectories
+
+    cfg = CTFConfig(max_time=4.0)
+    files = [random_options_policy(tmp_path / f"policy.agent{k}.npz", cfg=cfg, seed=k, meta={"team_agent": k})
+             for k in range(2)]
+    spec = ",".join(f"bc:{f}" for f in files)
+    bins = [BinSpec("0.50", 0.5, 2, "train", None), BinSpec("0.00", 0.0, 1, "unseen", None)]
+    summaries = run_rollouts(cfg, spec, ["heuristic:easy"] * 2, bins, str(tmp_path / "out"), seed=3, workers=2,
+                             progress=False)
+    assert [s["name"] for s in summaries] == ["0.50", "0.00"]
+    t = load_trajectories(str(tmp_path / "out" / "0.50.npz"))[0]
+    assert t.meta["policy"] == spec                                   # the files as given, not the shard's copies
+    swapped = ",".join(f"bc:{f}" for f in files[::-1])
+    with pytest.raises(ValueError, match="team_agent is 1"):
+        run_rollouts(cfg, swapped, ["heuristic:easy"] * 2, bins, str(tmp_path / "bad"), workers=1, progress=False)
