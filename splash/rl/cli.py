@@ -32,10 +32,12 @@ def _training():
 
 
 def _settings(**kw):
-    RLSettings = _training().RLSettings
-
-    base = RLSettings()
-    return dataclasses.replace(base, **{k: v for k, v in kw.items() if v is not None})
+    """RLSettings with the given fields; a hold without --gamma keeps 0.99 a second (`horizon_gamma`)."""
+    train = _training()
+    s = dataclasses.replace(train.RLSettings(), **{k: v for k, v in kw.items() if v is not None})
+    if kw.get("gamma") is None:
+        s = dataclasses.replace(s, gamma=train.horizon_gamma(s.decision_steps, s.config().step_dt))
+    return s
 
 
 @rl.command(short_help="Train an options-level policy with PPO on a reward file or the true score.")
@@ -54,6 +56,8 @@ def _settings(**kw):
 @click.option("--games", "n_games", type=click.IntRange(min=1), help="Games stepped at once (default 64).")
 @click.option("--decision-steps", type=click.IntRange(min=1),
               help="Engine steps an option is held (default 10 = 1 s).")
+@click.option("--gamma", type=click.FloatRange(min=0, max=1, max_open=True),
+              help="Discount per decision (default 0.99 a second of game time: 0.99 at a 1 s hold, 0.904 at 10 s).")
 @click.option("--form", type=click.Choice(["state", "shaping"]),
               help="A learned reward as the state reward per decision, or its potential-based shaping.")
 @click.option("--credit", type=click.Choice(["team", "agent"]),
@@ -73,7 +77,8 @@ def _settings(**kw):
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
 def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: int, out: str,
-          n_games: Optional[int], decision_steps: Optional[int], form: Optional[str], credit: Optional[str],
+          n_games: Optional[int], decision_steps: Optional[int], gamma: Optional[float], form: Optional[str],
+          credit: Optional[str],
           init_temperature: Optional[float], roles: Optional[str], eval_every: Optional[int],
           eval_games: Optional[int], profile: Optional[str], max_time: Optional[float], max_score: Optional[int],
           restart: bool, as_json: bool, progress: bool) -> None:
@@ -102,7 +107,7 @@ def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: 
     if reward != SCORE and not os.path.isfile(reward):
         raise click.BadParameter(f"{reward}: no such file (a reward runtime file, or 'score')", param_hint="--reward")
     try:
-        s = _settings(n_games=n_games, decision_steps=decision_steps, form=form, credit=credit, roles=roles,
+        s = _settings(n_games=n_games, decision_steps=decision_steps, gamma=gamma, form=form, credit=credit, roles=roles,
                       init_temperature=init_temperature, eval_every=eval_every, eval_games=eval_games,
                       profile=profile, max_time=max_time, max_score=max_score)
         summary = train_rl(reward, out, settings=s, init=init, opponents=opponents or DEFAULT_OPPONENTS,
@@ -139,13 +144,16 @@ RAY_HELP = ("Run the RL runs and evaluation cells as Ray tasks: 'auto' joins the
               help="The RL runs' policies: one for every agent, or one per agent index (see `splash rl train`).")
 @click.option("--init", "init", type=click.Choice(["bc", "scratch"]), default="bc", show_default=True,
               help="Start the RL runs from the experiment's options-BC, or from scratch.")
+@click.option("--decision-steps", type=click.IntRange(min=1),
+              help="Engine steps the RL policies hold an option (default the preset's, 10 = 1 s); the discount "
+                   "keeps 0.99 a second and each rollout ~320 s of game time a slot (at least 8 decisions).")
 @click.option("--workers", type=click.IntRange(min=1), default=3, show_default=True,
               help="Processes: the three RL runs side by side, then the evaluation cells.")
 @click.option("--ray", "ray_address", metavar="auto|local|ADDRESS", help=RAY_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print results.json.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 def experiment(preset: str, demos: str, out: str, seed: int, rewards: Optional[str], bc: Optional[str], roles: str,
-               init: str, workers: int, ray_address: Optional[str], as_json: bool, progress: bool) -> None:
+               init: str, decision_steps: Optional[int], workers: int, ray_address: Optional[str], as_json: bool, progress: bool) -> None:
     """Writes OUT/results.json, OUT/results.md (W / L / D and mean score per policy and opponent),
     OUT/curves.png (the three runs' win rate vs heuristic:hard and mean score against agent-steps),
     OUT/rl/<run>/policy.npz + learning_curve.csv/.png, OUT/eval/ (one file per cell), and unless given
@@ -163,6 +171,7 @@ def experiment(preset: str, demos: str, out: str, seed: int, rewards: Optional[s
 
     try:
         ex = Experiment(preset, demos, out, seed=seed, rewards=rewards, bc=bc, roles=roles, init=init,
+                        decision_steps=decision_steps,
                         executor=make_executor(ray_address, workers), workers=workers, progress=progress,
                         say=lambda m: click.echo(m, err=True))
         results = ex.run()

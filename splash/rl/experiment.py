@@ -39,6 +39,7 @@ class RLPreset:
     reward_unseen: Optional[int] = None
     reward_max_time: Optional[float] = None
     bc_epochs: int = 10
+    decision_steps: int = 10        # engine steps an option is held (1 s); see `with_hold`
     # red while learning: the games dealt evenly among these team specs (hard twice: the hardest
     # opponent gets half the games, easy and medium a quarter each)
     opponents: Tuple[str, ...] = ("heuristic:easy", "heuristic:medium", "heuristic:hard", "heuristic:hard")
@@ -57,13 +58,25 @@ PRESETS = {
 }
 
 
-def rl_settings(p: RLPreset, profile: str, team_size: int, roles: str = "shared"):
-    """The `RLSettings` of a preset (the rest at their defaults)."""
-    from splash.rl.train import RLSettings
+def with_hold(p: RLPreset, decision_steps: int) -> RLPreset:
+    """The preset with another hold: each rollout keeps its game time a slot (n_steps x hold, at least 8
+    decisions) and its four minibatches an update."""
+    if decision_steps == p.decision_steps:
+        return p
+    n_steps = max(8, round(p.n_steps * p.decision_steps / decision_steps))
+    return dataclasses.replace(p, decision_steps=decision_steps, n_steps=n_steps,
+                               batch_size=max(1, p.batch_size * n_steps // p.n_steps))
 
+
+def rl_settings(p: RLPreset, profile: str, team_size: int, roles: str = "shared"):
+    """The `RLSettings` of a preset (the rest at their defaults; the discount 0.99 a second)."""
+    from splash.ctf.config import CTFConfig
+    from splash.rl.train import RLSettings, horizon_gamma
+
+    step_dt = CTFConfig(profile=profile, team_size=team_size).step_dt
     return RLSettings(n_games=p.n_games, n_steps=p.n_steps, batch_size=p.batch_size, eval_every=p.eval_every,
                       eval_games=p.curve_games, max_time=p.max_time, profile=profile, team_size=team_size,
-                      roles=roles)
+                      roles=roles, decision_steps=p.decision_steps, gamma=horizon_gamma(p.decision_steps, step_dt))
 
 
 def _rl_job(name: str, reward: str, out: str, settings, init: str, steps: int, seed: int,
@@ -105,12 +118,15 @@ class Experiment:
 
     def __init__(self, preset: str, demos: str, out: str, seed: int = 0, rewards: Optional[str] = None,
                  bc: Optional[str] = None, executor: Optional[Executor] = None, workers: int = 3,
-                 progress: bool = True, say=print, roles: str = "shared", init: str = "bc"):
+                 progress: bool = True, say=print, roles: str = "shared", init: str = "bc",
+                 decision_steps: Optional[int] = None):
         if init not in ("bc", "scratch"):
             raise ValueError(f"init {init!r}: expected bc (the experiment's options-BC) or scratch")
         if preset not in PRESETS:
             raise ValueError(f"preset {preset!r} is not one of {sorted(PRESETS)}")
-        self.name, self.p, self.demos, self.out, self.seed = preset, PRESETS[preset], demos, out, seed
+        p = PRESETS[preset]
+        p = with_hold(p, decision_steps) if decision_steps else p
+        self.name, self.p, self.demos, self.out, self.seed = preset, p, demos, out, seed
         self.rewards_dir, self.bc_file, self.roles, self.init = rewards, bc, roles, init
         self.executor = executor or PoolExecutor(workers)
         self.workers, self.progress, self.say = workers, progress, say
@@ -183,12 +199,14 @@ class Experiment:
             os.makedirs(folder, exist_ok=True)
             init = f"bc:{bc}" if self.init == "bc" else "none"
             finished = _read(os.path.join(folder, "done.json"))
-            if finished:      # a run finished before roles and init existed: shared, from this options-BC
-                finished = dict({"roles": "shared", "init": f"bc:{bc}", "policy": finished.get("out")}, **finished)
-            if finished and (finished.get("roles"), finished.get("init")) != (self.roles, init):
-                raise ValueError(f"{folder} holds an RL run with roles {finished.get('roles')}, init "
-                                 f"{finished.get('init')}; this experiment asks roles {self.roles}, init {init}: "
-                                 "give a fresh --out")
+            if finished:      # a run finished before roles, init and the hold were kept: session 7's
+                finished = dict({"roles": "shared", "init": f"bc:{bc}", "policy": finished.get("out"),
+                                 "decision_steps": 10}, **finished)
+            asked = (self.roles, init, self.p.decision_steps)
+            if finished and (finished["roles"], finished["init"], finished["decision_steps"]) != asked:
+                raise ValueError(f"{folder} holds an RL run with roles {finished['roles']}, init {finished['init']}, "
+                                 f"decision steps {finished['decision_steps']}; this experiment asks roles "
+                                 f"{self.roles}, init {init}, decision steps {self.p.decision_steps}: give a fresh --out")
             if (finished and finished.get("agent_steps", 0) >= self.p.steps
                     and all(os.path.exists(f) for f in finished["policy"].split(","))):
                 done[name] = finished
@@ -209,7 +227,7 @@ class Experiment:
     def _held_bc(self, bc: str) -> str:
         """options-BC holding its choice for the RL policies' decision interval (the control)."""
         path = os.path.join(self.out, "options_bc_held.npz")
-        held_copy(bc, path, rl_settings(self.p, self.profile, self.team_size).decision_steps)
+        held_copy(bc, path, self.p.decision_steps)
         return path
 
     def _evaluate(self, bc: str, runs: Dict[str, dict]) -> Dict[Tuple[str, str], dict]:
@@ -284,7 +302,8 @@ def results_markdown(results: Dict[str, object]) -> str:
     """results.md: W / L / D and mean score per policy and opponent, and the runs' cost."""
     names = ["options_bc", "options_bc_held"] + [f"rl_{n}" for n in RUNS]
     lines = [f"# RL experiment, preset {results['preset']}, seed {results['seed']}, roles {results['roles']}, "
-             f"RL from {'options-BC' if results['init'] == 'bc' else 'scratch'}", "",
+             f"RL from {'options-BC' if results['init'] == 'bc' else 'scratch'}, an option held "
+             f"{results['settings'].get('decision_steps', 10)} engine steps (options_bc_held too)", "",
              f"{results['settings']['eval_games']} games a cell, seeded varied starts, "
              f"{results['settings']['max_time']:g} s, max 2 captures; W / L / D, mean score (blue − red captures).", "",
              "| policy | " + " | ".join(EVAL_OPPONENTS) + " |", "|---|" + "---|" * len(EVAL_OPPONENTS)]

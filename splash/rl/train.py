@@ -51,7 +51,7 @@ class RLSettings:
     batch_size: int = 1024
     n_epochs: int = 4
     lr: float = 2.5e-4
-    gamma: float = 0.99            # a horizon of ~100 decisions = 100 s, a capture's time scale
+    gamma: float = 0.99            # per decision: 0.99 a second (`horizon_gamma`), ~100 s, a capture's time scale
     gae_lambda: float = 0.95
     clip_range: float = 0.1
     ent_coef: float = 0.003
@@ -90,6 +90,15 @@ class RLSettings:
 
     def agent_steps_per_update(self) -> int:
         return self.n_games * self.team_size * self.n_steps * self.decision_steps
+
+
+GAMMA_PER_SECOND = 0.99
+
+
+def horizon_gamma(decision_steps: int, step_dt: float) -> float:
+    """The per-decision discount of a ``decision_steps`` hold that keeps 0.99 a second of game time (a
+    ~100 s horizon, a grab and return), so a longer hold does not stretch the horizon."""
+    return round(GAMMA_PER_SECOND ** (decision_steps * step_dt), 6)
 
 
 def parse_init(init: Optional[str]) -> Optional[str]:
@@ -387,7 +396,7 @@ class Run:
         last = self.curve.rows[-1]
         # "policy" and "sha256": one entry per file, comma-separated as a team's policy spec is
         return {"out": self.out, "policy": ",".join(p for p, _ in files), "sha256": ",".join(h for _, h in files),
-                "roles": s.roles, "label": self.label, "agent_steps": self.agent_steps,
+                "roles": s.roles, "decision_steps": s.decision_steps, "label": self.label, "agent_steps": self.agent_steps,
                 "updates": self.model.updates_done, "wall_seconds": round(self.wall, 1),
                 "resumed_at": self.resumed_at, "reward": self.reward.describe(),
                 "final_eval": {k: last[k] for k in ("eval_games", "eval_wins", "eval_losses", "eval_win_rate",

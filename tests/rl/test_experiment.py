@@ -92,10 +92,15 @@ def test_experiment_end_to_end_then_killed_and_resumed(demos, tmp_path):
     code, stdout, err = _run(_cmd(demos, out) + ["--roles", "agent"])
     assert code == 2 and "holds an RL run with roles shared" in err, err
     assert os.path.getmtime(os.path.join(out, "rl", "splash", "policy.npz")) == before
-    # per-agent roles from scratch, on the first run's options-BC and rewards: one file per agent
+    # the same folder asked for another hold: refused by name
+    code, stdout, err = _run(_cmd(demos, out) + ["--decision-steps", "20"])
+    assert code == 2 and "decision steps 10; this experiment asks" in err, err
+    # per-agent roles from scratch, holding an option 2 s, on the first run's options-BC and rewards:
+    # one file per agent
     other = str(tmp_path / "roles")
-    code, stdout, err = _run(_cmd(demos, other) + ["--roles", "agent", "--init", "scratch", "--bc",
-                                                   results["options_bc"], "--rewards", os.path.join(out, "reward")])
+    code, stdout, err = _run(_cmd(demos, other) + ["--roles", "agent", "--init", "scratch", "--decision-steps", "20",
+                                                   "--bc", results["options_bc"], "--rewards",
+                                                   os.path.join(out, "reward")])
     assert code == 0, err
     roles = json.loads(stdout)
     assert (roles["roles"], roles["init"]) == ("agent", "scratch")
@@ -105,5 +110,22 @@ def test_experiment_end_to_end_then_killed_and_resumed(demos, tmp_path):
         for k, f in enumerate(files):
             model = load_model(f, kind="options_policy")
             assert model.meta["team_agent"] == k and model.meta["provenance"]["init"] is None
+            assert model.meta["decision_steps"] == 20
+            assert model.meta["provenance"]["settings"]["gamma"] == pytest.approx(0.99 ** 2)    # 0.99 a second
+    assert load_model(os.path.join(other, "options_bc_held.npz")).meta["decision_steps"] == 20
     assert all(roles["cells"][f"rl_{n}|{o}"]["games"] == 2 for n in RUNS for o in EVAL_OPPONENTS)
-    assert "roles agent, RL from scratch" in open(os.path.join(other, "results.md")).read()
+    md = open(os.path.join(other, "results.md")).read()
+    assert "roles agent, RL from scratch, an option held 20 engine steps" in md, md
+
+
+def test_a_longer_hold_keeps_the_horizon_and_the_rollout_s_game_time():
+    from splash.rl.experiment import PRESETS, rl_settings, with_hold
+
+    paper = PRESETS["paper"]
+    assert with_hold(paper, 10) is paper
+    ten = with_hold(paper, 100)                  # 10 s: 8 decisions a slot (not 3), four minibatches
+    assert (ten.decision_steps, ten.n_steps, ten.batch_size) == (100, 8, 512)
+    s = rl_settings(ten, "splash2024", 2, "agent")
+    assert (s.decision_steps, s.n_steps, s.batch_size, s.roles) == (100, 8, 512, "agent")
+    assert s.gamma == pytest.approx(0.99 ** 10, abs=1e-6)
+    assert rl_settings(paper, "splash2024", 2).gamma == 0.99      # the 1 s default unchanged (checkpoints keep)

@@ -193,3 +193,11 @@ def test_an_init_temperature_softens_the_start_and_keeps_its_choice(tmp_path):
     np.testing.assert_array_equal(logits.argmax(1), load_model(init).forward(x).argmax(1))
     with pytest.raises(ValueError, match="init_temperature: 0.0 must be > 0"):
         dataclasses.replace(TINY, init_temperature=0.0)
+
+
+def test_a_hold_without_gamma_keeps_0_99_a_second():
+    from splash.rl.cli import _settings
+
+    assert _settings().gamma == 0.99
+    assert _settings(decision_steps=100).gamma == pytest.approx(0.904382, abs=1e-6)
+    assert _settings(decision_steps=100, gamma=0.95).gamma == 0.95
