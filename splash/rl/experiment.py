@@ -60,12 +60,14 @@ PRESETS = {
 
 def with_hold(p: RLPreset, decision_steps: int) -> RLPreset:
     """The preset with another hold: each rollout keeps its game time a slot (n_steps x hold, at least 8
-    decisions) and its four minibatches an update."""
+    decisions), an update its four minibatches, the curve its agent-steps between points."""
     if decision_steps == p.decision_steps:
         return p
     n_steps = max(8, round(p.n_steps * p.decision_steps / decision_steps))
+    growth = n_steps * decision_steps / (p.n_steps * p.decision_steps)       # agent-steps an update, x
     return dataclasses.replace(p, decision_steps=decision_steps, n_steps=n_steps,
-                               batch_size=max(1, p.batch_size * n_steps // p.n_steps))
+                               batch_size=max(1, p.batch_size * n_steps // p.n_steps),
+                               eval_every=max(1, round(p.eval_every / growth)))
 
 
 def rl_settings(p: RLPreset, profile: str, team_size: int, roles: str = "shared"):

@@ -125,6 +125,7 @@ def test_a_longer_hold_keeps_the_horizon_and_the_rollout_s_game_time():
     assert with_hold(paper, 10) is paper
     ten = with_hold(paper, 100)                  # 10 s: 8 decisions a slot (not 3), four minibatches
     assert (ten.decision_steps, ten.n_steps, ten.batch_size) == (100, 8, 512)
+    assert ten.eval_every == 32                  # 2.5x the agent-steps an update: a curve point as often
     s = rl_settings(ten, "splash2024", 2, "agent")
     assert (s.decision_steps, s.n_steps, s.batch_size, s.roles) == (100, 8, 512, "agent")
     assert s.gamma == pytest.approx(0.99 ** 10, abs=1e-6)
