@@ -147,13 +147,15 @@ RAY_HELP = ("Run the RL runs and evaluation cells as Ray tasks: 'auto' joins the
 @click.option("--decision-steps", type=click.IntRange(min=1),
               help="Engine steps the RL policies hold an option (default the preset's, 10 = 1 s); the discount "
                    "keeps 0.99 a second and each rollout ~320 s of game time a slot (at least 8 decisions).")
+@click.option("--steps", type=int, help="Agent-steps per RL run (default the preset's); more than a finished "
+              "run's goes on from its checkpoint, and its cells are played again.")
 @click.option("--workers", type=click.IntRange(min=1), default=3, show_default=True,
               help="Processes: the three RL runs side by side, then the evaluation cells.")
 @click.option("--ray", "ray_address", metavar="auto|local|ADDRESS", help=RAY_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print results.json.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 def experiment(preset: str, demos: str, out: str, seed: int, rewards: Optional[str], bc: Optional[str], roles: str,
-               init: str, decision_steps: Optional[int], workers: int, ray_address: Optional[str], as_json: bool, progress: bool) -> None:
+               init: str, decision_steps: Optional[int], steps: Optional[int], workers: int, ray_address: Optional[str], as_json: bool, progress: bool) -> None:
     """Writes OUT/results.json, OUT/results.md (W / L / D and mean score per policy and opponent),
     OUT/curves.png (the three runs' win rate vs heuristic:hard and mean score against agent-steps),
     OUT/rl/<run>/policy.npz + learning_curve.csv/.png, OUT/eval/ (one file per cell), and unless given
@@ -171,7 +173,7 @@ def experiment(preset: str, demos: str, out: str, seed: int, rewards: Optional[s
 
     try:
         ex = Experiment(preset, demos, out, seed=seed, rewards=rewards, bc=bc, roles=roles, init=init,
-                        decision_steps=decision_steps,
+                        decision_steps=decision_steps, steps=steps,
                         executor=make_executor(ray_address, workers), workers=workers, progress=progress,
                         say=lambda m: click.echo(m, err=True))
         results = ex.run()

@@ -121,13 +121,17 @@ class Experiment:
     def __init__(self, preset: str, demos: str, out: str, seed: int = 0, rewards: Optional[str] = None,
                  bc: Optional[str] = None, executor: Optional[Executor] = None, workers: int = 3,
                  progress: bool = True, say=print, roles: str = "shared", init: str = "bc",
-                 decision_steps: Optional[int] = None):
+                 decision_steps: Optional[int] = None, steps: Optional[int] = None):
         if init not in ("bc", "scratch"):
             raise ValueError(f"init {init!r}: expected bc (the experiment's options-BC) or scratch")
         if preset not in PRESETS:
             raise ValueError(f"preset {preset!r} is not one of {sorted(PRESETS)}")
         p = PRESETS[preset]
         p = with_hold(p, decision_steps) if decision_steps else p
+        if steps is not None:
+            if steps <= 0:
+                raise ValueError(f"steps: {steps} must be > 0 agent-steps")
+            p = dataclasses.replace(p, steps=int(steps))     # a finished run goes on from its checkpoint
         self.name, self.p, self.demos, self.out, self.seed = preset, p, demos, out, seed
         self.rewards_dir, self.bc_file, self.roles, self.init = rewards, bc, roles, init
         self.executor = executor or PoolExecutor(workers)
@@ -240,9 +244,10 @@ class Experiment:
         cells: Dict[Tuple[str, str], dict] = {}
         jobs, keys = [], []
         for name, path in policies.items():
+            sha = _sha256(path)
             for opp in EVAL_OPPONENTS:
                 cell = _read(os.path.join(folder, f"{name}_vs_{opp.replace(':', '_')}.json"))
-                if cell and cell.get("games") == self.p.eval_games:
+                if cell and cell.get("games") == self.p.eval_games and cell.get("sha256") == sha:
                     cells[(name, opp)] = cell
                     continue
                 jobs.append((path, opp, self.p.eval_games, self.seed, self.profile, self.p.max_time))
@@ -287,6 +292,14 @@ def held_copy(src: str, out: str, decision_steps: int) -> str:
     meta = dict(m.meta, decision_steps=int(decision_steps),
                 held_from={"file": os.path.basename(src), "sha256": m.sha256})
     return save_model(out, m.kind, m.layers, m.activations, m.obs_layout, meta)
+
+
+def _sha256(policy: str) -> str:
+    """The policy's file hashes as its evaluation cell records them (comma-joined for a file per agent):
+    a cell of an older file (a run trained on) is played again."""
+    from splash.runtime import load_model
+
+    return ",".join(load_model(f).sha256 for f in policy.split(","))
 
 
 def _curve_rows(path: str) -> List[dict]:

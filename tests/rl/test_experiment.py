@@ -116,6 +116,22 @@ def test_experiment_end_to_end_then_killed_and_resumed(demos, tmp_path):
     assert all(roles["cells"][f"rl_{n}|{o}"]["games"] == 2 for n in RUNS for o in EVAL_OPPONENTS)
     md = open(os.path.join(other, "results.md")).read()
     assert "roles agent, RL from scratch, an option held 20 engine steps" in md, md
+    # a larger budget: the finished runs go on from their checkpoints, their cells are played again,
+    # options-BC's are kept
+    cell = lambda n: os.path.join(other, "eval", f"{n}_vs_heuristic_hard.json")   # noqa: E731
+    kept, replayed = os.path.getmtime(cell("options_bc")), os.path.getmtime(cell("rl_splash"))
+    longer = _cmd(demos, other) + ["--roles", "agent", "--init", "scratch", "--decision-steps", "20", "--bc",
+                                   results["options_bc"], "--rewards", os.path.join(out, "reward")]
+    code, stdout, err = _run(longer + ["--steps", "0"])
+    assert code == 2 and "steps: 0 must be > 0" in err, err
+    code, stdout, err = _run(longer + ["--steps", "12000"])
+    assert code == 0, err
+    more = json.loads(stdout)
+    for name in RUNS:
+        assert more["runs"][name]["agent_steps"] >= 12000 > roles["runs"][name]["agent_steps"]
+        assert json.load(open(os.path.join(other, "rl", name, "done.json")))["resumed_at"] > 0
+    assert os.path.getmtime(cell("options_bc")) == kept and os.path.getmtime(cell("rl_splash")) > replayed
+    assert json.load(open(cell("rl_splash")))["sha256"] == more["runs"]["splash"]["sha256"]
 
 
 def test_a_longer_hold_keeps_the_horizon_and_the_rollout_s_game_time():
