@@ -298,11 +298,23 @@ def load_checkpoint(path: str, key: Dict) -> Optional[Dict]:
     meta = json.loads(data["meta"])
     if meta.get("version") != CHECKPOINT_VERSION:
         raise ValueError(f"{path}: checkpoint version {meta.get('version')!r}, expected {CHECKPOINT_VERSION}")
-    if meta["key"] != key:
-        diff = sorted(k for k in key if meta["key"].get(k) != key[k])
+    diff = _differences(meta["key"], key)
+    if diff:
         raise ValueError(f"{path}: a checkpoint of another run (differs in {', '.join(diff)}); "
                          "delete it or pass --restart")
     return dict(data, meta=meta)
+
+
+EVAL_ONLY = ("eval_every", "eval_games")      # settings of the curve, not of learning: free to change on resume
+
+
+def _differences(made: Dict, asked: Dict) -> List[str]:
+    """The key's entries (settings by field) that differ, besides the evaluation-only settings."""
+    out = sorted(k for k in asked if k != "settings" and made.get(k) != asked[k])
+    theirs, ours = made.get("settings", {}), asked["settings"]
+    out += [f"settings.{k}" for k in sorted(set(theirs) | set(ours))
+            if k not in EVAL_ONLY and theirs.get(k) != ours.get(k)]
+    return out
 
 
 class _Progress(BaseCallback):

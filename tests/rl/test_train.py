@@ -134,9 +134,13 @@ def test_resume_continues_from_the_checkpoint(tmp_path):
     assert again["resumed_at"] == 2 * per_update and again["agent_steps"] == 4 * per_update
     rows = open(tmp_path / "run" / "learning_curve.csv").read().splitlines()
     assert [int(r.split(",")[1]) for r in rows[1:]] == [0, 1, 2, 3, 4]
-    with pytest.raises(ValueError, match="checkpoint of another run"):
+    with pytest.raises(ValueError, match=r"checkpoint of another run \(differs in settings.lr\)"):
         Run(reward, out, settings=dataclasses.replace(s, lr=0.5), opponents=["noop"], steps=8 * per_update,
             progress=False).train()
+    # the curve's cadence is not learning: a resume may change it
+    later = Run(reward, out, settings=dataclasses.replace(s, eval_every=2), opponents=["noop"], steps=5 * per_update,
+                progress=False).train()
+    assert later["resumed_at"] == 4 * per_update and later["agent_steps"] == 5 * per_update
     res = _train_cli(tmp_path, "--reward", reward, "--opponent", "noop", "--steps", str(per_update), "--json",
                      "--eval-games", "1")
     assert res.exit_code == 0, res.output
