@@ -78,8 +78,7 @@ def _settings(**kw):
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
 def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: int, out: str,
           n_games: Optional[int], decision_steps: Optional[int], gamma: Optional[float], form: Optional[str],
-          credit: Optional[str],
-          init_temperature: Optional[float], roles: Optional[str], eval_every: Optional[int],
+          credit: Optional[str], init_temperature: Optional[float], roles: Optional[str], eval_every: Optional[int],
           eval_games: Optional[int], profile: Optional[str], max_time: Optional[float], max_score: Optional[int],
           restart: bool, as_json: bool, progress: bool) -> None:
     """Train with PPO and write the policy to --out (kind options_policy, plus meta.decision_steps).
@@ -107,8 +106,8 @@ def train(reward: str, init: str, opponents: Tuple[str, ...], steps: int, seed: 
     if reward != SCORE and not os.path.isfile(reward):
         raise click.BadParameter(f"{reward}: no such file (a reward runtime file, or 'score')", param_hint="--reward")
     try:
-        s = _settings(n_games=n_games, decision_steps=decision_steps, gamma=gamma, form=form, credit=credit, roles=roles,
-                      init_temperature=init_temperature, eval_every=eval_every, eval_games=eval_games,
+        s = _settings(n_games=n_games, decision_steps=decision_steps, gamma=gamma, form=form, credit=credit,
+                      roles=roles, init_temperature=init_temperature, eval_every=eval_every, eval_games=eval_games,
                       profile=profile, max_time=max_time, max_score=max_score)
         summary = train_rl(reward, out, settings=s, init=init, opponents=opponents or DEFAULT_OPPONENTS,
                            steps=steps, seed=seed, restart=restart, progress=progress)
@@ -155,7 +154,8 @@ RAY_HELP = ("Run the RL runs and evaluation cells as Ray tasks: 'auto' joins the
 @click.option("--json", "as_json", is_flag=True, help="Print results.json.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 def experiment(preset: str, demos: str, out: str, seed: int, rewards: Optional[str], bc: Optional[str], roles: str,
-               init: str, decision_steps: Optional[int], steps: Optional[int], workers: int, ray_address: Optional[str], as_json: bool, progress: bool) -> None:
+               init: str, decision_steps: Optional[int], steps: Optional[int], workers: int,
+               ray_address: Optional[str], as_json: bool, progress: bool) -> None:
     """Writes OUT/results.json, OUT/results.md (W / L / D and mean score per policy and opponent),
     OUT/curves.png (the three runs' win rate vs heuristic:hard and mean score against agent-steps),
     OUT/rl/<run>/policy.npz + learning_curve.csv/.png, OUT/eval/ (one file per cell), and unless given
