@@ -210,9 +210,10 @@ class Experiment:
                                  "decision_steps": 10}, **finished)
             asked = (self.roles, init, self.p.decision_steps)
             if finished and (finished["roles"], finished["init"], finished["decision_steps"]) != asked:
-                raise ValueError(f"{folder} holds an RL run with roles {finished['roles']}, init {finished['init']}, "
-                                 f"decision steps {finished['decision_steps']}; this experiment asks roles "
-                                 f"{self.roles}, init {init}, decision steps {self.p.decision_steps}: give a fresh --out")
+                raise ValueError(f"{folder} holds an RL run with roles {finished['roles']}, init "
+                                 f"{finished['init']}, decision steps {finished['decision_steps']}; this experiment "
+                                 f"asks roles {self.roles}, init {init}, decision steps {self.p.decision_steps}: "
+                                 "give a fresh --out")
             if (finished and finished.get("agent_steps", 0) >= self.p.steps
                     and all(os.path.exists(f) for f in finished["policy"].split(","))):
                 done[name] = finished
