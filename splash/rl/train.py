@@ -408,7 +408,8 @@ class Run:
         last = self.curve.rows[-1]
         # "policy" and "sha256": one entry per file, comma-separated as a team's policy spec is
         return {"out": self.out, "policy": ",".join(p for p, _ in files), "sha256": ",".join(h for _, h in files),
-                "roles": s.roles, "decision_steps": s.decision_steps, "label": self.label, "agent_steps": self.agent_steps,
+                "roles": s.roles, "decision_steps": s.decision_steps, "label": self.label,
+                "agent_steps": self.agent_steps,
                 "updates": self.model.updates_done, "wall_seconds": round(self.wall, 1),
                 "resumed_at": self.resumed_at, "reward": self.reward.describe(),
                 "final_eval": {k: last[k] for k in ("eval_games", "eval_wins", "eval_losses", "eval_win_rate",
