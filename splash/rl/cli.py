@@ -145,7 +145,7 @@ RAY_HELP = ("Run the RL runs and evaluation cells as Ray tasks: 'auto' joins the
               help="Start the RL runs from the experiment's options-BC, or from scratch.")
 @click.option("--decision-steps", type=click.IntRange(min=1),
               help="Engine steps the RL policies hold an option (default the preset's, 10 = 1 s); the discount "
-                   "keeps 0.99 a second and each rollout ~320 s of game time a slot (at least 8 decisions).")
+                   "keeps 0.99 a second, a rollout the preset's game time a slot but at least 8 decisions.")
 @click.option("--steps", type=int, help="Agent-steps per RL run (default the preset's); more than a finished "
               "run's goes on from its checkpoint, and its cells are played again.")
 @click.option("--workers", type=click.IntRange(min=1), default=3, show_default=True,
