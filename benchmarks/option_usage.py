@@ -1,8 +1,9 @@
 """Which option each blue agent holds, as a share of its live steps, over a match: what the RL probes
 of BENCHMARKS.md (RL, session 8) report beside their wins (did a role split appear, which way did the
 policy move), and for a policy file the mean entropy and top probability of its network's choice
-(how much a PPO start from it explores). The match is `run_match`'s (the same games, seeds and policies), stepped here so that
-each options-level policy's choice can be counted; other policies' agents are left out.
+(how much a PPO start from it explores). The match is `run_match`'s (the same games, seeds and
+policies), stepped here so that each options-level policy's choice can be counted; other policies'
+agents are left out.
 
 Run: .venv/bin/python benchmarks/option_usage.py 'bc:policy.agent0.npz,bc:policy.agent1.npz'
          [--red heuristic:hard] [--games 32] [--seed 0] [--json]
@@ -43,8 +44,9 @@ def option_usage(blue: str, red: str, games: int, seed: int) -> dict:
     won = outcome(game.winner, game.captures)
     steps = np.maximum(counts.sum(axis=1), 1)
     shares = counts / steps[:, None]
-    return {"entropy_nats": [round(float(e), 3) for e in entropy / steps],
-            "top_probability": [round(float(t), 3) for t in top / steps],"blue": blue, "red": red, "games": games, "seed": seed,
+    return {"blue": blue, "red": red, "games": games, "seed": seed,
+            "entropy_nats": [round(float(e), 3) for e in entropy / steps],
+            "top_probability": [round(float(t), 3) for t in top / steps],
             "wins": int((won == 0).sum()), "losses": int((won == 1).sum()), "draws": int((won == -1).sum()),
             "shares": [{o: round(float(v), 3) for o, v in zip(OPTIONS, row)} for row in shares]}
 

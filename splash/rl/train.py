@@ -83,6 +83,9 @@ class RLSettings:
         for name in ("n_games", "decision_steps", "n_steps", "batch_size", "n_epochs", "eval_every", "eval_games"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: {getattr(self, name)} must be >= 1")
+        if self.decision_steps > self.config().max_steps:
+            raise ValueError(f"--decision-steps {self.decision_steps}: a hold longer than a game "
+                             f"({self.config().max_steps} engine steps)")
 
     def config(self) -> CTFConfig:
         return CTFConfig(profile=self.profile, team_size=self.team_size, max_time=self.max_time,
@@ -373,6 +376,8 @@ class Run:
 
     def _train(self) -> Dict[str, object]:
         s = self.s
+        if self.steps < s.decision_steps:
+            raise ValueError(f"--steps {self.steps}: less than one decision ({s.decision_steps} agent-steps)")
         state = load_checkpoint(self.ckpt, self.key)
         done_steps = int(state["meta"]["num_timesteps"]) * s.decision_steps if state else 0
         self.env = self._env(done_steps)

@@ -114,6 +114,8 @@ def test_bad_input_is_named(tmp_path):
         (["--reward", reward, "--opponent", "heuristic:impossible"], "heuristic:impossible"),
         (["--reward", reward, "--steps", "0"], "--steps"),
         (["--reward", reward, "--steps", "-5"], "--steps"),
+        (["--reward", reward, "--steps", "5"], "--steps 5: less than one decision (10 agent-steps)"),
+        (["--reward", reward, "--decision-steps", "301"], "a hold longer than a game (300 engine steps)"),
     ]
     for args, message in cases:
         res = _train_cli(tmp_path, *args)
